@@ -1,0 +1,34 @@
+# Two commands do all set-up on a fresh machine: `make demo` and `make test`.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+TORCH   := torch==2.13.0
+
+.PHONY: demo test venv engines bench clean
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip setuptools wheel
+	$(BIN)/pip install -q $(TORCH)
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+engines: $(STAMP)
+	$(BIN)/videoworld engines --install
+
+demo: engines
+	bash runs/cpu_demo.sh
+
+test: engines
+	$(BIN)/python -m pytest -q
+
+bench: engines
+	$(BIN)/python benchmarks/rules.py
+	$(BIN)/python benchmarks/render.py
+	$(BIN)/python benchmarks/generate.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info src/*.egg-info

@@ -1,0 +1,89 @@
+"""Go board videos rendered on the fly: the clips the tokenizer, the LDM and the IDM train on.
+
+Item ``i`` is a position ``(game g, move t)``: the frame before move ``t`` and the next ``H`` frames
+(replicate padding past the game's end), the boards under them and the moves between them. No frame is
+stored on disk; a game's board states are replayed once and cached.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ..go.board import BLACK, PASS, WHITE
+from ..go.render import render_boards
+from .store import GameStore
+
+
+
+def frames_to_tensor(frames: np.ndarray) -> torch.Tensor:
+    """uint8 ``[..., S, S, 3]`` -> float32 ``[..., 3, S, S]`` in [-1, 1] (the authors' scaling)."""
+    t = torch.from_numpy(np.ascontiguousarray(frames)).float().div_(127.5).sub_(1.0)
+    return t.movedim(-1, -3)
+
+
+def tensor_to_frames(x: torch.Tensor) -> np.ndarray:
+    """Inverse of ``frames_to_tensor`` (clamped, rounded)."""
+    x = ((x.detach().float().clamp(-1, 1) + 1) * 127.5).round().to(torch.uint8)
+    return x.movedim(-3, -1).cpu().numpy()
+
+
+class GoClipDataset(Dataset):
+    """Clips ``frames [H+1, 3, S, S]`` (float, [-1, 1]) with ``boards [H+1, N, N]`` and ``moves [H]``.
+
+    ``moves[h]`` is the flat point played between frame h and h+1 (``N*N`` for a pass, ``-1`` for the
+    padding after the game's end); ``colour`` is the side to move at frame 0. ``colour="black"`` or
+    ``"white"`` keeps only positions where that side moves.
+    """
+
+    def __init__(self, store: GameStore | str, horizon: int = 5, size: int = 64, colour: str = "both",
+                 games: range | list | None = None, render: bool = True, cache_games: int = 4096):
+        self.store = GameStore(store) if not isinstance(store, GameStore) else store
+        self.horizon, self.size, self.render = horizon, size, render
+        want = {"both": None, "black": BLACK, "white": WHITE}[colour]
+        games = range(len(self.store)) if games is None else games
+        index = []
+        for g in games:
+            rec_colours = None
+            n = self.store.num_moves(g)
+            if want is not None:
+                rec_colours = [c for c, _ in self.store[g].moves]
+            for t in range(n):
+                if want is None or rec_colours[t] == want:
+                    index.append((g, t))
+        self.index = np.array(index, dtype=np.int64).reshape(-1, 2)
+        self._states = functools.lru_cache(maxsize=cache_games)(self._replay)
+
+    def _replay(self, g: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        rec = self.store[g]
+        states = rec.replay()
+        n2 = rec.size * rec.size
+        moves = np.array([n2 if p == PASS else p for _, p in rec.moves], dtype=np.int64)
+        colours = np.array([c for c, _ in rec.moves], dtype=np.int64)
+        return states, moves, colours
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict:
+        g, t = (int(x) for x in self.index[i])
+        states, moves, colours = self._states(g)
+        last = len(states) - 1
+        steps = np.minimum(np.arange(t, t + self.horizon + 1), last)  # replicate padding at the end
+        boards = states[steps]  # (H+1, N, N)
+        mv = np.full(self.horizon, -1, dtype=np.int64)
+        k = min(self.horizon, len(moves) - t)
+        mv[:k] = moves[t : t + k]
+        item = {
+            "boards": torch.from_numpy(boards.astype(np.int64)),
+            "moves": torch.from_numpy(mv),
+            "colour": int(colours[t]),
+            "game": g,
+            "t": t,
+        }
+        if self.render:
+            item["frames"] = frames_to_tensor(render_boards(boards, self.size))  # (H+1, 3, S, S)
+        return item

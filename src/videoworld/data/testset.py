@@ -1,0 +1,196 @@
+"""The annotated Video-GoBench test set: unique mid-game positions with the oracle's best move and values.
+
+A test set is a folder:
+- ``testset.json``: format version, oracle name and settings, source games, selection settings;
+- ``testset.npz``: per position ``boards`` int8 [P, N, N], ``to_play`` int8, ``ko`` int16 (-1 none),
+  ``move_number`` int16 (1-based), ``played`` int16 (the move the game went on with; N*N = pass),
+  ``best`` int16 (N*N = pass), ``values`` float32 [P, N*N + 1] (NaN: no value), ``legal`` bool
+  [P, N*N + 1], ``game`` int32 and ``t`` int32 (index into ``games.games.npz`` and move index, so the
+  frames before the position can be rebuilt for a model's context);
+- ``games.games.npz``: the games the positions come from.
+Annotation runs in parallel chunks written under ``parts/`` (resumable); the final files are written
+atomically once all chunks are done.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import random
+import shutil
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..go.board import PASS
+from ..go.oracle import describe_oracle, make_oracle
+from ..go.records import RecordError
+from ..io import write_bytes_atomic, write_json_atomic
+from .stats import state_key
+from .store import GameStore, write_shard
+
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class TestsetConfig:
+    oracle: str = "pachi:5000"
+    skip_opening: int = 10  # positions before this move number are openings (dropped, as the paper does)
+    positions: int = 1000
+    seed: int = 0
+    chunk: int = 4
+
+
+def select_positions(store: GameStore, cfg: TestsetConfig) -> list[tuple[int, int]]:
+    """Unique (state, side to move) positions past the opening, sampled reproducibly: (game, t) pairs."""
+    seen, cands = set(), []
+    for g in range(len(store)):
+        rec = store[g]
+        states = rec.replay()
+        for t in range(cfg.skip_opening, len(rec.moves)):
+            key = (state_key(states[t]), rec.moves[t][0])
+            if key not in seen:
+                seen.add(key)
+                cands.append((g, t))
+    random.Random(cfg.seed).shuffle(cands)
+    return sorted(cands[: cfg.positions])
+
+
+def annotate_chunk(games_path: str, positions: list[tuple[int, int]], oracle_spec: str) -> dict:
+    store = GameStore(games_path)
+    oracle = make_oracle(oracle_spec)
+    rows = {k: [] for k in ("boards", "to_play", "ko", "move_number", "played", "best", "values", "legal", "game", "t")}
+    t0 = time.time()
+    try:
+        for g, t in positions:
+            rec = store[g]
+            board = rec.board_at(t)
+            colour = rec.moves[t][0]
+            n2 = rec.size * rec.size
+            an = oracle.analyze(board, colour)
+            vals = np.full(n2 + 1, np.nan, dtype=np.float32)
+            for p, v in an.values.items():
+                vals[n2 if p == PASS else p] = v
+            legal = np.append(board.legal_mask(colour), True)
+            played = rec.moves[t][1]
+            rows["boards"].append(board.array())
+            rows["to_play"].append(colour)
+            rows["ko"].append(board.ko)
+            rows["move_number"].append(t + 1)
+            rows["played"].append(n2 if played == PASS else played)
+            rows["best"].append(n2 if an.best == PASS else an.best)
+            rows["values"].append(vals)
+            rows["legal"].append(legal)
+            rows["game"].append(g)
+            rows["t"].append(t)
+    finally:
+        oracle.close()
+    out = _as_arrays(rows)
+    out["seconds"] = np.array(time.time() - t0)
+    return out
+
+
+_DTYPES = {"boards": np.int8, "to_play": np.int8, "ko": np.int16, "move_number": np.int16, "played": np.int16,
+           "best": np.int16, "values": np.float32, "legal": bool, "game": np.int32, "t": np.int32}
+
+
+def _as_arrays(rows: dict) -> dict:
+    return {k: np.array(v, dtype=_DTYPES[k]) for k, v in rows.items()}
+
+
+def _npz_bytes(arrays: dict) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, workers: int | None = None,
+                  progress: bool = True) -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if (out / "testset.npz").exists() and (out / "testset.json").exists():
+        meta = json.loads((out / "testset.json").read_text())
+        if meta.get("config") == asdict(cfg):
+            return meta  # already built with these settings
+    store = GameStore(games_dir)
+    picked = select_positions(store, cfg)
+    used = sorted({g for g, _ in picked})
+    remap = {g: i for i, g in enumerate(used)}
+    games_file = out / "games.games.npz"
+    if not games_file.exists():
+        write_shard(games_file, [store[g] for g in used])
+    positions = [(remap[g], t) for g, t in picked]
+    parts = out / "parts"
+    parts.mkdir(exist_ok=True)
+    chunks = [positions[i : i + cfg.chunk] for i in range(0, len(positions), cfg.chunk)]
+    todo = [k for k in range(len(chunks)) if not (parts / f"part-{k:05d}.npz").exists()]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=sum(len(chunks[k]) for k in todo), unit="pos", desc=f"annotate ({cfg.oracle})",
+                   dynamic_ncols=True)
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    oracle_seconds = 0.0
+    with ProcessPoolExecutor(workers) as ex:
+        futs = {ex.submit(annotate_chunk, str(out), chunks[k], cfg.oracle): k for k in todo}
+        pending = set(futs)
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in finished:
+                k = futs[f]
+                arrays = f.result()
+                oracle_seconds += float(arrays["seconds"])
+                write_bytes_atomic(parts / f"part-{k:05d}.npz", _npz_bytes(arrays))
+                if bar:
+                    bar.update(len(chunks[k]))
+    if bar:
+        bar.close()
+    merged = {k: [] for k in _DTYPES}
+    for k in range(len(chunks)):
+        with np.load(parts / f"part-{k:05d}.npz", allow_pickle=False) as z:
+            for name in _DTYPES:
+                merged[name].append(z[name])
+    arrays = {k: np.concatenate(v) if v else np.zeros((0,), _DTYPES[k]) for k, v in merged.items()}
+    write_bytes_atomic(out / "testset.npz", _npz_bytes(arrays))
+    meta = {
+        "format": "videoworld-gobench-testset",
+        "version": FORMAT_VERSION,
+        "oracle": cfg.oracle,
+        "oracle_settings": describe_oracle(cfg.oracle),
+        "config": asdict(cfg),
+        "source_games": str(games_dir),
+        "source_game_count": len(store),
+        "positions": int(len(arrays["best"])),
+        "board_size": int(arrays["boards"].shape[1]) if len(arrays["best"]) else None,
+        "annotate_seconds_total": oracle_seconds,
+        "seconds_per_position": oracle_seconds / max(len(arrays["best"]), 1),
+    }
+    write_json_atomic(out / "testset.json", meta)
+    shutil.rmtree(parts, ignore_errors=True)
+    return meta
+
+
+class Testset:
+    """A loaded test set (arrays plus metadata)."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        try:
+            self.meta = json.loads((self.folder / "testset.json").read_text())
+            with np.load(self.folder / "testset.npz", allow_pickle=False) as z:
+                self.arrays = {k: z[k] for k in z.files}
+        except (OSError, ValueError, json.JSONDecodeError) as e:
+            raise RecordError(str(self.folder), f"not a readable test set: {e}") from None
+        if self.meta.get("version") != FORMAT_VERSION:
+            raise RecordError(str(self.folder), f"test set format {self.meta.get('version')}, expected {FORMAT_VERSION}")
+
+    def __len__(self) -> int:
+        return len(self.arrays["best"])
+
+    def games(self) -> GameStore:
+        return GameStore(self.folder)
