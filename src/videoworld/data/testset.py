@@ -38,6 +38,7 @@ FORMAT_VERSION = 1
 
 @dataclass(frozen=True)
 class TestsetConfig:
+    __test__ = False  # not a pytest class
     oracle: str = "pachi:5000"
     skip_opening: int = 10  # positions before this move number are openings (dropped, as the paper does)
     positions: int = 1000
@@ -60,7 +61,9 @@ def select_positions(store: GameStore, cfg: TestsetConfig) -> list[tuple[int, in
     return sorted(cands[: cfg.positions])
 
 
-def annotate_chunk(games_path: str, positions: list[tuple[int, int]], oracle_spec: str) -> dict:
+def annotate_chunk(games_path: str, positions: list[tuple[int, int]], oracle_spec: str, part: str) -> float:
+    """Label ``positions`` and write them to ``part`` atomically (in the worker, so finished work survives
+    a failure elsewhere); returns the oracle's seconds."""
     store = GameStore(games_path)
     oracle = make_oracle(oracle_spec)
     rows = {k: [] for k in ("boards", "to_play", "ko", "move_number", "played", "best", "values", "legal", "game", "t")}
@@ -89,9 +92,11 @@ def annotate_chunk(games_path: str, positions: list[tuple[int, int]], oracle_spe
             rows["t"].append(t)
     finally:
         oracle.close()
+    seconds = time.time() - t0
     out = _as_arrays(rows)
-    out["seconds"] = np.array(time.time() - t0)
-    return out
+    out["seconds"] = np.array(seconds)
+    write_bytes_atomic(part, _npz_bytes(out))
+    return seconds
 
 
 _DTYPES = {"boards": np.int8, "to_play": np.int8, "ko": np.int16, "move_number": np.int16, "played": np.int16,
@@ -137,22 +142,21 @@ def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, wo
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
     oracle_seconds = 0.0
     with ProcessPoolExecutor(workers) as ex:
-        futs = {ex.submit(annotate_chunk, str(out), chunks[k], cfg.oracle): k for k in todo}
+        futs = {ex.submit(annotate_chunk, str(out), chunks[k], cfg.oracle, str(parts / f"part-{k:05d}.npz")): k
+                for k in todo}
         pending = set(futs)
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
-                k = futs[f]
-                arrays = f.result()
-                oracle_seconds += float(arrays["seconds"])
-                write_bytes_atomic(parts / f"part-{k:05d}.npz", _npz_bytes(arrays))
+                f.result()
                 if bar:
-                    bar.update(len(chunks[k]))
+                    bar.update(len(chunks[futs[f]]))
     if bar:
         bar.close()
     merged = {k: [] for k in _DTYPES}
     for k in range(len(chunks)):
         with np.load(parts / f"part-{k:05d}.npz", allow_pickle=False) as z:
+            oracle_seconds += float(z["seconds"])
             for name in _DTYPES:
                 merged[name].append(z[name])
     arrays = {k: np.concatenate(v) if v else np.zeros((0,), _DTYPES[k]) for k, v in merged.items()}
@@ -177,6 +181,8 @@ def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, wo
 
 class Testset:
     """A loaded test set (arrays plus metadata)."""
+
+    __test__ = False
 
     def __init__(self, folder: str | Path):
         self.folder = Path(folder)

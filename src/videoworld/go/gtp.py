@@ -22,7 +22,7 @@ class EngineError(RuntimeError):
         self.engine, self.command, self.reason, self.stderr = engine, command, reason, stderr
         msg = f"engine {engine!r}, command {command!r}: {reason}"
         if stderr:
-            msg += f"\n  engine stderr (last lines):\n    " + "\n    ".join(stderr.splitlines()[-8:])
+            msg += "\n  engine stderr (last lines):\n    " + "\n    ".join(stderr.splitlines()[-8:])
         super().__init__(msg)
 
 
