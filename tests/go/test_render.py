@@ -67,3 +67,11 @@ def test_other_board_sizes_render():
 def test_bad_shape_is_an_error():
     with pytest.raises(ValueError):
         render_boards(np.zeros((2, 9, 8)))
+
+
+@pytest.mark.gpu
+def test_torch_renderer_on_cuda_gives_the_same_pixels():
+    rng = np.random.default_rng(1)
+    boards = rng.integers(0, 3, size=(8, 9, 9))
+    t = render_boards_torch(torch.from_numpy(boards).cuda(), 256)
+    assert t.is_cuda and np.array_equal(t.cpu().numpy(), render_boards(boards, 256))
