@@ -41,3 +41,10 @@ def test_generate_cli_json(gnugo, tmp_path, capsys):
 def test_bad_shard_is_rejected(tmp_path):
     with pytest.raises(ValueError):
         generate(GenerateConfig(games=2), tmp_path, shard=(2, 2))
+
+
+def test_pachi_games_are_reproducible_with_a_seed(pachi, gnugo):
+    from videoworld.go.selfplay import play_planned
+
+    cfg = GenerateConfig(engine=("pachi:500",), games=1, max_moves=16, scorer=None, seed=5)
+    assert play_planned(cfg, 0).moves == play_planned(cfg, 0).moves

@@ -141,7 +141,7 @@ def pachi_argv(playouts: int = 1000, seed: int | None = None, threads: int = 1) 
         raise EngineError("pachi", "<start>", "Pachi not found (run `videoworld engines --install`)")
     if playouts < PACHI_MIN_PLAYOUTS:
         raise ValueError(f"pachi needs at least {PACHI_MIN_PLAYOUTS} playouts, got {playouts}")
-    argv = [path, "-t", f"={playouts}", f"threads={threads}"]
+    argv = [path, "-t", f"={playouts}", f"threads={threads},pondering=0"]  # one comma-separated arg: reproducible
     if seed is not None:
         argv += ["-s", str(seed)]
     return argv
