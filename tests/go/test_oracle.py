@@ -79,3 +79,18 @@ def test_kata_analysis_parser_and_descriptions():
     assert describe_oracle("pachi:5000")["playouts"] == 5000
     with pytest.raises(ValueError):
         make_oracle("nonsense")
+
+
+@pytest.mark.engines
+def test_engines_see_setup_stones(gnugo):
+    from videoworld.go.players import make_player
+
+    b, rec = _position()
+    board = rec.initial_board()
+    assert board.setup_stones and board.stones == b.stones
+    g = make_player("gnugo:1")
+    try:
+        shown = g.send("showboard", board=board)
+    finally:
+        g.close()
+    assert shown.count("O") - shown.count("(O)") == 8  # all eight white stones reached the engine

@@ -9,7 +9,7 @@ a cluster); run once more without ``--shard`` to make the test set and statistic
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from ..go.selfplay import GenerateConfig, generate
@@ -25,7 +25,6 @@ class GoBenchPreset:
     test: GenerateConfig
     testset: TestsetConfig
     note: str = ""
-    extra: dict = field(default_factory=dict)
 
 
 PRESETS = {

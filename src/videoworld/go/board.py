@@ -104,6 +104,7 @@ class Board:
     hash: int = field(default=0, init=False)
     captures: list = field(default_factory=lambda: [0, 0, 0], init=False)
     history: list = field(default_factory=list, init=False, repr=False)
+    setup_stones: list = field(default_factory=list, init=False, repr=False)  # (colour, point) placed by setup()
 
     def __post_init__(self):
         if not 2 <= self.size <= MAX_SIZE:
@@ -139,6 +140,7 @@ class Board:
         b = Board(self.size, self.komi, self.superko, self.to_play)
         b.ko, b.passes, b.captures = self.ko, self.passes, list(self.captures)
         b.history = list(self.history)
+        b.setup_stones = list(self.setup_stones)
         b._seen = set(self._seen)
         b._set_stones(self.stones)
         b.hash = self.hash
@@ -184,6 +186,9 @@ class Board:
                 raise IllegalMove(f"setup leaves a group without liberties at point {p}")
         self.ko = PASS
         self._seen.add(self.hash)
+        placed = {p: c for c, p in self.setup_stones}
+        placed.update({p: c for pts, c in ((black, BLACK), (white, WHITE), (empty, EMPTY)) for p in pts})
+        self.setup_stones = [(c, p) for p, c in sorted(placed.items()) if c != EMPTY]
 
     # ----------------------------------------------------------------- moves
     def _check(self, point: int, colour: int) -> tuple[list, int]:

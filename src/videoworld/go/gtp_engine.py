@@ -12,7 +12,7 @@ import re
 import sys
 
 from .board import BLACK, EMPTY, PASS, WHITE, Board, IllegalMove
-from .coords import GTP_COLUMNS, board_to_ascii, colour_from_str, from_gtp, to_gtp
+from .coords import board_to_ascii, colour_from_str, from_gtp, to_gtp
 from .players import RESIGN, EnginePlayer, Player
 
 MAX_LINE = 4096
@@ -206,4 +206,4 @@ class GTPEngine:
         return " ".join(to_gtp(p, self.board.size) for p in pts)
 
 
-__all__ = ["GTPEngine", "GTPFailure", "GTP_COLUMNS"]
+__all__ = ["GTPEngine", "GTPFailure"]

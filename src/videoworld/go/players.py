@@ -63,7 +63,9 @@ class EnginePlayer:
         self.restarts = 0
 
     def _sync(self, board: Board) -> None:
-        hist = board.history
+        # setup stones go first, as plays: every group keeps a liberty in the final setup, and stones
+        # only take liberties away, so no intermediate play captures or is suicide
+        hist = board.setup_stones + board.history
         sent = self._sent
         if (sent is None or self._size != board.size or self._komi != board.komi
                 or len(sent) > len(hist) or hist[: len(sent)] != sent):

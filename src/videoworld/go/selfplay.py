@@ -12,7 +12,7 @@ import os
 import random
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..data.store import GameStore, write_shard
@@ -96,7 +96,6 @@ class GenerateReport:
     seconds: float = 0.0
     cross_chunk_duplicates: int = 0
     store_games: int = 0
-    extra: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
