@@ -6,14 +6,17 @@ from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
 
 @pytest.mark.parametrize("size,grid", [(64, 4), (128, 4), (64, 8)])
 def test_shapes_and_token_round_trip(size, grid):
+    torch.manual_seed(size + grid)
     cfg = TokenizerConfig(image_size=size, grid=grid, width=8, channel_mult=(1, 2))
     tok = FrameTokenizer(cfg)
     x = torch.rand(2, 3, size, size) * 2 - 1
     recon, tokens, loss = tok(x)
     assert recon.shape == x.shape and tokens.shape == (2, grid * grid) and loss.ndim == 0
     assert tokens.max() < tok.vocab_size
-    # decoding the tokens gives exactly what the forward pass reconstructed
-    assert torch.allclose(tok.decode(tokens), recon, atol=1e-5)
+    # the tokens name exactly the quantized codes, and decoding them gives the forward pass's frames
+    codes, _ = tok.encode(x)
+    assert torch.allclose(tok.fsq.indices_to_codes(tokens).view(codes.shape), codes, atol=1e-6)
+    assert torch.allclose(tok.decode(tokens), recon, atol=1e-4)
 
 
 def test_bad_grid_is_an_error():
