@@ -100,7 +100,8 @@ def cmd_stats(args) -> int:
     else:
         print(f"{args.dir}: {st['games']} games, {st['positions']} positions, {st['unique_states']} unique states, "
               f"mean length {st['mean_length']:.1f} moves")
-        print("  sources: " + ", ".join(f"{k}={v}" for k, v in st["sources"].items()))
+        top = sorted(st["sources"].items(), key=lambda kv: -kv[1])
+        print("  sources: " + ", ".join(f"{k}={v}" for k, v in top[:8]) + (f" (+{len(top) - 8} more)" if len(top) > 8 else ""))
         if "repetition_rate" in st:
             rep = st["repetition_by_move"]
             marks = [k for k in (1, 5, 10, 20, 30, 40) if k in rep]

@@ -67,4 +67,7 @@ def test_import_files_folders_archives_and_reports_bad_records(tmp_path, capsys)
     reasons = {s["file"].split("/")[-1]: s["reason"] for s in rep["skipped"]}
     assert set(reasons) == {"broken.sgf", "illegal.sgf", "big.sgf"}
     assert "occupied" in reasons["illegal.sgf"] and "size 13" in reasons["big.sgf"]
-    assert len(GameStore(tmp_path / "out")) == 6
+    store = GameStore(tmp_path / "out")
+    assert len(store) == 6
+    # SO[] from the files is kept; records without one are tagged with their corpus (folder/archive name)
+    assert sorted(g.source for g in store) == ["random"] * 5 + ["sgf:more"]

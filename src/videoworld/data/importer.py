@@ -19,6 +19,19 @@ from .store import write_shard
 RECORD_SUFFIXES = (".sgf", ".json")
 
 
+def corpus_tag(src: str | Path) -> str:
+    """``sgf:<corpus>`` for a source argument: the folder's name, the archive's stem, a file's folder."""
+    p = Path(src).resolve()
+    if p.is_file() and not _is_archive(p):
+        p = p.parent
+    name = p.name
+    for ext in (".tar.gz", ".tar.bz2", ".tar.xz", ".tgz", ".tar", ".zip"):
+        if name.lower().endswith(ext):
+            name = name[: -len(ext)]
+            break
+    return f"sgf:{name}"
+
+
 def _iter_sources(sources) -> list[tuple[str, bytes]]:
     """(name, bytes) for every record file named by ``sources`` (files, folders, archives)."""
     out = []
@@ -57,9 +70,9 @@ def _read_archive(p: Path) -> list[tuple[str, bytes]]:
     return out
 
 
-def parse_record_file(item: tuple[str, bytes], size: int | None = 9) -> tuple[list[GameRecord], list[dict]]:
-    """Parse one file's bytes; returns (records, errors as dicts). Never raises on bad input."""
-    name, data = item
+def parse_record_file(item: tuple[str, bytes, str], size: int | None = 9) -> tuple[list[GameRecord], list[dict]]:
+    """Parse one file's bytes (name, data, corpus tag); returns (records, errors as dicts). Never raises on bad input."""
+    name, data, tag = item
     try:
         if name.lower().endswith(".json"):
             recs, errs = read_gobench_json(data, name, size=size or 9)
@@ -76,7 +89,7 @@ def parse_record_file(item: tuple[str, bytes], size: int | None = 9) -> tuple[li
             errors.append({"file": r.name or name, "reason": f"board size {r.size}, expected {size}"})
         else:
             if not r.source:
-                r.source = f"sgf:{Path(name.split(':')[0]).stem}" if not name.lower().endswith(".json") else r.source
+                r.source = tag
             good.append(r)
     return good, errors
 
@@ -96,7 +109,7 @@ class ImportReport:
 def import_records(sources, out: str | Path, size: int | None = 9, workers: int | None = None,
                    games_per_shard: int = 50_000, dedupe: bool = True, prefix: str = "import",
                    source_tag: str | None = None) -> ImportReport:
-    items = _iter_sources(sources)
+    items = [(name, data, corpus_tag(src)) for src in sources for name, data in _iter_sources([src])]
     workers = workers or os.cpu_count() or 1
     report = ImportReport()
     games: list[GameRecord] = []

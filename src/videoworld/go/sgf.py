@@ -128,7 +128,7 @@ def read_gobench_json(data: bytes | str, name: str = "<json>", size: int = 9, ko
         try:
             if not isinstance(battle, dict) or not isinstance(battle.get("moves"), list):
                 raise RecordError(label, "battle without a 'moves' list")
-            rec = GameRecord(size=size, komi=komi, name=label, source=f"json:{name}")
+            rec = GameRecord(size=size, komi=komi, name=label)
             for k, entry in enumerate(battle["moves"]):
                 try:
                     rc, colour = entry
