@@ -131,10 +131,6 @@ class Board:
         g = self._group[point]
         return 0 if g is None else len(g.libs)
 
-    def group_stones(self, point: int) -> frozenset:
-        g = self._group[point]
-        return frozenset() if g is None else frozenset(g.stones)
-
     def copy(self) -> Board:
         """An independent copy (groups re-derived, history and hashes kept)."""
         b = Board(self.size, self.komi, self.superko, self.to_play)

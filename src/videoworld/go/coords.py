@@ -34,10 +34,6 @@ def from_gtp(vertex: str, size: int) -> int:
     return (size - row) * size + c
 
 
-def to_rc(point: int, size: int) -> tuple[int, int]:
-    return divmod(point, size)
-
-
 def from_rc(row: int, col: int, size: int) -> int:
     if not (0 <= row < size and 0 <= col < size):
         raise ValueError(f"({row}, {col}) is off the {size}x{size} board")

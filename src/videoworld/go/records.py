@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .board import BLACK, PASS, WHITE, Board, IllegalMove
+from .board import BLACK, WHITE, Board, IllegalMove
 from .coords import colour_to_str, to_gtp
 
 
@@ -89,13 +89,4 @@ class GameRecord:
         return BLACK if r.startswith("B+") else WHITE if r.startswith("W+") else None
 
 
-def moves_from_points(points, first: int = BLACK) -> list[tuple[int, int]]:
-    """Alternate colours from ``first`` over a list of points (PASS allowed)."""
-    out, c = [], first
-    for p in points:
-        out.append((c, int(p)))
-        c = 3 - c
-    return out
-
-
-__all__ = ["GameRecord", "RecordError", "moves_from_points", "PASS", "BLACK", "WHITE"]
+__all__ = ["GameRecord", "RecordError"]
