@@ -202,6 +202,70 @@ def cmd_match(args) -> int:
 
 
 # --------------------------------------------------------------------------- parser
+# --------------------------------------------------------------------------- training
+def cmd_train(args) -> int:
+    from .train.recipes import get_recipe, run
+
+    data = {"layout": args.layout, "context": args.context, "vocab": args.vocab}
+    recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
+                        seed=args.seed, workers=args.workers, compile=args.compile or None,
+                        ckpt_every=args.ckpt_every, eval_every=args.eval_every)
+    summary = run(args.task, recipe, args.data, args.out, val_data=args.val_data, resume=args.resume,
+                  device=args.device, progress=not args.no_progress, preset=args.preset)
+    if args.json:
+        _print_json(summary)
+    return 0
+
+
+def cmd_tokenize(args) -> int:
+    from .data.tokens import tokenize
+    from .train.checkpoint import load_model, resolve_checkpoint
+
+    dev = args.device or ("cuda" if _cuda() else "cpu")
+    tok, _ = load_model(args.tokenizer, kind="tokenizer", device=dev)
+    ldm = load_model(args.ldm, kind="ldm", device=dev)[0] if args.ldm else None
+    sources = {"tokenizer": str(resolve_checkpoint(args.tokenizer)),
+               "ldm": str(resolve_checkpoint(args.ldm)) if args.ldm else None}
+    res = tokenize(tok, ldm, args.data, args.out, args.batch_size, dev, sources, progress=not args.no_progress)
+    if args.json:
+        _print_json(res)
+    else:
+        print(f"tokenized {res['games']} games ({res['tokenized_now']} now) into {args.out}")
+    return 0
+
+
+def _cuda() -> bool:
+    import torch
+
+    return torch.cuda.is_available()
+
+
+def cmd_presets(args) -> int:
+    from .train.recipes import describe_presets
+
+    print("\n".join(describe_presets()))
+    return 0
+
+
+def cmd_eval_frames(args) -> int:
+    from .data.clips import GoClipDataset
+    from .eval.frames import evaluate_ldm, evaluate_tokenizer
+    from .train.checkpoint import load_model
+
+    model, _ = load_model(args.checkpoint, kind=args.what, device=args.device)
+    horizon = model.cfg.horizon if args.what == "ldm" else 0
+    ds = GoClipDataset(args.data, horizon=horizon, size=model.cfg.image_size)
+    fn = evaluate_ldm if args.what == "ldm" else evaluate_tokenizer
+    res = fn(model, ds, args.batch_size, args.device, limit=args.limit)
+    if args.json:
+        _print_json(res)
+    else:
+        for k, v in res.items():
+            if k != "by_position":
+                print(f"{k:16s} {v:.4f}" if isinstance(v, float) else f"{k:16s} {v}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="videoworld", description="VideoWorld: knowledge from unlabeled videos.")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -292,17 +356,70 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--scorer", default="gnugo:10")
     x.add_argument("--seed", type=int, default=0)
     x.set_defaults(fn=cmd_match)
+
+    x = sub.add_parser("train", help="train a model with the one trainer (resumable, torchrun-ready)")
+    x.add_argument("task", choices=["tokenizer", "ldm", "transformer"])
+    x.add_argument("--preset", default="tiny")
+    x.add_argument("--data", "--tokens", dest="data", required=True,
+                   help="game store folder (tokenizer, ldm) or token folder (transformer: `videoworld tokenize`)")
+    x.add_argument("--val-data", "--val-tokens", dest="val_data", default=None,
+                   help="held-out games / tokens (default: the last 10%% of --data)")
+    x.add_argument("--layout", choices=["videoworld", "video", "state", "codes-only"], default=None,
+                   help="transformer sequence layout (default videoworld)")
+    x.add_argument("--context", type=int, default=None, help="transformer: steps per window (Go: 6)")
+    x.add_argument("--vocab", choices=["compact", "full"], default=None)
+    x.add_argument("--out", required=True, help="run folder")
+    x.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    x.add_argument("--steps", type=int)
+    x.add_argument("--batch-size", type=int)
+    x.add_argument("--lr", type=float)
+    x.add_argument("--seed", type=int)
+    x.add_argument("--workers", type=int)
+    x.add_argument("--ckpt-every", type=int)
+    x.add_argument("--eval-every", type=int)
+    x.add_argument("--compile", action="store_true")
+    x.add_argument("--device", default=None)
+    x.add_argument("--no-progress", action="store_true")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_train)
+
+    x = sub.add_parser("tokenize", help="run the frozen tokenizer (and LDM) over a game store once")
+    x.add_argument("--tokenizer", required=True, help="tokenizer checkpoint (file, checkpoint or run folder)")
+    x.add_argument("--ldm", default=None, help="LDM checkpoint (needed for the videoworld and codes-only layouts)")
+    x.add_argument("--data", required=True, help="game store folder")
+    x.add_argument("--out", required=True, help="token folder (resumable)")
+    x.add_argument("--batch-size", type=int, default=64)
+    x.add_argument("--device", default=None)
+    x.add_argument("--no-progress", action="store_true")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_tokenize)
+
+    x = sub.add_parser("presets", help="list the training presets with parameter counts")
+    x.set_defaults(fn=cmd_presets)
+
+    ev = sub.add_parser("eval", help="evaluate a model")
+    es = ev.add_subparsers(dest="what", required=True)
+    for what in ("tokenizer", "ldm"):
+        x = es.add_parser(what, help=f"{what}: reconstruction, board recovery, code usage on held-out games")
+        x.add_argument("--checkpoint", required=True, help="model.safetensors, a checkpoint or a run folder")
+        x.add_argument("--data", required=True, help="game store folder")
+        x.add_argument("--limit", type=int, default=None, help="evaluate this many evenly spaced items")
+        x.add_argument("--batch-size", type=int, default=32)
+        x.add_argument("--device", default="cpu")
+        x.add_argument("--json", action="store_true")
+        x.set_defaults(fn=cmd_eval_frames)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     from .go.gtp import EngineError
     from .go.records import RecordError
+    from .train.checkpoint import CheckpointError
 
     args = build_parser().parse_args(argv)
     try:
         return int(args.fn(args) or 0)
-    except (RecordError, EngineError, FileNotFoundError, ValueError) as e:
+    except (RecordError, EngineError, CheckpointError, FileNotFoundError, FileExistsError, KeyError, ValueError) as e:
         print(f"videoworld: error: {e}", file=sys.stderr)
         return 2
 

@@ -126,3 +126,11 @@ class FrameTokenizer(nn.Module):
         codes, tokens = self.encode(x)
         recon = self.decode_codes(codes)
         return recon, tokens, F.mse_loss(recon, x)
+
+
+PRESETS = {
+    "tiny": TokenizerConfig(image_size=32, grid=4, width=16, channel_mult=(1, 2, 4, 4)),
+    "small": TokenizerConfig(image_size=64, grid=4, width=32, channel_mult=(1, 2, 2, 4, 4)),
+    # the authors' 256 px setting: width 128, mults (1, 1, 1, 2, 2, 4, 4), six downsamplings -> 4x4
+    "paper": TokenizerConfig(image_size=256, grid=4, width=128, channel_mult=(1, 1, 1, 2, 2, 4, 4), blocks=2),
+}

@@ -1,0 +1,173 @@
+"""Token sequences for the transformer: one vocabulary, four layouts (VideoWorld Sec. 3.2, Table 1).
+
+Vocabulary = frame codes, then LDM codes, then special tokens, in disjoint ranges (the paper's union).
+``full`` keeps every code of both codebooks (64,000 + 64,000 at paper settings); ``compact`` keeps the
+codes that occur in the training tokens (a few thousand on Go), with one "unknown" token per range.
+
+Layouts, per step ``j`` of a window of ``K`` steps (Go: K = 6):
+
+- ``videoworld``: ``<im> [frame tokens of x_j] </im> <act> [H LDM codes of step j] </act>``, then
+  ``<im> [x_K] </im>``; loss on everything after the first frame (codes and next frames);
+- ``video``: the same without the ``<act>`` blocks (the video-only baseline);
+- ``state``: the board as N*N cell tokens (empty / black / white) for the frame and the move as one
+  token for the codes (the state-sequence baseline);
+- ``codes-only``: the ``videoworld`` sequence with loss on the codes only (ablation).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from .tokens import TokenStore
+
+LAYOUTS = ("videoworld", "video", "state", "codes-only")
+SPECIALS = ("<pad>", "<im>", "</im>", "<act>", "</act>")
+
+
+@dataclass(frozen=True)
+class Vocab:
+    """Token ids: frames ``[0, F)`` (+1 unknown), codes ``[F+1, F+1+C)`` (+1 unknown), then specials."""
+
+    frame_codes: tuple  # the code value of each frame token (compact), or () with frame_size for full
+    code_codes: tuple
+    frame_size: int = 0
+    code_size: int = 0
+
+    @classmethod
+    def build(cls, frame_codebook: int, code_codebook: int, frames=None, codes=None) -> Vocab:
+        """``frames``/``codes``: arrays of codes seen in training (compact), or None (full range)."""
+        fc = tuple(int(x) for x in np.unique(frames)) if frames is not None else ()
+        cc = tuple(int(x) for x in np.unique(codes)) if codes is not None else ()
+        return cls(fc, cc, len(fc) if fc else frame_codebook, len(cc) if cc else code_codebook)
+
+    @property
+    def frame_range(self) -> tuple[int, int]:
+        return 0, self.frame_size + 1  # including unknown
+
+    @property
+    def code_range(self) -> tuple[int, int]:
+        lo = self.frame_size + 1
+        return lo, lo + self.code_size + 1
+
+    def special(self, name: str) -> int:
+        return self.code_range[1] + SPECIALS.index(name)
+
+    @property
+    def size(self) -> int:
+        return self.code_range[1] + len(SPECIALS)
+
+    def _to_tokens(self, values: np.ndarray, table: tuple, size: int, base: int) -> np.ndarray:
+        values = np.asarray(values, np.int64)
+        if not table:
+            return np.where((values >= 0) & (values < size), values, size) + base
+        t = np.asarray(table, np.int64)
+        pos = np.clip(np.searchsorted(t, values), 0, len(t) - 1)
+        return np.where(t[pos] == values, pos, size) + base  # unseen -> unknown
+
+    def _from_tokens(self, tokens, table: tuple, size: int, base: int) -> np.ndarray:
+        k = np.asarray(tokens, np.int64) - base
+        if np.any((k < 0) | (k >= size)):
+            raise ValueError("token outside the range (or the unknown token)")
+        return np.asarray(table, np.int64)[k] if table else k
+
+    def frames_to_tokens(self, codes) -> np.ndarray:
+        return self._to_tokens(codes, self.frame_codes, self.frame_size, 0)
+
+    def codes_to_tokens(self, codes) -> np.ndarray:
+        return self._to_tokens(codes, self.code_codes, self.code_size, self.code_range[0])
+
+    def tokens_to_frames(self, tokens) -> np.ndarray:
+        return self._from_tokens(tokens, self.frame_codes, self.frame_size, 0)
+
+    def tokens_to_codes(self, tokens) -> np.ndarray:
+        return self._from_tokens(tokens, self.code_codes, self.code_size, self.code_range[0])
+
+    def to_dict(self) -> dict:
+        return {"frame_codes": list(self.frame_codes), "code_codes": list(self.code_codes),
+                "frame_size": self.frame_size, "code_size": self.code_size}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Vocab:
+        return cls(tuple(d["frame_codes"]), tuple(d["code_codes"]), d["frame_size"], d["code_size"])
+
+
+def step_values(layout: str, game: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Per-state frame values ``(n+1, G)`` and per-move code values ``(n, H)`` of a game for a layout."""
+    if layout == "state":
+        return game["boards"].astype(np.int64), game["moves"].astype(np.int64)[:, None]
+    return game["frame_tokens"].astype(np.int64), game["codes"].astype(np.int64)
+
+
+def state_vocab(board_points: int) -> Vocab:
+    """The state layout's vocabulary: 3 cell values, N*N + 1 moves (pass last)."""
+    return Vocab((), (), 3, board_points + 1)
+
+
+def encode_window(vocab: Vocab, layout: str, frames: np.ndarray, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``frames (k+1, G)`` values, ``codes (k, H)`` values -> (tokens ``(L,)``, kind ``(L,)``).
+
+    ``kind``: 0 structure of the first frame / prompt, 1 code (or act marker), 2 later frame.
+    """
+    im, im_end, act, act_end = (vocab.special(s) for s in ("<im>", "</im>", "<act>", "</act>"))
+    ft, ct = vocab.frames_to_tokens(frames), vocab.codes_to_tokens(codes)
+    toks, kind = [], []
+    with_codes = layout != "video"
+    for j in range(len(frames)):
+        blk = [im, *ft[j].tolist(), im_end]
+        toks += blk
+        kind += [0 if j == 0 else 2] * len(blk)
+        if j < len(codes) and with_codes:
+            blk = [act, *ct[j].tolist(), act_end]
+            toks += blk
+            kind += [1] * len(blk)
+    return np.asarray(toks, np.int64), np.asarray(kind, np.int8)
+
+
+def loss_kinds(layout: str) -> tuple[int, ...]:
+    return (1,) if layout == "codes-only" else (1, 2)
+
+
+class SequenceDataset(Dataset):
+    """Windows of up to ``context`` steps starting at every move of every game; targets -100 off-loss."""
+
+    def __init__(self, tokens: TokenStore | str, layout: str, vocab: Vocab, context: int = 6, games=None):
+        if layout not in LAYOUTS:
+            raise ValueError(f"unknown layout {layout!r}; choose from {LAYOUTS}")
+        self.store = tokens if isinstance(tokens, TokenStore) else TokenStore(tokens)
+        if layout in ("videoworld", "codes-only") and self.store.horizon == 0:
+            raise ValueError(f"{self.store.folder}: tokens have no LDM codes (tokenize with --ldm) for layout {layout}")
+        self.layout, self.vocab, self.context = layout, vocab, context
+        games = range(len(self.store)) if games is None else games
+        self.index = np.array([(g, t) for g in games for t in range(self.store.num_moves(g))], np.int64).reshape(-1, 2)
+        frame_len = 2 + (self.store.parts[0]["boards"].shape[1] if layout == "state" else self.store.meta["grid_tokens"])
+        code_len = 0 if layout == "video" else 2 + (1 if layout == "state" else self.store.horizon)
+        self.max_len = (context + 1) * frame_len + context * code_len
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict:
+        g, s = (int(x) for x in self.index[i])
+        frames, codes = step_values(self.layout, self.store.game(g))
+        e = min(s + self.context, len(codes))
+        toks, kind = encode_window(self.vocab, self.layout, frames[s : e + 1], codes[s:e])
+        targets = np.where(np.isin(kind[1:], loss_kinds(self.layout)), toks[1:], -100)
+        return {"tokens": torch.from_numpy(toks[:-1]), "targets": torch.from_numpy(targets),
+                "kind": torch.from_numpy(kind[1:].astype(np.int64))}
+
+
+def collate_sequences(items: list[dict], pad: int) -> dict:
+    """Right-pad to the longest item (pad token, target -100)."""
+    n = max(len(it["tokens"]) for it in items)
+    out = {"tokens": torch.full((len(items), n), pad, dtype=torch.long),
+           "targets": torch.full((len(items), n), -100, dtype=torch.long),
+           "kind": torch.zeros((len(items), n), dtype=torch.long)}
+    for i, it in enumerate(items):
+        k = len(it["tokens"])
+        for key in out:
+            out[key][i, :k] = it[key]
+    return out

@@ -1,0 +1,156 @@
+"""``videoworld tokenize``: run the frozen tokenizer (and LDM) once over a game store.
+
+For every shard of the store a part folder is written (to a temporary name, then renamed; a rerun
+skips finished parts, so a killed run resumes)::
+
+    tokens/tokens.json                     what made the tokens (checkpoints, grid, horizon, code counts)
+    tokens/<shard>/frame_tokens.npy        int32 (states, g*g): tokenizer codes of every board frame
+    tokens/<shard>/codes.npy               int32 (positions, H): LDM codes of the clip at each move
+    tokens/<shard>/boards.npy              int8  (states, N*N): the board under each frame
+    tokens/<shard>/moves.npy               int16 (positions,): flat point, N*N = pass
+    tokens/<shard>/colours.npy             int8  (positions,): side to move
+    tokens/<shard>/state_offsets.npy       int64 (games+1,); positions of game i are
+                                           state_offsets[i]-i .. state_offsets[i+1]-i-1
+
+``TokenStore`` reads them memory-mapped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from ..go.board import PASS
+from ..go.render import render_boards
+from ..io import write_json_atomic
+from .clips import frames_to_tensor
+from .store import SHARD_SUFFIX, GameStore
+
+TOKENS_VERSION = 1
+
+
+@torch.no_grad()
+def _frame_tokens(tokenizer, boards: np.ndarray, batch: int, device) -> np.ndarray:
+    out = []
+    for i in range(0, len(boards), batch):
+        x = frames_to_tensor(render_boards(boards[i : i + batch], tokenizer.cfg.image_size)).to(device)
+        out.append(tokenizer.encode(x)[1].cpu().numpy())
+    return np.concatenate(out).astype(np.int32)
+
+
+@torch.no_grad()
+def _ldm_codes(ldm, boards: np.ndarray, batch: int, device) -> np.ndarray:
+    n = len(boards) - 1  # positions
+    h = ldm.cfg.horizon
+    frames = frames_to_tensor(render_boards(boards, ldm.cfg.image_size)).to(device)  # (n+1, 3, S, S)
+    steps = np.minimum(np.arange(n)[:, None] + np.arange(h + 1)[None], n)  # (n, H+1), replicate padding
+    out = []
+    for i in range(0, n, batch):
+        clip = frames[torch.from_numpy(steps[i : i + batch]).to(device)]  # (b, H+1, 3, S, S)
+        out.append(ldm.encode(clip).cpu().numpy())
+    return np.concatenate(out).astype(np.int32) if out else np.zeros((0, h), np.int32)
+
+
+def _write_part(final: Path, arrays: dict) -> None:
+    tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    for k, v in arrays.items():
+        np.save(tmp / f"{k}.npy", v)
+    (tmp / "done").write_text("ok\n")
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+
+
+def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int = 64, device="cpu",
+             sources: dict | None = None, progress: bool = True) -> dict:
+    """Tokenize every game of the store ``data`` into ``out``; ``ldm`` may be None (video / state layouts)."""
+    store, out = GameStore(data), Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {"version": TOKENS_VERSION, "data": str(data), "grid_tokens": tokenizer.cfg.grid ** 2,
+            "frame_codebook": tokenizer.vocab_size, "horizon": ldm.cfg.horizon if ldm else 0,
+            "code_codebook": ldm.codebook_size if ldm else 0, **(sources or {})}
+    prev = out / "tokens.json"
+    if prev.exists():
+        old = json.loads(prev.read_text())
+        if {k: old.get(k) for k in meta} != meta:
+            raise ValueError(f"{out} holds tokens made with other settings ({prev}); choose another --out")
+    write_json_atomic(prev, meta)
+    total = sum(len(s) for s in store.shards)
+    bar = tqdm(total=total, desc="tokenize", unit="game", disable=not progress)
+    done = 0
+    for path, shard in zip(store.paths, store.shards):
+        part = out / path.name[: -len(SHARD_SUFFIX)]
+        if (part / "done").exists():
+            bar.update(len(shard))
+            continue
+        cols = {"frame_tokens": [], "codes": [], "boards": [], "moves": [], "colours": []}
+        offsets = [0]
+        for j in range(len(shard)):
+            rec = shard[j]
+            boards = rec.replay()  # (n+1, N, N)
+            n2 = rec.size * rec.size
+            cols["boards"].append(boards.reshape(len(boards), -1).astype(np.int8))
+            cols["frame_tokens"].append(_frame_tokens(tokenizer, boards, batch_size, device))
+            h = ldm.cfg.horizon if ldm else 0
+            cols["codes"].append(_ldm_codes(ldm, boards, batch_size, device) if ldm else np.zeros((len(boards) - 1, h), np.int32))
+            cols["moves"].append(np.array([n2 if p == PASS else p for _, p in rec.moves], np.int16))
+            cols["colours"].append(np.array([c for c, _ in rec.moves], np.int8))
+            offsets.append(offsets[-1] + len(boards))
+            bar.update(1)
+        arrays = {k: np.concatenate(v) for k, v in cols.items()}
+        arrays["state_offsets"] = np.array(offsets, np.int64)
+        _write_part(part, arrays)
+        done += len(shard)
+    bar.close()
+    return {**meta, "games": total, "tokenized_now": done, "out": str(out)}
+
+
+class TokenStore:
+    """The token parts of a folder as one sequence of games (arrays memory-mapped)."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        try:
+            self.meta = json.loads((self.folder / "tokens.json").read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise FileNotFoundError(f"{self.folder}: not a token folder (tokens.json unreadable: {e})") from None
+        if self.meta.get("version") != TOKENS_VERSION:
+            raise ValueError(f"{self.folder}: token format {self.meta.get('version')}, expected {TOKENS_VERSION}")
+        self.parts = []
+        for p in sorted(d for d in self.folder.iterdir() if d.is_dir() and (d / "done").exists()):
+            arr = {k: np.load(p / f"{k}.npy", mmap_mode="r") for k in
+                   ("frame_tokens", "codes", "boards", "moves", "colours", "state_offsets")}
+            self.parts.append(arr)
+        if not self.parts:
+            raise ValueError(f"{self.folder}: no finished token parts (run `videoworld tokenize`)")
+        self.games = [(k, i) for k, a in enumerate(self.parts) for i in range(len(a["state_offsets"]) - 1)]
+
+    @property
+    def horizon(self) -> int:
+        return int(self.meta["horizon"])
+
+    def __len__(self) -> int:
+        return len(self.games)
+
+    def num_moves(self, g: int) -> int:
+        k, i = self.games[g]
+        off = self.parts[k]["state_offsets"]
+        return int(off[i + 1] - off[i] - 1)
+
+    def game(self, g: int) -> dict:
+        """Arrays of game ``g``: frame_tokens (n+1, G), boards (n+1, N*N), codes (n, H), moves, colours (n,)."""
+        k, i = self.games[g]
+        a = self.parts[k]
+        s0, s1 = int(a["state_offsets"][i]), int(a["state_offsets"][i + 1])
+        p0, p1 = s0 - i, s1 - i - 1
+        return {"frame_tokens": np.asarray(a["frame_tokens"][s0:s1]), "boards": np.asarray(a["boards"][s0:s1]),
+                "codes": np.asarray(a["codes"][p0:p1]), "moves": np.asarray(a["moves"][p0:p1]),
+                "colours": np.asarray(a["colours"][p0:p1])}

@@ -1,0 +1,1 @@
+"""Evaluation: frame-model quality, Video-GoBench metrics, figures."""

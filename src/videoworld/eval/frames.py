@@ -1,0 +1,82 @@
+"""Go-specific quality of the frame models: does a decoded frame show the right board?
+
+``board_recovery``: share of frames whose whole board (every intersection: empty, black, white), read
+back from the decoded pixels, equals the true board. ``code_usage``: share of the codebook that occurs;
+``perplexity``: exp of the code entropy (how many codes are used, weighted by use).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Subset
+
+from ..data.clips import tensor_to_frames
+from ..go.render import intersection_colours
+
+
+def spaced_subset(ds, n: int | None):
+    """``n`` evenly spaced items of ``ds`` (all of them when ``n`` is None or too large)."""
+    if n is None or n >= len(ds):
+        return ds
+    return Subset(ds, np.linspace(0, len(ds) - 1, n).round().astype(int).tolist())
+
+
+def boards_from_frames(x: torch.Tensor, n: int = 9) -> np.ndarray:
+    """Frames ``(..., 3, S, S)`` in [-1, 1] -> boards ``(..., n, n)`` read at the intersections."""
+    lead = x.shape[:-3]
+    b = intersection_colours(tensor_to_frames(x.reshape(-1, *x.shape[-3:])), n)
+    return b.reshape(*lead, n, n)
+
+
+def usage_stats(indices: np.ndarray, codebook_size: int) -> dict:
+    """Code usage of integer codes (any shape)."""
+    idx = np.asarray(indices).ravel()
+    counts = np.bincount(idx, minlength=codebook_size)
+    p = counts[counts > 0] / max(1, idx.size)
+    return {"code_usage": float((counts > 0).sum() / codebook_size), "codes_used": int((counts > 0).sum()),
+            "perplexity": float(math.exp(-(p * np.log(p)).sum())) if idx.size else 0.0}
+
+
+def _loader(ds, batch_size: int):
+    return DataLoader(ds, batch_size=batch_size, shuffle=False, num_workers=0)
+
+
+@torch.no_grad()
+def evaluate_tokenizer(model, ds, batch_size: int = 64, device="cpu", limit: int | None = None) -> dict:
+    """Reconstruction MSE, board recovery and code usage of a frame tokenizer over clip items' frame 0."""
+    model.eval()
+    ok, n, se, toks = 0, 0, 0.0, []
+    for batch in _loader(spaced_subset(ds, limit), batch_size):
+        x = batch["frames"][:, 0].to(device)  # (B, 3, S, S)
+        recon, tokens, _ = model(x)
+        se += float(((recon.float() - x) ** 2).mean(dim=(1, 2, 3)).sum())
+        boards = batch["boards"][:, 0].numpy()
+        ok += int((boards_from_frames(recon.float().cpu(), boards.shape[-1]) == boards).all(axis=(1, 2)).sum())
+        n += len(x)
+        toks.append(tokens.cpu().numpy())
+    res = {"board_recovery": ok / max(n, 1), "mse": se / max(n, 1), "frames": n}
+    res.update(usage_stats(np.concatenate(toks) if toks else np.zeros(0, int), model.vocab_size))
+    return res
+
+
+@torch.no_grad()
+def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | None = None) -> dict:
+    """LDM reconstruction MSE, board recovery of the reconstructed frames (all H), code usage by position."""
+    model.eval()
+    ok, n, se, codes = 0, 0, 0.0, []
+    for batch in _loader(spaced_subset(ds, limit), batch_size):
+        clip = batch["frames"].to(device)  # (B, H+1, 3, S, S)
+        recon, idx, _ = model(clip)
+        se += float(((recon.float() - clip[:, 1:]) ** 2).mean(dim=(1, 2, 3, 4)).sum())
+        boards = batch["boards"][:, 1:].numpy()  # (B, H, N, N)
+        ok += int((boards_from_frames(recon.float().cpu(), boards.shape[-1]) == boards).all(axis=(-2, -1)).sum())
+        n += len(clip)
+        codes.append(idx.cpu().numpy())
+    codes = np.concatenate(codes) if codes else np.zeros((0, model.cfg.horizon), int)
+    res = {"mse": se / max(n, 1), "board_recovery": ok / max(n * model.cfg.horizon, 1), "clips": n}
+    res.update(usage_stats(codes, model.codebook_size))
+    res["by_position"] = [usage_stats(codes[:, h], model.codebook_size) for h in range(codes.shape[1])]
+    return res

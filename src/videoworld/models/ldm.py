@@ -1,0 +1,286 @@
+"""The Latent Dynamics Model (VideoWorld Sec. 3.2, "Latent Dynamics Model"; supplementary Algorithm 1).
+
+Input: a clip ``x_t .. x_{t+H}`` (``H + 1`` frames; past the end of a game the last frame is repeated).
+
+1. A causal 3D CNN (MAGVIT-v2 style: convolutions left-padded in time, no temporal downsampling)
+   turns the clip into unquantized features ``f_t .. f_{t+H}``, one ``g x g`` map per frame. The
+   feature of frame ``j`` depends on frames ``<= j`` only (normalisation is per frame).
+2. ``H`` learnable queries. Query ``h`` (``h = 1..H``) cross-attends over the features of frames
+   ``t .. t+h`` (keys carry an image position and a frame embedding), then an MLP gives the continuous
+   ``z_t^h``; FSQ turns it into one discrete code. Code ``h`` therefore sees nothing after ``x_{t+h}``.
+   (The authors' release runs one small QFormer per query; here the queries share one cross-attention
+   stack and an attention mask keeps each to its frames, which is the same function class per query
+   up to weight sharing and runs as one batched attention.)
+3. The decoder takes the features of frame ``t`` and, for target ``x_{t+h}``, codes ``1..h`` only
+   (later codes are masked out), broadcast over space and injected by adaptive group norm; it
+   reconstructs ``x_{t+1} .. x_{t+H}`` causally. Loss: MSE. With ``residual=True`` the decoder
+   predicts the change ``x_{t+h} - x_t`` (an option for small models; the paper's decoder predicts
+   the frame).
+
+In code, clip frames are indexed ``0..H`` and codes ``0..H-1``: code ``h`` summarises frames ``0..h+1``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from .fsq import DEFAULT_LEVELS, FSQ
+
+
+@dataclass(frozen=True)
+class LDMConfig:
+    image_size: int = 64
+    horizon: int = 5  # H: codes per clip (Go 5, robots 10)
+    width: int = 32
+    channel_mult: tuple = (1, 2, 4)  # one entry per resolution; len - 1 stride-2 spatial downsamplings
+    stem_kernel: tuple = (3, 3, 3)  # (time, height, width) of the first causal conv; the paper: 7x7x7
+    kernel_t: int = 3  # temporal kernel of the residual blocks
+    dim: int = 128  # query / attention width
+    heads: int = 4
+    depth: int = 2  # cross-attention layers
+    levels: tuple = DEFAULT_LEVELS
+    residual: bool = True
+
+    @property
+    def feature_grid(self) -> int:
+        return self.image_size // 2 ** (len(self.channel_mult) - 1)
+
+
+def _groups(c: int) -> int:
+    return math.gcd(32, c) if c >= 8 else 1
+
+
+# ---------------------------------------------------------------------------------------------------
+# 1. Causal 3D CNN encoder
+# ---------------------------------------------------------------------------------------------------
+
+
+class CausalConv3d(nn.Module):
+    """3D convolution padded only on the left in time (replicating the first frame), 'same' in space."""
+
+    def __init__(self, cin: int, cout: int, kernel=(3, 3, 3), stride=(1, 1, 1)):
+        super().__init__()
+        kt, kh, kw = kernel
+        self.pad = (kw // 2, kw // 2, kh // 2, kh // 2, kt - 1, 0)  # (W, W, H, H, T_left, T_right)
+        self.conv = nn.Conv3d(cin, cout, kernel, stride=stride)
+
+    def forward(self, x):  # (B, C, T, H, W) -> (B, C', T, H', W')
+        if self.pad[4]:  # time: replicate frame 0 on the left
+            x = torch.cat([x[:, :, :1].expand(-1, -1, self.pad[4], -1, -1), x], dim=2)  # (B, C, T+kt-1, H, W)
+        x = F.pad(x, self.pad[:4])  # space: zeros
+        return self.conv(x)
+
+
+class FrameNorm(nn.Module):
+    """GroupNorm applied to each frame alone, so normalisation never mixes time steps."""
+
+    def __init__(self, c: int):
+        super().__init__()
+        self.norm = nn.GroupNorm(_groups(c), c)
+
+    def forward(self, x):  # (B, C, T, H, W)
+        b, c, t, h, w = x.shape
+        y = self.norm(x.transpose(1, 2).reshape(b * t, c, h, w))  # (B*T, C, H, W)
+        return y.view(b, t, c, h, w).transpose(1, 2)  # (B, C, T, H, W)
+
+
+class CausalResBlock3d(nn.Module):
+    def __init__(self, cin: int, cout: int, kernel_t: int):
+        super().__init__()
+        self.norm1, self.conv1 = FrameNorm(cin), CausalConv3d(cin, cout, (kernel_t, 3, 3))
+        self.norm2, self.conv2 = FrameNorm(cout), CausalConv3d(cout, cout, (kernel_t, 3, 3))
+        self.skip = nn.Conv3d(cin, cout, 1) if cin != cout else nn.Identity()
+
+    def forward(self, x):
+        h = self.conv1(F.silu(self.norm1(x)))
+        h = self.conv2(F.silu(self.norm2(h)))
+        return self.skip(x) + h
+
+
+class CausalEncoder3d(nn.Module):
+    def __init__(self, cfg: LDMConfig):
+        super().__init__()
+        w = [cfg.width * m for m in cfg.channel_mult]
+        self.stem = CausalConv3d(3, w[0], cfg.stem_kernel)
+        layers = []
+        for i in range(len(w) - 1):
+            layers.append(CausalResBlock3d(w[i], w[i], cfg.kernel_t))
+            layers.append(nn.Conv3d(w[i], w[i + 1], (1, 4, 4), stride=(1, 2, 2), padding=(0, 1, 1)))  # space / 2
+        layers.append(CausalResBlock3d(w[-1], w[-1], cfg.kernel_t))
+        self.body = nn.Sequential(*layers)
+        self.norm = FrameNorm(w[-1])
+        self.out_channels = w[-1]
+
+    def forward(self, x):  # (B, 3, T, S, S) -> (B, C, T, g, g)
+        return F.silu(self.norm(self.body(self.stem(x))))
+
+
+# ---------------------------------------------------------------------------------------------------
+# 2. H queries, masked cross-attention, FSQ
+# ---------------------------------------------------------------------------------------------------
+
+
+class CrossAttentionLayer(nn.Module):
+    def __init__(self, dim: int, heads: int):
+        super().__init__()
+        self.heads = heads
+        self.norm_q, self.norm_kv, self.norm_mlp = nn.LayerNorm(dim), nn.LayerNorm(dim), nn.LayerNorm(dim)
+        self.q, self.kv, self.proj = nn.Linear(dim, dim), nn.Linear(dim, 2 * dim), nn.Linear(dim, dim)
+        self.mlp = nn.Sequential(nn.Linear(dim, 4 * dim), nn.GELU(), nn.Linear(4 * dim, dim))
+
+    def forward(self, q, kv, mask):  # q (B, H, D), kv (B, N, D), mask (H, N) bool: True = may attend
+        b, nq, d = q.shape
+        hd = d // self.heads
+        qh = self.q(self.norm_q(q)).view(b, nq, self.heads, hd).transpose(1, 2)  # (B, heads, H, hd)
+        k, v = self.kv(self.norm_kv(kv)).view(b, -1, 2, self.heads, hd).permute(2, 0, 3, 1, 4)  # 2 x (B, heads, N, hd)
+        a = F.scaled_dot_product_attention(qh, k, v, attn_mask=mask)  # (B, heads, H, hd)
+        q = q + self.proj(a.transpose(1, 2).reshape(b, nq, d))  # (B, H, D)
+        return q + self.mlp(self.norm_mlp(q))
+
+
+class LatentQueries(nn.Module):
+    """Features ``(B, C, T, g, g)`` -> continuous ``z (B, H, d)``, code h from frames ``0..h+1``."""
+
+    def __init__(self, cfg: LDMConfig, channels: int):
+        super().__init__()
+        g, t = cfg.feature_grid, cfg.horizon + 1
+        self.horizon = cfg.horizon
+        self.inp = nn.Linear(channels, cfg.dim)
+        self.pos = nn.Parameter(torch.randn(g * g, cfg.dim) * 0.02)  # image position embedding
+        self.frame = nn.Parameter(torch.randn(t, cfg.dim) * 0.02)  # which frame of the clip
+        self.queries = nn.Parameter(torch.randn(cfg.horizon, cfg.dim) * 0.02)
+        self.layers = nn.ModuleList(CrossAttentionLayer(cfg.dim, cfg.heads) for _ in range(cfg.depth))
+        self.norm = nn.LayerNorm(cfg.dim)
+        self.head = nn.Linear(cfg.dim, len(cfg.levels))
+        frame_of_key = torch.arange(t).repeat_interleave(g * g)  # (T*g*g,)
+        mask = frame_of_key[None, :] <= torch.arange(cfg.horizon)[:, None] + 1  # (H, T*g*g)
+        self.register_buffer("mask", mask, persistent=False)
+
+    def forward(self, feats):
+        b, c, t, g, _ = feats.shape
+        kv = self.inp(feats.permute(0, 2, 3, 4, 1).reshape(b, t, g * g, c))  # (B, T, g*g, D)
+        kv = (kv + self.pos + self.frame[:t, None]).reshape(b, t * g * g, -1)  # (B, T*g*g, D)
+        q = self.queries.expand(b, -1, -1)  # (B, H, D)
+        for layer in self.layers:
+            q = layer(q, kv, self.mask[:, : t * g * g])
+        return self.head(self.norm(q))  # (B, H, d)
+
+
+# ---------------------------------------------------------------------------------------------------
+# 3. Decoder: features of frame t + codes 1..h -> x_{t+h}
+# ---------------------------------------------------------------------------------------------------
+
+
+class AdaResBlock(nn.Module):
+    """2D residual block whose group norms are scaled and shifted by a conditioning vector."""
+
+    def __init__(self, cin: int, cout: int, cond: int):
+        super().__init__()
+        self.norm1 = nn.GroupNorm(_groups(cin), cin, affine=False)
+        self.conv1 = nn.Conv2d(cin, cout, 3, padding=1)
+        self.norm2 = nn.GroupNorm(_groups(cout), cout, affine=False)
+        self.conv2 = nn.Conv2d(cout, cout, 3, padding=1)
+        self.mod = nn.Linear(cond, 2 * cin + 2 * cout)
+        self.skip = nn.Conv2d(cin, cout, 1) if cin != cout else nn.Identity()
+        self.cin = cin
+
+    def forward(self, x, c):  # x (N, C, h, w), c (N, cond)
+        cout = self.conv1.out_channels
+        s1, b1, s2, b2 = self.mod(c)[:, :, None, None].split([self.cin, self.cin, cout, cout], dim=1)  # (N, *, 1, 1)
+        h = self.conv1(F.silu(self.norm1(x) * (1 + s1) + b1))
+        h = self.conv2(F.silu(self.norm2(h) * (1 + s2) + b2))
+        return self.skip(x) + h
+
+
+class CodeDecoder(nn.Module):
+    def __init__(self, cfg: LDMConfig, channels: int):
+        super().__init__()
+        self.horizon, self.code_dim = cfg.horizon, len(cfg.levels)
+        self.cond = nn.Sequential(nn.Linear(cfg.horizon * self.code_dim, cfg.dim), nn.SiLU(), nn.Linear(cfg.dim, cfg.dim))
+        self.step = nn.Parameter(torch.zeros(cfg.horizon, cfg.dim))  # which target frame
+        self.code_proj = nn.Linear(cfg.dim, channels)  # codes broadcast over space
+        w = [cfg.width * m for m in cfg.channel_mult][::-1]
+        self.blocks = nn.ModuleList()
+        self.ups = nn.ModuleList()
+        for i in range(len(w) - 1):
+            self.blocks.append(AdaResBlock(w[i] if i else channels, w[i], cfg.dim))
+            self.ups.append(nn.Conv2d(w[i], w[i + 1], 3, padding=1))
+        self.last = AdaResBlock(w[-1], w[-1], cfg.dim)
+        self.norm = nn.GroupNorm(_groups(w[-1]), w[-1])
+        self.out = nn.Conv2d(w[-1], 3, 3, padding=1)
+        # causal_mask[h, j]: target x_{t+h+1} may use code j
+        self.register_buffer("causal_mask", torch.tril(torch.ones(cfg.horizon, cfg.horizon)), persistent=False)
+
+    def forward(self, feat0, codes):  # feat0 (B, C, g, g) of frame t, codes (B, H, d) -> (B, H, 3, S, S)
+        b, h, d = codes.shape
+        masked = codes[:, None, :, :] * self.causal_mask[:h, :h, None].to(codes.dtype)  # (B, H, H, d)
+        masked = F.pad(masked, (0, 0, 0, self.horizon - h)).reshape(b * h, self.horizon * d)  # (B*H, H_max*d)
+        c = self.cond(masked) + self.step[:h].repeat(b, 1)  # (B*H, D)
+        x = feat0.repeat_interleave(h, dim=0)  # (B*H, C, g, g)
+        x = x + self.code_proj(c)[:, :, None, None]
+        for block, up in zip(self.blocks, self.ups):
+            x = block(x, c)
+            x = up(F.interpolate(x, scale_factor=2, mode="nearest"))
+        x = self.last(x, c)
+        y = self.out(F.silu(self.norm(x)))  # (B*H, 3, S, S)
+        return y.view(b, h, *y.shape[1:])  # (B, H, 3, S, S)
+
+
+# ---------------------------------------------------------------------------------------------------
+# The model
+# ---------------------------------------------------------------------------------------------------
+
+
+class LatentDynamicsModel(nn.Module):
+    def __init__(self, cfg: LDMConfig = LDMConfig()):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = CausalEncoder3d(cfg)
+        self.queries = LatentQueries(cfg, self.encoder.out_channels)
+        self.fsq = FSQ(cfg.levels)
+        self.decoder = CodeDecoder(cfg, self.encoder.out_channels)
+
+    @property
+    def codebook_size(self) -> int:
+        return self.fsq.codebook_size
+
+    def features(self, clip):  # (B, T, 3, S, S) -> (B, C, T, g, g)
+        return self.encoder(clip.transpose(1, 2))  # (B, 3, T, S, S) in
+
+    def quantize(self, feats) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.fsq(self.queries(feats))  # codes (B, H, d), indices (B, H)
+
+    def encode(self, clip: torch.Tensor) -> torch.Tensor:
+        """Clip ``(B, H+1, 3, S, S)`` in [-1, 1] -> latent codes ``(B, H)`` (integer indices)."""
+        return self.quantize(self.features(clip))[1]
+
+    def decode(self, frame: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
+        """Frame ``x_t (B, 3, S, S)`` + code indices ``(B, h)``, ``h <= H`` -> ``x_{t+1..t+h} (B, h, 3, S, S)``."""
+        feat0 = self.features(frame[:, None])[:, :, 0]  # (B, C, g, g); causal, so as inside a clip
+        c = self.fsq.indices_to_codes(codes).to(feat0.dtype)  # (B, h, d)
+        return self._reconstruct(frame, feat0, c)
+
+    def _reconstruct(self, frame, feat0, codes):
+        y = self.decoder(feat0, codes)  # (B, h, 3, S, S)
+        return frame[:, None] + y if self.cfg.residual else y
+
+    def forward(self, clip: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Clip ``(B, H+1, 3, S, S)`` -> (reconstruction of frames 1..H, code indices ``(B, H)``, MSE)."""
+        feats = self.features(clip)  # (B, C, H+1, g, g)
+        codes, idx = self.quantize(feats)
+        recon = self._reconstruct(clip[:, 0], feats[:, :, 0], codes)  # (B, H, 3, S, S)
+        return recon, idx, F.mse_loss(recon, clip[:, 1:])
+
+
+PRESETS = {
+    "tiny": LDMConfig(image_size=32, horizon=5, width=16, channel_mult=(1, 2, 4), dim=64, heads=4, depth=2),
+    "small": LDMConfig(image_size=64, horizon=5, width=32, channel_mult=(1, 2, 4, 4), dim=256, heads=4, depth=2),
+    # the release: 256 px, 7x7x7 causal stem, QFormer depth 2 / dim 512 / 4 heads, FSQ [8,8,8,5,5,5]
+    "paper": LDMConfig(image_size=256, horizon=5, width=64, channel_mult=(1, 2, 2, 4, 4), stem_kernel=(7, 7, 7),
+                       dim=512, heads=4, depth=2, residual=False),
+}

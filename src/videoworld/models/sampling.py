@@ -1,0 +1,84 @@
+"""Sampling from the transformer (VideoWorld Sec. 3.2, inference): batched, with the KV cache.
+
+A step is a *template*: each slot either forces a token or samples one from an allowed token range
+(latent codes only where codes belong, frame codes only inside a frame). Prompts of different lengths
+are left-padded and their padding hidden from attention.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+
+@dataclass(frozen=True)
+class Slot:
+    forced: int | None = None  # this token, or
+    lo: int = 0  # sample from [lo, hi)
+    hi: int = 0
+
+
+def filter_logits(logits: torch.Tensor, top_k: int = 0, top_p: float = 1.0) -> torch.Tensor:
+    """Keep the ``top_k`` largest and the smallest set with probability >= ``top_p``; others -> -inf."""
+    if top_k and top_k < logits.shape[-1]:
+        kth = logits.topk(top_k, dim=-1).values[..., -1:]
+        logits = logits.masked_fill(logits < kth, float("-inf"))
+    if top_p < 1.0:
+        sorted_l, order = logits.sort(dim=-1, descending=True)
+        cum = sorted_l.softmax(-1).cumsum(-1)
+        drop = cum - sorted_l.softmax(-1) > top_p  # keep the first token past the threshold
+        logits = logits.masked_fill(drop.scatter(-1, order, drop), float("-inf"))
+    return logits
+
+
+def sample(logits: torch.Tensor, temperature: float = 1.0, top_k: int = 0, top_p: float = 1.0,
+           generator: torch.Generator | None = None) -> torch.Tensor:
+    """``logits (B, V)`` -> tokens ``(B,)``; temperature 0 is greedy."""
+    if temperature <= 0:
+        return logits.argmax(-1)
+    probs = filter_logits(logits.float() / temperature, top_k, top_p).softmax(-1)
+    return torch.multinomial(probs, 1, generator=generator).squeeze(-1)
+
+
+def left_pad(prompts: list[torch.Tensor], pad: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """1D prompts -> (tokens ``(B, L)``, valid ``(B, L)``), left-padded."""
+    n = max(len(p) for p in prompts)
+    toks = torch.full((len(prompts), n), pad, dtype=torch.long)
+    valid = torch.zeros(len(prompts), n, dtype=torch.bool)
+    for i, p in enumerate(prompts):
+        toks[i, n - len(p) :] = p
+        valid[i, n - len(p) :] = True
+    return toks, valid
+
+
+@torch.no_grad()
+def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int, temperature: float = 1.0,
+             top_k: int = 0, top_p: float = 1.0, use_cache: bool = True,
+             generator: torch.Generator | None = None) -> torch.Tensor:
+    """Continue each prompt by the template; returns the generated tokens ``(B, len(template))``."""
+    dev = model.embed_tokens.weight.device
+    toks, valid = left_pad(prompts, pad)
+    toks, valid = toks.to(dev), valid.to(dev)
+    b = len(prompts)
+    cache = model.new_cache(b, toks.shape[1] + len(template)) if use_cache else None
+    padded = not bool(valid.all())
+    logits = model(toks, cache=cache, key_valid=valid if padded else None)[:, -1]  # (B, V)
+    out = []
+    for i, slot in enumerate(template):
+        if slot.forced is not None:
+            nxt = torch.full((b,), slot.forced, dtype=torch.long, device=dev)
+        else:
+            allowed = torch.full_like(logits, float("-inf"))
+            allowed[:, slot.lo : slot.hi] = 0
+            nxt = sample(logits + allowed, temperature, top_k, top_p, generator)
+        out.append(nxt)
+        if i == len(template) - 1:
+            break
+        valid = torch.cat([valid, torch.ones(b, 1, dtype=torch.bool, device=dev)], 1)
+        if use_cache:
+            logits = model(nxt[:, None], cache=cache, key_valid=valid if padded else None)[:, -1]
+        else:
+            toks = torch.cat([toks, nxt[:, None]], 1)
+            logits = model(toks, key_valid=valid if padded else None)[:, -1]
+    return torch.stack(out, 1)

@@ -1,0 +1,231 @@
+"""The auto-regressive transformer (VideoWorld Sec. 3.1 "Basic Framework" and Sec. 3.2): a Llama.
+
+A decoder-only transformer, randomly initialised, over one vocabulary that is the union of the frame
+tokenizer's codes, the LDM's codes and a few special tokens (``videoworld.data.sequences``). It is the
+Llama architecture (Touvron et al. 2023): pre-norm RMSNorm, rotary position embeddings, SwiGLU MLP,
+optional grouped-query attention (``n_kv_head < n_head``), no biases; attention through PyTorch's
+``scaled_dot_product_attention``; a KV cache for generation. The parameter layout follows Hugging Face
+``LlamaForCausalLM`` one-to-one, so weights convert by renaming (``hf_state_dict`` / tests).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+
+@dataclass(frozen=True)
+class TransformerConfig:
+    vocab_size: int = 1024
+    block_size: int = 256  # longest sequence (positions)
+    n_layer: int = 4
+    n_head: int = 4
+    n_kv_head: int = 0  # 0: same as n_head (no grouped-query attention)
+    dim: int = 128
+    hidden: int = 0  # SwiGLU width; 0: Llama's rule (2/3 * 4 * dim rounded up to a multiple of 64)
+    rope_theta: float = 10000.0
+    norm_eps: float = 1e-5
+    tie_embeddings: bool = False
+
+    @property
+    def kv_heads(self) -> int:
+        return self.n_kv_head or self.n_head
+
+    @property
+    def ffn_hidden(self) -> int:
+        if self.hidden:
+            return self.hidden
+        h = int(2 * 4 * self.dim / 3)
+        return 64 * ((h + 63) // 64)
+
+
+def non_embedding_params(cfg: TransformerConfig) -> int:
+    """Parameters outside the token embedding and the output head (how the 50M / 150M / 300M read)."""
+    hd = cfg.dim // cfg.n_head
+    attn = cfg.dim * cfg.dim * 2 + cfg.dim * cfg.kv_heads * hd * 2
+    return cfg.n_layer * (attn + 3 * cfg.dim * cfg.ffn_hidden + 2 * cfg.dim) + cfg.dim
+
+
+PRESETS = {  # vocab_size and block_size are set from the token data when training
+    "tiny": TransformerConfig(n_layer=4, n_head=4, dim=128),
+    "50m": TransformerConfig(n_layer=10, n_head=10, dim=640),
+    "150m": TransformerConfig(n_layer=12, n_head=16, dim=1024),
+    "300m": TransformerConfig(n_layer=24, n_head=16, dim=1024),
+}
+
+
+# ---------------------------------------------------------------------------------------------------
+# Building blocks
+# ---------------------------------------------------------------------------------------------------
+
+
+class RMSNorm(nn.Module):
+    def __init__(self, dim: int, eps: float):
+        super().__init__()
+        self.eps = eps
+        self.weight = nn.Parameter(torch.ones(dim))
+
+    def forward(self, x):
+        xf = x.float()
+        return (xf * torch.rsqrt(xf.pow(2).mean(-1, keepdim=True) + self.eps)).to(x.dtype) * self.weight
+
+
+def rope_tables(cfg: TransformerConfig, device=None) -> tuple[torch.Tensor, torch.Tensor]:
+    """cos/sin ``(block_size, head_dim)`` in Hugging Face's half-split layout."""
+    hd = cfg.dim // cfg.n_head
+    inv = 1.0 / (cfg.rope_theta ** (torch.arange(0, hd, 2, dtype=torch.float32, device=device) / hd))
+    ang = torch.outer(torch.arange(cfg.block_size, dtype=torch.float32, device=device), inv)  # (T, hd/2)
+    ang = torch.cat([ang, ang], dim=-1)  # (T, hd)
+    return ang.cos(), ang.sin()
+
+
+def apply_rope(x, cos, sin):  # x (B, h, T, hd), cos/sin (T, hd)
+    x1, x2 = x.chunk(2, dim=-1)
+    rotated = torch.cat([-x2, x1], dim=-1)
+    return (x * cos + rotated * sin).to(x.dtype)
+
+
+class KVCache:
+    """Keys and values of every layer for a batch, preallocated to ``max_len`` positions."""
+
+    def __init__(self, cfg: TransformerConfig, batch: int, max_len: int, device, dtype):
+        hd = cfg.dim // cfg.n_head
+        shape = (batch, cfg.kv_heads, max_len, hd)
+        self.k = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
+        self.v = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
+        self.pos = 0  # positions filled
+
+    def update(self, layer: int, k, v):  # k, v (B, kv_h, t, hd) at positions pos..pos+t
+        t = k.shape[2]
+        self.k[layer][:, :, self.pos : self.pos + t] = k
+        self.v[layer][:, :, self.pos : self.pos + t] = v
+        return self.k[layer][:, :, : self.pos + t], self.v[layer][:, :, : self.pos + t]
+
+
+class Attention(nn.Module):
+    def __init__(self, cfg: TransformerConfig, layer: int):
+        super().__init__()
+        self.layer, self.n_head, self.kv_heads = layer, cfg.n_head, cfg.kv_heads
+        self.hd = cfg.dim // cfg.n_head
+        self.q_proj = nn.Linear(cfg.dim, cfg.n_head * self.hd, bias=False)
+        self.k_proj = nn.Linear(cfg.dim, self.kv_heads * self.hd, bias=False)
+        self.v_proj = nn.Linear(cfg.dim, self.kv_heads * self.hd, bias=False)
+        self.o_proj = nn.Linear(cfg.n_head * self.hd, cfg.dim, bias=False)
+
+    def forward(self, x, cos, sin, cache: KVCache | None = None, key_valid: torch.Tensor | None = None):
+        b, t, _ = x.shape
+        q = self.q_proj(x).view(b, t, self.n_head, self.hd).transpose(1, 2)  # (B, h, T, hd)
+        k = self.k_proj(x).view(b, t, self.kv_heads, self.hd).transpose(1, 2)  # (B, kv_h, T, hd)
+        v = self.v_proj(x).view(b, t, self.kv_heads, self.hd).transpose(1, 2)  # (B, kv_h, T, hd)
+        q, k = apply_rope(q, cos, sin), apply_rope(k, cos, sin)
+        past = 0
+        if cache is not None:
+            past = cache.pos
+            k, v = cache.update(self.layer, k, v)  # (B, kv_h, past+T, hd)
+        gqa = self.kv_heads != self.n_head
+        if past == 0 and key_valid is None:
+            y = F.scaled_dot_product_attention(q, k, v, is_causal=True, enable_gqa=gqa)
+        else:  # new queries see the cached positions and the causal part of their own block
+            mask = torch.ones(t, past + t, dtype=torch.bool, device=x.device).tril(past)  # (T, past+T)
+            if key_valid is not None:  # left padding: pad keys are hidden (a pad query sees itself)
+                own = torch.zeros_like(mask)
+                own[:, past:] = torch.eye(t, dtype=torch.bool, device=x.device)
+                mask = mask & (key_valid[:, None, None, : past + t] | own)  # (B, 1, T, past+T)
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, enable_gqa=gqa)
+        return self.o_proj(y.transpose(1, 2).reshape(b, t, -1))  # (B, T, dim)
+
+
+class MLP(nn.Module):
+    def __init__(self, cfg: TransformerConfig):
+        super().__init__()
+        self.gate_proj = nn.Linear(cfg.dim, cfg.ffn_hidden, bias=False)
+        self.up_proj = nn.Linear(cfg.dim, cfg.ffn_hidden, bias=False)
+        self.down_proj = nn.Linear(cfg.ffn_hidden, cfg.dim, bias=False)
+
+    def forward(self, x):
+        return self.down_proj(F.silu(self.gate_proj(x)) * self.up_proj(x))  # SwiGLU
+
+
+class Block(nn.Module):
+    fsdp_unit = True  # FSDP shards each block on its own
+
+    def __init__(self, cfg: TransformerConfig, layer: int):
+        super().__init__()
+        self.input_layernorm = RMSNorm(cfg.dim, cfg.norm_eps)
+        self.self_attn = Attention(cfg, layer)
+        self.post_attention_layernorm = RMSNorm(cfg.dim, cfg.norm_eps)
+        self.mlp = MLP(cfg)
+
+    def forward(self, x, cos, sin, cache=None, key_valid=None):
+        x = x + self.self_attn(self.input_layernorm(x), cos, sin, cache, key_valid)
+        return x + self.mlp(self.post_attention_layernorm(x))
+
+
+# ---------------------------------------------------------------------------------------------------
+# The model
+# ---------------------------------------------------------------------------------------------------
+
+
+class Transformer(nn.Module):
+    def __init__(self, cfg: TransformerConfig = TransformerConfig()):
+        super().__init__()
+        self.cfg = cfg
+        self.embed_tokens = nn.Embedding(cfg.vocab_size, cfg.dim)
+        self.layers = nn.ModuleList(Block(cfg, i) for i in range(cfg.n_layer))
+        self.norm = RMSNorm(cfg.dim, cfg.norm_eps)
+        self.lm_head = nn.Linear(cfg.dim, cfg.vocab_size, bias=False)
+        if cfg.tie_embeddings:
+            self.lm_head.weight = self.embed_tokens.weight
+        cos, sin = rope_tables(cfg)
+        self.register_buffer("rope_cos", cos, persistent=False)
+        self.register_buffer("rope_sin", sin, persistent=False)
+        self.apply(self._init)
+
+    def _init(self, m):
+        if isinstance(m, nn.Linear):
+            nn.init.normal_(m.weight, std=0.02)
+        elif isinstance(m, nn.Embedding):
+            nn.init.normal_(m.weight, std=0.02)
+
+    def forward(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None):
+        """Tokens ``(B, T)`` -> logits ``(B, T, vocab)``; with a cache, ``idx`` continues its positions.
+
+        ``key_valid (B, T_total)`` (bool) marks real tokens when prompts are left-padded: rotary
+        embeddings are relative, so a left-padded row gives the same logits as the unpadded one.
+        """
+        b, t = idx.shape
+        start = cache.pos if cache is not None else 0
+        if start + t > self.cfg.block_size:
+            raise ValueError(f"sequence of {start + t} tokens exceeds block_size {self.cfg.block_size}")
+        cos, sin = self.rope_cos[start : start + t], self.rope_sin[start : start + t]  # (T, hd)
+        x = self.embed_tokens(idx)  # (B, T, dim)
+        for block in self.layers:
+            x = block(x, cos, sin, cache, key_valid)
+        if cache is not None:
+            cache.pos += t
+        return self.lm_head(self.norm(x))  # (B, T, vocab)
+
+    def loss(self, idx: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """Next-token cross-entropy; ``targets (B, T)`` hold -100 where no loss is taken."""
+        logits = self(idx)
+        return F.cross_entropy(logits.flatten(0, 1).float(), targets.flatten(), ignore_index=-100)
+
+    def new_cache(self, batch: int, max_len: int | None = None) -> KVCache:
+        p = self.embed_tokens.weight
+        return KVCache(self.cfg, batch, max_len or self.cfg.block_size, p.device, p.dtype)
+
+    def flops_per_token(self, seq_len: int) -> float:
+        """Training FLOPs per token (6N + attention), as in the PaLM appendix, for MFU."""
+        n = sum(p.numel() for p in self.parameters()) - self.embed_tokens.weight.numel()
+        return 6 * n + 12 * self.cfg.n_layer * self.cfg.dim * seq_len
+
+
+def hf_state_dict(model: Transformer) -> dict:
+    """Our weights under Hugging Face ``LlamaForCausalLM`` names."""
+    out = {}
+    for k, v in model.state_dict().items():
+        out[k if k == "lm_head.weight" else f"model.{k}"] = v
+    return out

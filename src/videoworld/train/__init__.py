@@ -1,0 +1,1 @@
+"""Training: one loop (``trainer.fit``) for every model, tasks, recipes and checkpoints."""

@@ -1,0 +1,101 @@
+"""Named training recipes: for each task, presets of (model config, train config, data config).
+
+``tiny`` runs in minutes on a laptop CPU (tests, ``make demo``); ``small`` is a single-GPU model;
+``paper`` follows the paper's supplementary table (SPEC.md): LDM AdamW lr 5.4e-5, wd 0.01, betas
+(0.5, 0.9), batch 16, warmup 3e4, 1e5 iterations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+from ..models import ldm, tokenizer, transformer
+from .tasks import DataConfig
+from .trainer import TrainConfig
+
+
+@dataclass(frozen=True)
+class Recipe:
+    model: object
+    train: TrainConfig
+    data: DataConfig
+
+
+RECIPES = {
+    "tokenizer": {
+        "tiny": Recipe(tokenizer.PRESETS["tiny"],
+                       TrainConfig(steps=3000, batch_size=32, lr=2e-3, warmup=50, ckpt_every=500, eval_every=500),
+                       DataConfig(image_size=32, synthetic=50_000)),
+        "small": Recipe(tokenizer.PRESETS["small"],
+                        TrainConfig(steps=20_000, batch_size=64, lr=1e-3, warmup=500, ckpt_every=2000, eval_every=1000),
+                        DataConfig(image_size=64, synthetic=200_000)),
+        "paper": Recipe(tokenizer.PRESETS["paper"],
+                        TrainConfig(steps=100_000, batch_size=64, lr=1e-4, warmup=5000, betas=(0.5, 0.9),
+                                    weight_decay=0.01, ckpt_every=5000, eval_every=5000),
+                        DataConfig(image_size=256)),
+    },
+    "ldm": {
+        "tiny": Recipe(ldm.PRESETS["tiny"],
+                       TrainConfig(steps=600, batch_size=16, lr=2e-3, warmup=50, ckpt_every=200, eval_every=200),
+                       DataConfig(image_size=32, horizon=5)),
+        "small": Recipe(ldm.PRESETS["small"],
+                        TrainConfig(steps=20_000, batch_size=32, lr=5e-4, warmup=1000, ckpt_every=2000, eval_every=1000),
+                        DataConfig(image_size=64, horizon=5)),
+        "paper": Recipe(ldm.PRESETS["paper"],
+                        TrainConfig(steps=100_000, batch_size=16, lr=5.4e-5, warmup=30_000, betas=(0.5, 0.9),
+                                    weight_decay=0.01, ckpt_every=5000, eval_every=5000),
+                        DataConfig(image_size=256, horizon=5)),
+    },
+    # transformer: the paper's Go settings (AdamW lr 3e-4, betas (0.9, 0.98), no weight decay, batch 256,
+    # warmup 3e4, 1e6 iterations); vocab_size and block_size come from the token data
+    "transformer": {
+        "tiny": Recipe(transformer.PRESETS["tiny"],
+                       TrainConfig(steps=600, batch_size=32, lr=1e-3, warmup=50, betas=(0.9, 0.98), ckpt_every=200,
+                                   eval_every=200),
+                       DataConfig(context=6)),
+        **{name: Recipe(transformer.PRESETS[name],
+                        TrainConfig(steps=1_000_000, batch_size=256, lr=3e-4, warmup=30_000, betas=(0.9, 0.98),
+                                    ckpt_every=10_000, eval_every=10_000),
+                        DataConfig(context=6, vocab="full")) for name in ("50m", "150m", "300m")},
+    },
+}
+
+
+def get_recipe(task: str, preset: str, data: dict | None = None, **overrides) -> Recipe:
+    """The recipe ``task/preset`` with train-config overrides (``steps=``, ``batch_size=``, ``lr=``...)
+    and data-config overrides in ``data`` (``layout``, ``context``, ``vocab``)."""
+    if task not in RECIPES:
+        raise KeyError(f"unknown task {task!r}; choose from {sorted(RECIPES)}")
+    if preset not in RECIPES[task]:
+        raise KeyError(f"unknown {task} preset {preset!r}; choose from {sorted(RECIPES[task])}")
+    r = RECIPES[task][preset]
+    over = {k: v for k, v in overrides.items() if v is not None}
+    dover = {k: v for k, v in (data or {}).items() if v is not None}
+    return replace(r, train=replace(r.train, **over), data=replace(r.data, **dover))
+
+
+def describe_presets() -> list[str]:
+    """One line per recipe with the model's parameter count."""
+    from .checkpoint import model_kinds
+
+    lines = []
+    for task, presets in RECIPES.items():
+        for name, r in presets.items():
+            if task == "transformer":
+                n, what = transformer.non_embedding_params(r.model), "non-embedding"
+            else:
+                n, what = sum(p.numel() for p in model_kinds()[task][1](r.model).parameters()), f"{r.data.image_size} px"
+            lines.append(f"{task:12s} {name:6s} {n / 1e6:8.2f}M params ({what})  "
+                         f"{r.train.steps} steps x batch {r.train.batch_size}")
+    return lines
+
+
+def run(task: str, recipe: Recipe, data: str, out: str, val_data: str | None = None, resume: bool = False,
+        device: str | None = None, progress: bool = True, preset: str = "custom", callback=None) -> dict:
+    """Train one task under a recipe: the plain function behind ``videoworld train TASK``."""
+    from .tasks import TASKS
+    from .trainer import fit
+
+    t = TASKS[task](recipe.model, data=str(data), val_data=None if val_data is None else str(val_data), dcfg=recipe.data)
+    meta = {"preset": preset, "data": str(data), "val_data": val_data, "data_config": asdict(recipe.data)}
+    return fit(t, recipe.train, out, resume=resume, device=device, meta=meta, progress=progress, callback=callback)

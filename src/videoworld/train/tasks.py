@@ -1,0 +1,249 @@
+"""What the one trainer trains: each task names its model, data, loss and evaluation.
+
+A task has ``kind``, ``model_config``, ``build_model()``, ``datasets() -> (train, val)``,
+``loss(model, batch, device) -> (loss, logs)``, ``validate(model, val, batches, batch_size, device)``
+(periodic, cheap) and ``finish(model, val, out, device)`` (once, at the end: full metrics, figures).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import ConcatDataset, Dataset
+
+from ..data.clips import GoClipDataset, frames_to_tensor
+from ..data.store import GameStore
+from ..go.render import render_boards
+from ..io import write_json_atomic
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    image_size: int = 32
+    horizon: int = 5
+    val_fraction: float = 0.1  # held-out games when no separate validation set is given
+    synthetic: int = 0  # tokenizer: extra random-board frames (a tokenizer must read any board)
+    layout: str = "videoworld"  # transformer: videoworld | video | state | codes-only
+    context: int = 6  # transformer: steps per window (Go: 6)
+    vocab: str = "compact"  # transformer: compact (codes seen in training) | full (both codebooks)
+
+
+def split_games(store: GameStore, val_fraction: float) -> tuple[range, range]:
+    """Hold out the last games (at least one) as the validation split."""
+    n = len(store)
+    if n < 2:
+        raise ValueError(f"{store.folder}: need at least 2 games to hold some out, found {n}")
+    k = max(1, int(round(n * val_fraction)))
+    return range(0, n - k), range(n - k, n)
+
+
+class RandomBoards(Dataset):
+    """Frames of random boards: item ``i`` is seeded by ``i`` (stone density uniform in [0, max_density])."""
+
+    def __init__(self, n: int, size: int, board: int = 9, seed: int = 12345, max_density: float = 0.8):
+        self.n, self.size, self.board, self.seed, self.max_density = n, size, board, seed, max_density
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i: int) -> dict:
+        rng = np.random.default_rng((self.seed, i))
+        density = rng.uniform(0, self.max_density)
+        stones = rng.random((self.board, self.board)) < density
+        colour = rng.integers(1, 3, (self.board, self.board))
+        b = np.where(stones, colour, 0).astype(np.int8)[None]  # (1, N, N)
+        return {"boards": torch.from_numpy(b.astype(np.int64)), "frames": frames_to_tensor(render_boards(b, self.size))}
+
+
+def _clip_sets(data, val_data, dcfg: DataConfig, horizon: int):
+    store = GameStore(data)
+    if val_data is not None:
+        train = GoClipDataset(store, horizon=horizon, size=dcfg.image_size)
+        val = GoClipDataset(GameStore(val_data), horizon=horizon, size=dcfg.image_size)
+    else:
+        tr, va = split_games(store, dcfg.val_fraction)
+        train = GoClipDataset(store, horizon=horizon, size=dcfg.image_size, games=tr)
+        val = GoClipDataset(store, horizon=horizon, size=dcfg.image_size, games=va)
+    return train, val
+
+
+class _FramesOnly(Dataset):
+    """Clip items reduced to what the frame models read (frames, boards), so they batch with RandomBoards."""
+
+    def __init__(self, ds):
+        self.ds = ds
+
+    def __len__(self):
+        return len(self.ds)
+
+    def __getitem__(self, i):
+        it = self.ds[i]
+        return {"boards": it["boards"], "frames": it["frames"]}
+
+
+@dataclass
+class Task:
+    """Fields every task shares; ``build_model`` makes the model kind's module from ``model_config``."""
+
+    model_config: object
+    data: str
+    val_data: str | None = None
+    dcfg: DataConfig = field(default_factory=DataConfig)
+    kind: str = ""
+
+    def build_model(self):
+        from .checkpoint import model_kinds
+
+        return model_kinds()[self.kind][1](self.model_config)
+
+
+@dataclass
+class TokenizerTask(Task):
+    kind: str = "tokenizer"
+
+    def datasets(self):
+        train, val = _clip_sets(self.data, self.val_data, self.dcfg, horizon=0)
+        train = _FramesOnly(train)
+        if self.dcfg.synthetic:
+            train = ConcatDataset([train, RandomBoards(self.dcfg.synthetic, self.dcfg.image_size)])
+        return train, val
+
+    def loss(self, model, batch, device):
+        x = batch["frames"][:, 0].to(device, non_blocking=True)  # (B, 3, S, S)
+        _, _, loss = model(x)
+        return loss, {}
+
+    def validate(self, model, val, batches, batch_size, device):
+        from ..eval.frames import evaluate_tokenizer
+
+        r = evaluate_tokenizer(model, val, batch_size, device, limit=batches * batch_size)
+        return {"val_loss": r["mse"], "board_recovery": r["board_recovery"], "code_usage": r["code_usage"]}
+
+    def finish(self, model, val, out: Path, device):
+        from ..eval.frames import evaluate_tokenizer
+
+        r = evaluate_tokenizer(model, val, 64, device)
+        write_json_atomic(Path(out) / "eval_tokenizer.json", r)
+        return {k: r[k] for k in ("board_recovery", "code_usage", "mse")}
+
+
+@dataclass
+class LDMTask(Task):
+    kind: str = "ldm"
+
+    def datasets(self):
+        train, val = _clip_sets(self.data, self.val_data, self.dcfg, horizon=self.model_config.horizon)
+        return _FramesOnly(train), val
+
+    def loss(self, model, batch, device):
+        _, _, loss = model(batch["frames"].to(device, non_blocking=True))  # clip (B, H+1, 3, S, S)
+        return loss, {}
+
+    def validate(self, model, val, batches, batch_size, device):
+        from ..eval.frames import evaluate_ldm
+
+        r = evaluate_ldm(model, val, batch_size, device, limit=batches * batch_size)
+        return {"val_loss": r["mse"], "board_recovery": r["board_recovery"], "code_usage": r["code_usage"],
+                "perplexity": r["perplexity"]}
+
+    def finish(self, model, val, out: Path, device):
+        from ..eval.frames import evaluate_ldm
+        from ..eval.figures import ldm_reconstruction_figure
+
+        r = evaluate_ldm(model, val, 16, device)
+        write_json_atomic(Path(out) / "code_usage.json", r)
+        ldm_reconstruction_figure(model, val, Path(out) / "ldm_samples.png", device)
+        return {k: r[k] for k in ("board_recovery", "code_usage", "perplexity", "mse")}
+
+
+def _sequence_losses(model, batch, device):
+    import torch.nn.functional as F
+
+    toks, tgt, kind = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "kind"))
+    logits = model(toks)  # (B, T, V)
+    ce = F.cross_entropy(logits.flatten(0, 1).float(), tgt.flatten(), ignore_index=-100, reduction="none")
+    on = tgt.flatten() != -100
+    loss = ce.sum() / on.sum().clamp(min=1)
+    logs = {}
+    for name, k in (("code_loss", 1), ("frame_loss", 2)):
+        sel = on & (kind.flatten() == k)
+        if sel.any():
+            logs[name] = float(ce[sel].mean())
+    return loss, logs, int(on.sum())
+
+
+@dataclass
+class TransformerTask(Task):
+    """The Llama over token sequences; ``data`` is a token folder (``videoworld tokenize``)."""
+
+    kind: str = "transformer"
+
+    def __post_init__(self):
+        from dataclasses import replace
+
+        from ..data.sequences import SequenceDataset, Vocab, state_vocab
+        from ..data.tokens import TokenStore
+
+        store = TokenStore(self.data)
+        if self.val_data is not None:
+            self._train_games, self._val = range(len(store)), TokenStore(self.val_data)
+            val_games = None
+        else:
+            self._train_games, val_games = split_games(store, self.dcfg.val_fraction)
+            self._val = store
+        self._store = store
+        lay = self.dcfg.layout
+        if lay == "state":
+            self.vocab = state_vocab(store.parts[0]["boards"].shape[1])
+        elif self.dcfg.vocab == "full":
+            self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"])
+        elif self.dcfg.vocab == "compact":
+            games = [store.game(g) for g in self._train_games]
+            self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"],
+                                     np.concatenate([g["frame_tokens"].ravel() for g in games]),
+                                     np.concatenate([g["codes"].ravel() for g in games]))
+        else:
+            raise ValueError(f"unknown vocab {self.dcfg.vocab!r} (compact or full)")
+        self._train = SequenceDataset(store, lay, self.vocab, self.dcfg.context, self._train_games)
+        self._val_ds = SequenceDataset(self._val, lay, self.vocab, self.dcfg.context, val_games)
+        self.model_config = replace(self.model_config, vocab_size=self.vocab.size, block_size=self._train.max_len)
+
+    def datasets(self):
+        return self._train, self._val_ds
+
+    def collate(self, items):
+        from ..data.sequences import collate_sequences
+
+        return collate_sequences(items, self.vocab.special("<pad>"))
+
+    def checkpoint_extra(self) -> dict:
+        return {"vocab": self.vocab.to_dict(), "layout": self.dcfg.layout, "context": self.dcfg.context,
+                "tokens": self._store.meta}
+
+    def loss(self, model, batch, device):
+        loss, logs, _ = _sequence_losses(model, batch, device)
+        return loss, logs
+
+    def validate(self, model, val, batches, batch_size, device):
+        from ..eval.frames import spaced_subset
+
+        sub = spaced_subset(val, batches * batch_size)
+        tot, n, parts = 0.0, 0, {}
+        for i in range(0, len(sub), batch_size):
+            batch = self.collate([sub[j] for j in range(i, min(i + batch_size, len(sub)))])
+            loss, logs, k = _sequence_losses(model, batch, device)
+            tot, n = tot + float(loss) * k, n + k
+            for key, v in logs.items():
+                parts.setdefault(key, []).append(v)
+        return {"val_loss": tot / max(n, 1), **{f"val_{k}": float(np.mean(v)) for k, v in parts.items()}}
+
+    def finish(self, model, val, out: Path, device):
+        r = self.validate(model, val, 10**9, 64, device)
+        write_json_atomic(Path(out) / "eval_transformer.json", r)
+        return r
+
+
+TASKS = {"tokenizer": TokenizerTask, "ldm": LDMTask, "transformer": TransformerTask}

@@ -1,0 +1,380 @@
+"""The one training loop: every model in the project (tokenizer, LDM, transformer, IDM) trains here.
+
+AdamW, linear warmup then cosine (or linear / constant) decay, gradient clipping, bf16 autocast on
+CUDA, optional ``torch.compile``, DDP (or FSDP2 for big models) when launched by ``torchrun`` with the
+same command line. The data order is a pure function of (seed, step), so a run resumed from a
+checkpoint sees exactly the batches it would have seen: on CPU the resumed loss curve equals the
+uninterrupted one. Logs: ``train.csv``, ``eval.csv``, TensorBoard (when installed), a progress bar
+and ``loss.png``.
+
+A *task* (``videoworld.train.tasks``) supplies the model, the datasets, the loss and the evaluation.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+import torch.distributed as dist
+from torch.utils.data import DataLoader, Sampler
+from tqdm.auto import tqdm
+
+from ..io import write_json_atomic, write_text_atomic
+from .checkpoint import latest_checkpoint, load_train_state, save_checkpoint
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    steps: int = 1000
+    batch_size: int = 32  # global batch (split across DDP ranks)
+    lr: float = 1e-3
+    min_lr_ratio: float = 0.1
+    warmup: int = 50
+    decay: str = "cosine"  # cosine | linear | constant
+    weight_decay: float = 0.0
+    betas: tuple = (0.9, 0.99)
+    grad_clip: float = 1.0
+    seed: int = 0
+    ckpt_every: int = 500
+    keep_checkpoints: int = 3
+    eval_every: int = 250
+    eval_batches: int = 8
+    log_every: int = 10
+    workers: int = -1  # DataLoader workers; -1: 0 on CPU, 4 per GPU
+    compile: bool = False
+    fsdp: bool = False
+
+
+def lr_at(cfg: TrainConfig, step: int) -> float:
+    """Learning rate for optimizer step ``step`` (0-based): a pure function, so resuming needs no state."""
+    if cfg.warmup > 0 and step < cfg.warmup:
+        return cfg.lr * (step + 1) / cfg.warmup
+    if cfg.decay == "constant":
+        return cfg.lr
+    frac = min(1.0, (step - cfg.warmup) / max(1, cfg.steps - cfg.warmup))
+    shape = 0.5 * (1 + math.cos(math.pi * frac)) if cfg.decay == "cosine" else 1 - frac
+    return cfg.lr * (cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * shape)
+
+
+class StepSampler(Sampler):
+    """Batches of dataset indices for steps ``start..steps-1``: epoch ``e`` is a permutation seeded by
+    ``(seed, e)`` and step ``s`` takes global positions ``s*B .. (s+1)*B`` of the concatenated epochs;
+    DDP rank ``r`` keeps every ``world``-th index of its global batch."""
+
+    def __init__(self, n: int, batch_size: int, seed: int, start: int, steps: int, rank: int = 0, world: int = 1):
+        if n <= 0:
+            raise ValueError("the training set is empty")
+        self.n, self.bs, self.seed, self.start, self.steps = n, batch_size, seed, start, steps
+        self.rank, self.world = rank, world
+        self._perm_epoch, self._perm = -1, None
+
+    def _epoch_perm(self, e: int) -> torch.Tensor:
+        if e != self._perm_epoch:
+            g = torch.Generator().manual_seed(self.seed * 1_000_003 + e)
+            self._perm, self._perm_epoch = torch.randperm(self.n, generator=g), e
+        return self._perm
+
+    def batch(self, step: int) -> list[int]:
+        out = []
+        for pos in range(step * self.bs, (step + 1) * self.bs):
+            out.append(int(self._epoch_perm(pos // self.n)[pos % self.n]))
+        return out[self.rank :: self.world]
+
+    def __iter__(self):
+        for s in range(self.start, self.steps):
+            yield self.batch(s)
+
+    def __len__(self) -> int:
+        return max(0, self.steps - self.start)
+
+
+# ---------------------------------------------------------------------------------------------------
+
+
+class CSVLog:
+    """Append rows to a CSV; on resume, rows past the resumed step are dropped first."""
+
+    def __init__(self, path: Path, resume_step: int | None):
+        self.path, self.fields, self.rows = path, None, []
+        if resume_step is not None and path.exists():
+            with open(path, newline="") as f:
+                r = csv.DictReader(f)
+                self.fields = r.fieldnames
+                self.rows = [row for row in r if int(row["step"]) <= resume_step]
+            self._rewrite()
+        elif path.exists():
+            path.unlink()
+
+    def _rewrite(self):
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=self.fields or ["step"])
+        w.writeheader()
+        w.writerows(self.rows)
+        write_text_atomic(self.path, buf.getvalue())
+
+    def write(self, row: dict):
+        if self.fields is None:
+            self.fields = list(row)
+            with open(self.path, "w", newline="") as f:
+                csv.DictWriter(f, fieldnames=self.fields).writeheader()
+        row = {k: row.get(k, "") for k in self.fields}
+        self.rows.append(row)
+        with open(self.path, "a", newline="") as f:
+            csv.DictWriter(f, fieldnames=self.fields).writerow(row)
+
+
+def _tensorboard(out: Path, start: int):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    return SummaryWriter(str(out / "tb"), purge_step=start)
+
+
+def read_csv(path: str | Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def plot_losses(out: Path) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not (out / "train.csv").exists():
+        return None
+    tr = read_csv(out / "train.csv")
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot([int(r["step"]) for r in tr], [float(r["loss"]) for r in tr], label="train", lw=1)
+    if (out / "eval.csv").exists():
+        ev = [r for r in read_csv(out / "eval.csv") if r.get("val_loss")]
+        ax.plot([int(r["step"]) for r in ev], [float(r["val_loss"]) for r in ev], "o-", label="validation")
+    ax.set_xlabel("step")
+    ax.set_ylabel("loss")
+    ax.set_yscale("log")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / "loss.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Dist:
+    rank: int = 0
+    world: int = 1
+    local_rank: int = 0
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+
+def init_distributed(device: str | None) -> tuple[Dist, torch.device]:
+    """Under ``torchrun`` (``WORLD_SIZE`` > 1) join the process group; pick the device."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    d = Dist()
+    if world > 1:
+        d = Dist(int(os.environ["RANK"]), world, int(os.environ.get("LOCAL_RANK", "0")))
+        backend = "nccl" if torch.cuda.is_available() and device != "cpu" else "gloo"
+        if not dist.is_initialized():
+            dist.init_process_group(backend)
+    if device is None:
+        device = f"cuda:{d.local_rank}" if torch.cuda.is_available() else "cpu"
+    dev = torch.device(device)
+    if dev.type == "cuda":
+        torch.cuda.set_device(dev)
+        torch.backends.cuda.matmul.allow_tf32 = True
+        torch.backends.cudnn.allow_tf32 = True
+    return d, dev
+
+
+def _wrap(model: torch.nn.Module, cfg: TrainConfig, d: Dist, dev: torch.device) -> torch.nn.Module:
+    if d.world > 1 and cfg.fsdp:
+        from torch.distributed.fsdp import fully_shard
+
+        for m in model.modules():
+            if getattr(m, "fsdp_unit", False):
+                fully_shard(m)
+        fully_shard(model)
+        return model
+    if d.world > 1:
+        from torch.nn.parallel import DistributedDataParallel as DDP
+
+        return DDP(model, device_ids=[dev.index] if dev.type == "cuda" else None)
+    return model
+
+
+def _state_dicts(model, opt):
+    from torch.distributed.checkpoint.state_dict import StateDictOptions, get_state_dict
+
+    return get_state_dict(model, opt, options=StateDictOptions(full_state_dict=True, cpu_offload=True))
+
+
+def _load_state_dicts(model, opt, msd, osd):
+    from torch.distributed.checkpoint.state_dict import StateDictOptions, set_state_dict
+
+    set_state_dict(model, opt, model_state_dict=msd, optim_state_dict=osd,
+                   options=StateDictOptions(full_state_dict=True, broadcast_from_rank0=False))
+
+
+class StopTraining(Exception):
+    """Raised by a callback to stop a run (tests use it to simulate a crash)."""
+
+
+def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: str | None = None,
+        meta: dict | None = None, callback=None, progress: bool = True) -> dict:
+    """Train ``task`` under ``cfg`` into the run folder ``out``; returns the summary dict.
+
+    ``callback(step, loss)`` runs after every optimizer step (rank 0) and may raise ``StopTraining``.
+    """
+    out = Path(out)
+    d, dev = init_distributed(device)
+    run_meta = {"task": task.kind, "train": asdict(cfg), "model": asdict(task.model_config), **(meta or {})}
+    last = latest_checkpoint(out)
+    if last is not None and not resume:
+        raise FileExistsError(f"{out} already holds a run (latest {last.name}); pass --resume to continue it "
+                              "or choose another --out")
+    if d.main:
+        out.mkdir(parents=True, exist_ok=True)
+        if last is None:
+            write_json_atomic(out / "config.json", run_meta)
+
+    torch.manual_seed(cfg.seed)
+    model = task.build_model().to(dev)
+    train_ds, val_ds = task.datasets()
+    raw = model
+    nparams = sum(p.numel() for p in raw.parameters())
+    decay, no_decay = [], []
+    for p in raw.parameters():
+        (decay if p.ndim >= 2 else no_decay).append(p)
+    model = _wrap(model, cfg, d, dev)
+    opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
+                             {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=tuple(cfg.betas),
+                            fused=dev.type == "cuda" or None)
+
+    start = 0
+    if last is not None:
+        st = load_train_state(last)
+        from safetensors.torch import load_file
+
+        _load_state_dicts(model, opt, load_file(str(last / "model.safetensors")), st["optimizer"])
+        torch.set_rng_state(st["rng_cpu"])
+        if dev.type == "cuda" and "rng_cuda" in st:
+            torch.cuda.set_rng_state(st["rng_cuda"], dev)
+        start = int(st["step"])
+        if d.main:
+            print(f"[train] resumed from {last} at step {start}")
+    fwd = torch.compile(model) if cfg.compile else model
+
+    workers = cfg.workers if cfg.workers >= 0 else (0 if dev.type == "cpu" else 4)
+    if cfg.batch_size % d.world:
+        raise ValueError(f"batch size {cfg.batch_size} does not split over {d.world} ranks")
+    sampler = StepSampler(len(train_ds), cfg.batch_size, cfg.seed, start, cfg.steps, d.rank, d.world)
+    loader = DataLoader(train_ds, batch_sampler=sampler, num_workers=workers,
+                        collate_fn=getattr(task, "collate", None), pin_memory=dev.type == "cuda", persistent_workers=False)
+    amp = torch.autocast("cuda", dtype=torch.bfloat16) if dev.type == "cuda" else contextlib.nullcontext()
+
+    tlog = CSVLog(out / "train.csv", start if last is not None else None) if d.main else None
+    elog = CSVLog(out / "eval.csv", start if last is not None else None) if d.main else None
+    tb = _tensorboard(out, start) if d.main else None
+    if d.main:
+        print(f"[train] {task.kind}: {nparams / 1e6:.2f}M parameters, {len(train_ds)} training items, "
+              f"{len(val_ds) if val_ds is not None else 0} validation; steps {start}->{cfg.steps}, "
+              f"batch {cfg.batch_size}, device {dev}, world {d.world}")
+
+    def evaluate(step: int) -> dict:
+        res = {}
+        if val_ds is None or len(val_ds) == 0:
+            return res
+        raw.eval()
+        with torch.no_grad(), amp:
+            res = task.validate(raw, val_ds, cfg.eval_batches, cfg.batch_size, dev)
+        raw.train()
+        if d.main:
+            elog.write({"step": step, **res})
+            if tb is not None:
+                for k, v in res.items():
+                    tb.add_scalar(f"val/{k}", v, step)
+        return res
+
+    def checkpoint(step: int):
+        msd, osd = _state_dicts(model, opt)
+        if not d.main:
+            return
+        state = {"step": step, "optimizer": osd, "rng_cpu": torch.get_rng_state()}
+        if dev.type == "cuda":
+            state["rng_cuda"] = torch.cuda.get_rng_state(dev)
+        save_checkpoint(out, step, task.kind, task.model_config, msd, state, run_meta, cfg.keep_checkpoints,
+                        extra=getattr(task, "checkpoint_extra", dict)())
+
+    bar = tqdm(total=cfg.steps, initial=start, desc=f"train {task.kind}", disable=not (d.main and progress),
+               dynamic_ncols=True, mininterval=1.0)
+    model.train()
+    t_last, n_last, ema = time.time(), 0, None
+    step = start
+    for batch in loader:
+        for g in opt.param_groups:
+            g["lr"] = lr_at(cfg, step)
+        with amp:
+            loss, logs = task.loss(fwd, batch, dev)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip if cfg.grad_clip > 0 else float("inf"))
+        opt.step()
+        step += 1
+        lv = loss.item()
+        ema = lv if ema is None else 0.9 * ema + 0.1 * lv
+        n_last += cfg.batch_size
+        if d.main:
+            bar.update(1)
+            bar.set_postfix(loss=f"{ema:.4g}", lr=f"{opt.param_groups[0]['lr']:.2e}", refresh=False)
+            if step % cfg.log_every == 0 or step == cfg.steps:
+                now = time.time()
+                row = {"step": step, "loss": lv, "lr": opt.param_groups[0]["lr"], "grad_norm": float(gnorm),
+                       "samples_per_s": n_last / max(now - t_last, 1e-9), **logs}
+                t_last, n_last = now, 0
+                tlog.write(row)
+                if tb is not None:
+                    for k, v in row.items():
+                        if k != "step":
+                            tb.add_scalar(f"train/{k}", v, step)
+        if cfg.eval_every and step % cfg.eval_every == 0 and step != cfg.steps:
+            evaluate(step)
+        if step % cfg.ckpt_every == 0 or step == cfg.steps:
+            checkpoint(step)
+        if callback is not None and d.main:
+            callback(step, lv)
+    bar.close()
+    if step == start and last is not None:  # resumed a finished run: nothing to do
+        if d.main:
+            print(f"[train] {out} is already complete at step {start}")
+        prev = out / "summary.json"
+        return json.loads(prev.read_text()) if prev.exists() else {"task": task.kind, "steps": step}
+    summary = {"task": task.kind, "steps": step, "parameters": nparams, **evaluate(step)}
+    if d.main:
+        summary.update(task.finish(raw, val_ds, out, dev))
+        write_json_atomic(out / "summary.json", summary)
+        plot_losses(out)
+        if tb is not None:
+            tb.close()
+        shown = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items()
+                          if not isinstance(v, (dict, list)))
+        print(f"[train] done: {shown}; run folder {out}")
+    if d.world > 1:
+        dist.barrier()
+    return summary

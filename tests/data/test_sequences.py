@@ -1,0 +1,91 @@
+import numpy as np
+import pytest
+import torch
+
+from videoworld.data.sequences import LAYOUTS, SequenceDataset, Vocab, collate_sequences, encode_window, state_vocab
+from videoworld.data.tokens import TokenStore, tokenize
+from videoworld.models.ldm import LatentDynamicsModel, LDMConfig
+from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
+
+
+def test_compact_vocab_round_trip_and_unknowns():
+    v = Vocab.build(64_000, 1000, frames=np.array([5, 9, 9, 63_999]), codes=np.array([3, 1, 3]))
+    assert v.frame_size == 3 and v.code_size == 2
+    lo_f, hi_f = v.frame_range
+    lo_c, hi_c = v.code_range
+    assert hi_f == lo_c and hi_c == v.special("<pad>") and v.size == hi_c + 5
+    t = v.frames_to_tokens(np.array([9, 5, 63_999, 7]))
+    assert t.tolist() == [1, 0, 2, 3]  # 7 was never seen: the unknown frame token
+    assert v.tokens_to_frames(t[:3]).tolist() == [9, 5, 63_999]
+    c = v.codes_to_tokens(np.array([1, 3, 2]))
+    assert c.tolist() == [lo_c, lo_c + 1, lo_c + 2]
+    assert v.tokens_to_codes(c[:2]).tolist() == [1, 3]
+    with pytest.raises(ValueError):
+        v.tokens_to_codes(c[2:])
+    assert Vocab.from_dict(v.to_dict()) == v
+    full = Vocab.build(64_000, 64_000)
+    assert full.size == 64_001 + 64_001 + 5 and full.tokens_to_codes(full.codes_to_tokens([123])).tolist() == [123]
+
+
+def test_windows_of_each_layout():
+    v = Vocab.build(10, 10)
+    frames, codes = np.arange(3 * 4).reshape(3, 4) % 10, np.arange(2 * 5).reshape(2, 5) % 10
+    toks, kind = encode_window(v, "videoworld", frames, codes)
+    assert len(toks) == 3 * (4 + 2) + 2 * (5 + 2)
+    im, act = v.special("<im>"), v.special("<act>")
+    assert toks[0] == im and toks[6] == act and toks[13] == im
+    assert (kind[:6] == 0).all() and (kind[6:13] == 1).all() and (kind[13:19] == 2).all()
+    toks, kind = encode_window(v, "video", frames, codes)
+    assert len(toks) == 18 and act not in toks.tolist()
+    sv = state_vocab(81)
+    assert sv.frame_size == 3 and sv.code_size == 82
+
+
+@pytest.fixture
+def token_dir(tiny_store, tmp_path):
+    torch.manual_seed(0)
+    tok = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2)))
+    ldm = LatentDynamicsModel(LDMConfig(image_size=16, horizon=3, width=8, channel_mult=(1, 2), dim=32, heads=2, depth=1))
+    out = tmp_path / "tokens"
+    res = tokenize(tok, ldm, tiny_store, out, batch_size=16, progress=False)
+    assert res["games"] == 7 and res["tokenized_now"] == 7
+    return out, tok, ldm, tiny_store
+
+
+def test_tokenize_writes_what_the_models_compute_and_resumes(token_dir):
+    from videoworld.data.clips import GoClipDataset
+
+    out, tok, ldm, store = token_dir
+    ts = TokenStore(out)
+    clips = GoClipDataset(store, horizon=3, size=16)
+    g = ts.game(2)
+    n = ts.num_moves(2)
+    assert g["frame_tokens"].shape == (n + 1, 16) and g["codes"].shape == (n, 3) and g["boards"].shape == (n + 1, 81)
+    first = next(i for i in range(len(clips)) if clips.index[i][0] == 2)
+    item = clips[first + 4]  # game 2, move 4
+    with torch.no_grad():
+        assert g["frame_tokens"][4].tolist() == tok.encode(item["frames"][:1])[1][0].tolist()
+        assert g["codes"][4].tolist() == ldm.encode(item["frames"][None])[0].tolist()
+    assert (g["boards"][4] == item["boards"][0].numpy().ravel()).all()
+    again = tokenize(tok, ldm, store, out, progress=False)
+    assert again["tokenized_now"] == 0  # every part was finished: nothing redone
+    with pytest.raises(ValueError, match="other settings"):
+        tokenize(tok, None, store, out, progress=False)
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_sequence_dataset_targets(token_dir, layout):
+    out = token_dir[0]
+    ts = TokenStore(out)
+    v = state_vocab(81) if layout == "state" else Vocab.build(64_000, 64_000)
+    ds = SequenceDataset(ts, layout, v, context=2)
+    assert len(ds) == sum(ts.num_moves(g) for g in range(len(ts)))
+    item = ds[3]
+    assert len(item["tokens"]) <= ds.max_len - 1 and item["tokens"].shape == item["targets"].shape
+    on = item["targets"] != -100
+    kinds = set(item["kind"][on].tolist())
+    assert kinds == ({1} if layout == "codes-only" else {2} if layout == "video" else {1, 2})
+    full = torch.cat([item["tokens"], item["targets"][-1:]])
+    assert torch.equal(item["targets"][on], full[1:][on])
+    batch = collate_sequences([ds[0], ds[len(ds) - 1]], v.special("<pad>"))
+    assert batch["tokens"].shape == batch["targets"].shape

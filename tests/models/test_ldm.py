@@ -1,0 +1,98 @@
+import pytest
+import torch
+
+from videoworld.models.ldm import LatentDynamicsModel, LDMConfig
+
+CFG = LDMConfig(image_size=16, horizon=4, width=8, channel_mult=(1, 2), dim=32, heads=2, depth=1)
+
+
+def _clip(b=2, cfg=CFG, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return torch.rand(b, cfg.horizon + 1, 3, cfg.image_size, cfg.image_size, generator=g) * 2 - 1
+
+
+def test_shapes():
+    torch.manual_seed(0)
+    m = LatentDynamicsModel(CFG)
+    x = _clip()
+    recon, idx, loss = m(x)
+    assert recon.shape == (2, CFG.horizon, 3, 16, 16)
+    assert idx.shape == (2, CFG.horizon) and idx.dtype == torch.int64
+    assert 0 <= idx.min() and idx.max() < m.codebook_size == 64_000
+    assert loss.ndim == 0 and loss.requires_grad
+
+
+@pytest.mark.parametrize("residual", [True, False])
+def test_code_h_sees_only_frames_up_to_h_plus_1(residual):
+    torch.manual_seed(1)
+    m = LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "residual": residual}))
+    x = _clip(seed=1)
+    feats = m.features(x)
+    z = m.queries(feats)  # continuous codes: a stricter check than the rounded indices
+    for h in range(CFG.horizon):
+        x2 = x.clone()
+        x2[:, h + 2 :] = torch.rand_like(x2[:, h + 2 :])  # change every frame after t+h+1
+        z2 = m.queries(m.features(x2))
+        assert torch.allclose(z2[:, : h + 1], z[:, : h + 1], atol=1e-6), h
+        if h + 2 <= CFG.horizon:
+            assert not torch.allclose(z2[:, h + 1 :], z[:, h + 1 :]), "later codes should see the change"
+
+
+def test_encoder_features_are_causal_in_time():
+    torch.manual_seed(2)
+    m = LatentDynamicsModel(CFG)
+    x = _clip(seed=2)
+    f = m.features(x)
+    x2 = x.clone()
+    x2[:, 3:] = 0
+    f2 = m.features(x2)
+    assert torch.allclose(f[:, :, :3], f2[:, :, :3], atol=1e-6)
+    assert not torch.allclose(f[:, :, 3:], f2[:, :, 3:])
+
+
+def test_decoder_target_h_uses_codes_up_to_h_only():
+    torch.manual_seed(3)
+    m = LatentDynamicsModel(CFG)
+    x = _clip(seed=3)
+    codes = m.encode(x)
+    out = m.decode(x[:, 0], codes)
+    codes2 = codes.clone()
+    codes2[:, 2:] = (codes2[:, 2:] + 977) % m.codebook_size
+    out2 = m.decode(x[:, 0], codes2)
+    assert torch.allclose(out[:, :2], out2[:, :2], atol=1e-6)
+    assert not torch.allclose(out[:, 2:], out2[:, 2:])
+
+
+def test_decode_of_encoded_codes_matches_forward_and_fsq_round_trip():
+    torch.manual_seed(4)
+    m = LatentDynamicsModel(CFG)
+    x = _clip(seed=4)
+    recon, idx, _ = m(x)
+    assert torch.allclose(m.decode(x[:, 0], idx), recon, atol=1e-5)
+    codes, idx2 = m.quantize(m.features(x))
+    assert torch.equal(m.fsq.codes_to_indices(m.fsq.indices_to_codes(idx2)), idx2)
+    assert torch.allclose(m.fsq.indices_to_codes(idx2), codes, atol=1e-6)
+    # a shorter code prefix decodes the first frames identically
+    assert torch.allclose(m.decode(x[:, 0], idx[:, :2]), recon[:, :2], atol=1e-5)
+
+
+def test_overfits_a_handful_of_board_clips():
+    from videoworld.data.clips import frames_to_tensor
+    from videoworld.go.render import render_boards
+
+    torch.manual_seed(0)
+    boards = torch.zeros(4, CFG.horizon + 1, 9, 9, dtype=torch.int64)
+    for b in range(4):  # a stone appears at each step
+        for h in range(1, CFG.horizon + 1):
+            boards[b, h:, (b * 2 + h) % 9, (b + 3 * h) % 9] = 1 + (h % 2)
+    x = frames_to_tensor(render_boards(boards.view(-1, 9, 9).numpy(), 16)).view(4, CFG.horizon + 1, 3, 16, 16)
+    m = LatentDynamicsModel(CFG)
+    opt = torch.optim.AdamW(m.parameters(), lr=3e-3)
+    losses = []
+    for _ in range(80):
+        _, _, loss = m(x)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert losses[-1] < 0.25 * losses[0]

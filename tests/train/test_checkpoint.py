@@ -1,0 +1,70 @@
+import pytest
+import torch
+
+from videoworld.models.ldm import LatentDynamicsModel, LDMConfig
+from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
+from videoworld.train.checkpoint import (CheckpointError, config_from_dict, load_model, resolve_checkpoint,
+                                         save_checkpoint, save_model_file)
+
+
+def test_model_file_round_trip_keeps_kind_config_and_weights(tmp_path):
+    torch.manual_seed(0)
+    cfg = LDMConfig(image_size=16, horizon=3, width=8, channel_mult=(1, 2), dim=32, heads=2, depth=1)
+    m = LatentDynamicsModel(cfg)
+    save_model_file(tmp_path / "m.safetensors", "ldm", cfg, m.state_dict())
+    m2, meta = load_model(tmp_path / "m.safetensors")
+    assert meta["kind"] == "ldm" and m2.cfg == cfg
+    for k, v in m.state_dict().items():
+        assert torch.equal(v, m2.state_dict()[k])
+    with pytest.raises(CheckpointError, match="expected a tokenizer"):
+        load_model(tmp_path / "m.safetensors", kind="tokenizer")
+
+
+def test_shared_tensors_are_stored_once():
+    from videoworld.train.checkpoint import _dedupe
+
+    w = torch.randn(4, 3)
+    tensors, aliases = _dedupe({"a": w, "b": w, "c": w.clone()})
+    assert set(tensors) == {"a", "c"} and aliases == {"b": "a"}
+
+
+def test_weights_of_another_shape_are_a_clear_error(tmp_path):
+    cfg = TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2))
+    other = TokenizerConfig(image_size=16, grid=4, width=16, channel_mult=(1, 2))
+    save_model_file(tmp_path / "t.safetensors", "tokenizer", cfg, FrameTokenizer(other).state_dict())
+    with pytest.raises(CheckpointError, match="do not match"):
+        load_model(tmp_path / "t.safetensors")
+
+
+def test_resolution_of_files_checkpoint_folders_and_runs(tmp_path):
+    cfg = TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2))
+    m = FrameTokenizer(cfg)
+    for step in (2, 4):
+        save_checkpoint(tmp_path / "run", step, "tokenizer", cfg, m.state_dict(), {"step": step}, {})
+    latest = tmp_path / "run" / "checkpoints" / "step_00000004" / "model.safetensors"
+    assert resolve_checkpoint(tmp_path / "run") == latest
+    assert resolve_checkpoint(latest.parent) == latest and resolve_checkpoint(latest) == latest
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        resolve_checkpoint(tmp_path)
+    with pytest.raises(CheckpointError, match="no such"):
+        resolve_checkpoint(tmp_path / "nope")
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00{not json}")
+    with pytest.raises(CheckpointError, match="not a readable safetensors"):
+        load_model(bad)
+
+
+def test_state_is_loadable_without_pickle(tmp_path):
+    cfg = TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2))
+    m = FrameTokenizer(cfg)
+    opt = torch.optim.AdamW(m.parameters())
+    d = save_checkpoint(tmp_path, 1, "tokenizer", cfg, m.state_dict(),
+                        {"step": 1, "optimizer": opt.state_dict(), "rng_cpu": torch.get_rng_state()}, {})
+    st = torch.load(d / "state.pt", weights_only=True)
+    assert st["step"] == 1
+
+
+def test_config_from_dict_rejects_unknown_fields():
+    assert config_from_dict(TokenizerConfig, {"channel_mult": [1, 2]}).channel_mult == (1, 2)
+    with pytest.raises(CheckpointError, match="unknown"):
+        config_from_dict(TokenizerConfig, {"colour": 3})

@@ -1,0 +1,23 @@
+import json
+
+from videoworld.cli import main
+
+
+def test_train_and_eval_tokenizer_and_ldm_from_the_cli(tiny_store, tmp_path, capsys):
+    for task, steps in (("tokenizer", 6), ("ldm", 3)):
+        out = tmp_path / task
+        args = ["train", task, "--preset", "tiny", "--data", str(tiny_store), "--out", str(out), "--steps", str(steps),
+                "--batch-size", "4", "--eval-every", "0", "--no-progress", "--json"]
+        assert main(args) == 0
+        capsys.readouterr()
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["steps"] == steps and 0 <= summary["board_recovery"] <= 1
+        assert main(["eval", task, "--checkpoint", str(out), "--data", str(tiny_store), "--limit", "8", "--json"]) == 0
+        res = json.loads(capsys.readouterr().out)
+        assert {"board_recovery", "code_usage"} <= set(res) and 0 < res["code_usage"] <= 1
+        assert main(args) == 2  # the folder holds a run: refused without --resume
+        assert "--resume" in capsys.readouterr().err
+    usage = json.loads((tmp_path / "ldm" / "code_usage.json").read_text())
+    assert len(usage["by_position"]) == 5
+    assert (tmp_path / "ldm" / "ldm_samples.png").stat().st_size > 0
+
