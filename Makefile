@@ -28,6 +28,8 @@ test: engines
 bench: engines
 	$(BIN)/python benchmarks/rules.py
 	$(BIN)/python benchmarks/render.py
+	$(BIN)/python benchmarks/selfplay.py
+	$(BIN)/python benchmarks/train.py
 	$(BIN)/python benchmarks/generate.py
 
 clean:

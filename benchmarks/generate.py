@@ -1,85 +1,106 @@
-"""Engine game generation and oracle speed, one core per game.
+"""Transformer generation speed: one VideoWorld step (H latent codes + a 16-token frame + markers) per
+prompt, sampled with the KV cache against the same sampling recomputing the whole sequence for every
+token (reference), same model, same prompts, same run. Also per-step latency at batch 1 and training
+throughput (tokens/s; MFU on CUDA).
 
-For each engine setting: seconds per game and moves/s of self-play through our match harness (two
-engine processes kept in sync by our rules engine), against the named reference measured in the same
-run: the *same engine alone*, one process answering ``genmove b`` / ``genmove w`` in turn for the same
-number of moves (no synchronisation, no rules checks). The ratio is our harness's overhead.
-Then oracle seconds per position for ``pachi:N`` (pachi-evaluate) and ``gnugo:L`` (top_moves).
-    python benchmarks/generate.py [--games 3] [--max-moves 80]
+    python benchmarks/generate.py [--presets tiny] [--batch 8] [--device cpu|cuda]
 """
 
 import argparse
-import platform
+import statistics
 import time
+from dataclasses import replace
 
-from videoworld.go.board import Board
-from videoworld.go.gtp import GTPClient
-from videoworld.go.match import play_game
-from videoworld.go.oracle import make_oracle
-from videoworld.go.players import gnugo_argv, make_player, pachi_argv, parse_spec
+import torch
 
+from videoworld.models.sampling import Slot, generate
+from videoworld.models.transformer import PRESETS, Transformer
 
-def harness(spec, games, max_moves):
-    moves, t = 0, time.perf_counter()
-    for k in range(games):
-        a, b = make_player(spec, seed=10 + k), make_player(spec, seed=100 + k)
-        rec = play_game(a, b, max_moves=max_moves)
-        moves += len(rec.moves)
-        a.close()
-        b.close()
-    return time.perf_counter() - t, moves
+H, G, CONTEXT = 5, 16, 6  # Go: 5 codes, 16 frame tokens, 6 frames of context
+FRAME_V, CODE_V = 4096, 4096
+SPECIAL = FRAME_V + CODE_V
+STEP_LEN = (G + 2) + (H + 2)
+SEQ = (CONTEXT + 1) * (G + 2) + CONTEXT * (H + 2)
+
+PEAK_BF16 = {"H100": 989e12, "H200": 989e12, "A100": 312e12}  # dense bf16 tensor-core peak
 
 
-def reference(spec, games, max_moves):
-    kind, arg = parse_spec(spec)
-    argv = gnugo_argv(int(arg), 10) if kind == "gnugo" else pachi_argv(int(arg), 10)
-    moves, t = 0, time.perf_counter()
-    for _ in range(games):
-        with GTPClient(argv, timeout=600) as c:
-            c.send("boardsize 9")
-            c.send("clear_board")
-            c.send("komi 7.5")
-            passes, colour = 0, "b"
-            for _ in range(max_moves):
-                mv = c.send(f"genmove {colour}").lower()
-                moves += 1
-                passes = passes + 1 if mv == "pass" else 0
-                if passes >= 2 or mv == "resign":
-                    break
-                colour = "w" if colour == "b" else "b"
-    return time.perf_counter() - t, moves
+def template():
+    return ([Slot(lo=FRAME_V, hi=FRAME_V + CODE_V)] * H + [Slot(forced=SPECIAL + 1), Slot(forced=SPECIAL)]
+            + [Slot(lo=0, hi=FRAME_V)] * G + [Slot(forced=SPECIAL + 1)])
+
+
+def sync(dev):
+    if dev.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+def time_generate(model, prompts, use_cache, dev, reps=3):
+    times = []
+    for _ in range(reps):
+        sync(dev)
+        t = time.perf_counter()
+        generate(model, prompts, template(), pad=SPECIAL + 2, use_cache=use_cache,
+                 generator=torch.Generator(device=dev).manual_seed(0))
+        sync(dev)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def train_throughput(model, batch, dev, steps=6):
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-4, fused=dev.startswith("cuda") or None)
+    x = torch.randint(0, FRAME_V, (batch, SEQ), device=dev)
+    amp = torch.autocast("cuda", dtype=torch.bfloat16) if dev.startswith("cuda") else torch.autocast("cpu", enabled=False)
+    times = []
+    for i in range(steps + 2):
+        sync(dev)
+        t = time.perf_counter()
+        with amp:
+            loss = model.loss(x, x)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sync(dev)
+        if i >= 2:
+            times.append(time.perf_counter() - t)
+    tok_s = batch * SEQ / statistics.median(times)
+    return tok_s, tok_s * model.flops_per_token(SEQ)
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--games", type=int, default=3)
-    ap.add_argument("--max-moves", type=int, default=80)
-    ap.add_argument("--settings", default="gnugo:1,gnugo:10,pachi:1000")
-    ap.add_argument("--oracles", default="gnugo:10,pachi:1000")
-    ap.add_argument("--positions", type=int, default=3)
-    args = ap.parse_args()
-    print(f"machine: {platform.machine()}, python {platform.python_version()}, one core per game")
-    for spec in args.settings.split(","):
-        s, m = harness(spec, args.games, args.max_moves)
-        rs, rm = reference(spec, args.games, args.max_moves)
-        print(f"{spec:12s} harness {s / args.games:6.2f} s/game {m / s:7.1f} moves/s | "
-              f"engine alone {rm / rs:7.1f} moves/s | ratio harness/engine-alone {(m / s) / (rm / rs):.2f}x")
-    # oracle speed on mid-game positions from a quick gnugo:1 game
-    g = make_player("gnugo:1", seed=5)
-    rec = play_game(g, g, max_moves=40)
-    g.close()
-    for spec in args.oracles.split(","):
-        o = make_oracle(spec)
-        t = time.perf_counter()
-        for k in range(args.positions):
-            t_idx = 20 + 5 * k
-            board = Board(9)
-            for c, p in rec.moves[:t_idx]:
-                board.play(p, c)
-            o.analyze(board, board.to_play)
-        dt = (time.perf_counter() - t) / args.positions
-        o.close()
-        print(f"oracle {spec:12s} {dt:6.2f} s/position (moves 20-{20 + 5 * (args.positions - 1)})")
+    ap.add_argument("--presets", default=None)
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--train-batch", type=int, default=None)
+    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    ap.add_argument("--compile", action="store_true")
+    a = ap.parse_args()
+    dev = a.device
+    presets = (a.presets or ("tiny,50m,300m" if dev.startswith("cuda") else "tiny")).split(",")
+    name = torch.cuda.get_device_name() if dev.startswith("cuda") else "cpu"
+    peak = next((v for k, v in PEAK_BF16.items() if k in name), None)
+    print(f"device {dev} ({name}), torch {torch.__version__}; vocab {SPECIAL + 5}, sequence {SEQ} tokens, "
+          f"step = {H} codes + {G} frame tokens + 3 markers")
+    print(f"{'preset':7s} {'batch':>5s} {'cached steps/s':>15s} {'uncached steps/s':>17s} {'ratio':>6s} "
+          f"{'latency b=1 ms':>15s} {'train tok/s':>12s} {'MFU':>6s}")
+    for p in presets:
+        torch.manual_seed(0)
+        cfg = replace(PRESETS[p], vocab_size=SPECIAL + 5, block_size=SEQ)
+        model = Transformer(cfg).to(dev).eval()
+        if dev.startswith("cuda"):
+            model = model.to(torch.bfloat16)
+        prompts = [torch.randint(0, FRAME_V, (SEQ - STEP_LEN,)) for _ in range(a.batch)]
+        cached = time_generate(model, prompts, True, dev)
+        uncached = time_generate(model, prompts, False, dev, reps=1)
+        lat = time_generate(model, prompts[:1], True, dev)
+        model = Transformer(cfg).to(dev).train()
+        if a.compile:
+            model = torch.compile(model)
+        tb = a.train_batch or (32 if dev.startswith("cuda") else 8)
+        tok_s, flops = train_throughput(model, tb, dev)
+        mfu = f"{flops / peak:6.1%}" if peak else "     -"
+        print(f"{p:7s} {a.batch:5d} {a.batch / cached:15.1f} {a.batch / uncached:17.1f} {uncached / cached:5.1f}x "
+              f"{lat * 1000:15.1f} {tok_s:12.0f} {mfu}", flush=True)
 
 
 if __name__ == "__main__":

@@ -209,7 +209,7 @@ def cmd_train(args) -> int:
     data = {"layout": args.layout, "context": args.context, "vocab": args.vocab}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
-                        ckpt_every=args.ckpt_every, eval_every=args.eval_every)
+                        ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every)
     summary = run(args.task, recipe, args.data, args.out, val_data=args.val_data, resume=args.resume,
                   device=args.device, progress=not args.no_progress, preset=args.preset)
     if args.json:
@@ -377,6 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--workers", type=int)
     x.add_argument("--ckpt-every", type=int)
     x.add_argument("--eval-every", type=int)
+    x.add_argument("--log-every", type=int)
     x.add_argument("--compile", action="store_true")
     x.add_argument("--device", default=None)
     x.add_argument("--no-progress", action="store_true")

@@ -239,3 +239,34 @@ def test_bad_sizes_and_points():
     b.play(40)
     with pytest.raises(IllegalMove, match="occupied"):
         b.play(40)
+
+
+def test_move_from_boards_reads_plays_captures_and_passes():
+    from videoworld.go.reader import move_from_boards, new_stones
+
+    b = board_from_ascii("""
+        O X . . .
+        . . . . .
+        . . . . .
+        . . . . .
+        . . . . .
+    """, to_play=BLACK)
+    after = board_from_ascii("""
+        . X . . .
+        X . . . .
+        . . . . .
+        . . . . .
+        . . . . .
+    """).array()
+    assert move_from_boards(b, after) == 5  # black at row 1, column 0 captures the corner stone
+    assert move_from_boards(b, b.array()) == PASS
+    assert new_stones(b.array(), after) == 1
+    two = after.copy()
+    two[4, 4] = BLACK
+    assert move_from_boards(b, two) is None  # no single move makes two stones appear
+    no_capture = after.copy()
+    no_capture[0, 0] = 2  # the captured stone still on the board: not what the rules give
+    assert move_from_boards(b, no_capture) is None
+    white = b.array().copy()
+    white[2, 2] = 2
+    assert move_from_boards(b, white) is None and move_from_boards(b, white, colour=2) == 12

@@ -6,13 +6,16 @@ Input: a clip ``x_t .. x_{t+H}`` (``H + 1`` frames; past the end of a game the l
    turns the clip into unquantized features ``f_t .. f_{t+H}``, one ``g x g`` map per frame. The
    feature of frame ``j`` depends on frames ``<= j`` only (normalisation is per frame).
 2. ``H`` learnable queries. Query ``h`` (``h = 1..H``) cross-attends over the features of frames
-   ``t .. t+h`` (keys carry an image position and a frame embedding), then an MLP gives the continuous
+   ``t .. t+h`` (keys carry an image position and a frame embedding, and the change ``f_j - f_t``,
+   which lets attention find the new stone from the start), then an MLP gives the continuous
    ``z_t^h``; FSQ turns it into one discrete code. Code ``h`` therefore sees nothing after ``x_{t+h}``.
    (The authors' release runs one small QFormer per query; here the queries share one cross-attention
    stack and an attention mask keeps each to its frames, which is the same function class per query
    up to weight sharing and runs as one batched attention.)
 3. The decoder takes the features of frame ``t`` and, for target ``x_{t+h}``, codes ``1..h`` only
-   (later codes are masked out), broadcast over space and injected by adaptive group norm; it
+   (later codes are masked out), broadcast over space, mapped to a spatial map by a linear layer (so a
+   code can name a board point; convolutions are translation-equivariant) and injected by adaptive
+   group norm; it
    reconstructs ``x_{t+1} .. x_{t+H}`` causally. Loss: MSE. With ``residual=True`` the decoder
    predicts the change ``x_{t+h} - x_t`` (an option for small models; the paper's decoder predicts
    the frame).
@@ -151,6 +154,7 @@ class LatentQueries(nn.Module):
         g, t = cfg.feature_grid, cfg.horizon + 1
         self.horizon = cfg.horizon
         self.inp = nn.Linear(channels, cfg.dim)
+        self.inp_change = nn.Linear(channels, cfg.dim)  # f_j - f_t: what changed since frame t (still causal)
         self.pos = nn.Parameter(torch.randn(g * g, cfg.dim) * 0.02)  # image position embedding
         self.frame = nn.Parameter(torch.randn(t, cfg.dim) * 0.02)  # which frame of the clip
         self.queries = nn.Parameter(torch.randn(cfg.horizon, cfg.dim) * 0.02)
@@ -163,7 +167,8 @@ class LatentQueries(nn.Module):
 
     def forward(self, feats):
         b, c, t, g, _ = feats.shape
-        kv = self.inp(feats.permute(0, 2, 3, 4, 1).reshape(b, t, g * g, c))  # (B, T, g*g, D)
+        f = feats.permute(0, 2, 3, 4, 1).reshape(b, t, g * g, c)  # (B, T, g*g, C)
+        kv = self.inp(f) + self.inp_change(f - f[:, :1])  # (B, T, g*g, D)
         kv = (kv + self.pos + self.frame[:t, None]).reshape(b, t * g * g, -1)  # (B, T*g*g, D)
         q = self.queries.expand(b, -1, -1)  # (B, H, D)
         for layer in self.layers:
@@ -203,7 +208,12 @@ class CodeDecoder(nn.Module):
         self.horizon, self.code_dim = cfg.horizon, len(cfg.levels)
         self.cond = nn.Sequential(nn.Linear(cfg.horizon * self.code_dim, cfg.dim), nn.SiLU(), nn.Linear(cfg.dim, cfg.dim))
         self.step = nn.Parameter(torch.zeros(cfg.horizon, cfg.dim))  # which target frame
+        g, r = cfg.feature_grid, 16
+        self.grid, self.map_rank = g, r
         self.code_proj = nn.Linear(cfg.dim, channels)  # codes broadcast over space
+        # ... and as a spatial map: convolutions alone cannot turn a global vector into a board point
+        self.code_map = nn.Linear(cfg.dim, g * g * r)
+        self.code_map_conv = nn.Conv2d(r, channels, 1)
         w = [cfg.width * m for m in cfg.channel_mult][::-1]
         self.blocks = nn.ModuleList()
         self.ups = nn.ModuleList()
@@ -222,7 +232,8 @@ class CodeDecoder(nn.Module):
         masked = F.pad(masked, (0, 0, 0, self.horizon - h)).reshape(b * h, self.horizon * d)  # (B*H, H_max*d)
         c = self.cond(masked) + self.step[:h].repeat(b, 1)  # (B*H, D)
         x = feat0.repeat_interleave(h, dim=0)  # (B*H, C, g, g)
-        x = x + self.code_proj(c)[:, :, None, None]
+        m = self.code_map(c).view(-1, self.map_rank, self.grid, self.grid)  # (B*H, r, g, g)
+        x = x + self.code_proj(c)[:, :, None, None] + self.code_map_conv(m)
         for block, up in zip(self.blocks, self.ups):
             x = block(x, c)
             x = up(F.interpolate(x, scale_factor=2, mode="nearest"))

@@ -50,7 +50,7 @@ RECIPES = {
     # warmup 3e4, 1e6 iterations); vocab_size and block_size come from the token data
     "transformer": {
         "tiny": Recipe(transformer.PRESETS["tiny"],
-                       TrainConfig(steps=600, batch_size=32, lr=1e-3, warmup=50, betas=(0.9, 0.98), ckpt_every=200,
+                       TrainConfig(steps=400, batch_size=16, lr=1e-3, warmup=40, betas=(0.9, 0.98), ckpt_every=200,
                                    eval_every=200),
                        DataConfig(context=6)),
         **{name: Recipe(transformer.PRESETS[name],

@@ -242,6 +242,13 @@ class TransformerTask(Task):
 
     def finish(self, model, val, out: Path, device):
         r = self.validate(model, val, 10**9, 64, device)
+        if self.dcfg.layout == "state" or self._store.meta.get("tokenizer"):
+            from ..agent.generator import Generator
+            from ..eval.generation import next_step_stats, spaced_positions
+
+            gen = Generator(model, self.vocab, self.dcfg.layout, self.dcfg.context, self._store.meta, device)
+            games = self._val_ds.index[:, 0]
+            r.update(next_step_stats(gen, self._val, spaced_positions(self._val, sorted(set(games.tolist())), 64)))
         write_json_atomic(Path(out) / "eval_transformer.json", r)
         return r
 

@@ -337,7 +337,12 @@ def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: s
         gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip if cfg.grad_clip > 0 else float("inf"))
         opt.step()
         step += 1
-        lv = loss.item()
+        if d.world > 1:  # log the global batch's loss, not this rank's half
+            lsum = loss.detach().clone()
+            dist.all_reduce(lsum)
+            lv = lsum.item() / d.world
+        else:
+            lv = loss.item()
         ema = lv if ema is None else 0.9 * ema + 0.1 * lv
         n_last += cfg.batch_size
         if d.main:

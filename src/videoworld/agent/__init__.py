@@ -1,0 +1,1 @@
+"""Neural players: the trained transformer (with its tokenizer) generating the next board."""

@@ -1,0 +1,78 @@
+"""Generate the next step of a game with a trained transformer: codes, then the next frame's tokens,
+decoded to a board (by the frame tokenizer, or directly for the state layout)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import torch
+
+from ..data.sequences import Vocab, encode_window
+from ..eval.frames import boards_from_frames
+from ..models.sampling import Slot, generate
+from ..train.checkpoint import load_model
+
+
+class Generator:
+    """A transformer checkpoint with what it needs to read and write its sequences."""
+
+    def __init__(self, model, vocab: Vocab, layout: str, context: int, tokens_meta: dict, device="cpu",
+                 tokenizer=None):
+        self.model, self.vocab, self.layout, self.context = model, vocab, layout, context
+        self.tokens_meta, self.device = tokens_meta, device
+        self.tokenizer = None
+        if layout != "state":
+            path = tokenizer or tokens_meta.get("tokenizer")
+            if path is None:
+                raise ValueError("no tokenizer recorded with the tokens; pass one to decode frames")
+            self.tokenizer = load_model(path, kind="tokenizer", device=device)[0]
+
+    @classmethod
+    def load(cls, checkpoint, device="cpu", tokenizer=None) -> Generator:
+        model, meta = load_model(checkpoint, kind="transformer", device=device)
+        return cls(model, Vocab.from_dict(json.loads(meta["vocab"])), json.loads(meta["layout"]),
+                   json.loads(meta["context"]), json.loads(meta["tokens"]), device, tokenizer)
+
+    @property
+    def horizon(self) -> int:
+        return 1 if self.layout == "state" else int(self.tokens_meta["horizon"])
+
+    def frame_len(self, board_points: int) -> int:
+        return board_points if self.layout == "state" else int(self.tokens_meta["grid_tokens"])
+
+    def prompt(self, frames: np.ndarray, codes: np.ndarray) -> torch.Tensor:
+        """Context: the last frames (values ``(k+1, G)``) and the codes between them ``(k, H)``, at most
+        ``context`` frames, so that the prompt plus the generated step is one training window."""
+        k = min(self.context - 1, len(frames) - 1)
+        frames, codes = frames[len(frames) - 1 - k :], codes[len(codes) - k :] if k else codes[:0]
+        toks, _ = encode_window(self.vocab, self.layout, frames, codes)
+        nxt = "<im>" if self.layout == "video" else "<act>"
+        return torch.from_numpy(np.append(toks, self.vocab.special(nxt)))
+
+    def template(self, board_points: int) -> list[Slot]:
+        v = self.vocab
+        frame = [Slot(lo=v.frame_range[0], hi=v.frame_range[1] - 1)] * self.frame_len(board_points)  # no unknown
+        end = [Slot(forced=v.special("</im>"))]
+        if self.layout == "video":
+            return frame + end
+        codes = [Slot(lo=v.code_range[0], hi=v.code_range[1] - 1)] * self.horizon
+        return codes + [Slot(forced=v.special("</act>")), Slot(forced=v.special("<im>"))] + frame + end
+
+    @torch.no_grad()
+    def sample(self, prompts: list[torch.Tensor], board_size: int = 9, temperature: float = 1.0, top_k: int = 0,
+               top_p: float = 1.0, generator: torch.Generator | None = None, use_cache: bool = True) -> dict:
+        """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video) and the raw tokens."""
+        n2 = board_size * board_size
+        out = generate(self.model, prompts, self.template(n2), self.vocab.special("<pad>"), temperature, top_k,
+                       top_p, use_cache=use_cache, generator=generator).cpu().numpy()
+        g = self.frame_len(n2)
+        frame_tok = out[:, -1 - g : -1]
+        codes = None if self.layout == "video" else self.vocab.tokens_to_codes(out[:, : self.horizon])
+        values = self.vocab.tokens_to_frames(frame_tok)
+        if self.layout == "state":
+            boards = values.reshape(-1, board_size, board_size)
+        else:
+            t = torch.from_numpy(values).to(self.device)
+            boards = boards_from_frames(self.tokenizer.decode(t).float().cpu(), board_size)
+        return {"boards": boards, "codes": codes, "tokens": out}
