@@ -202,6 +202,86 @@ def cmd_match(args) -> int:
 
 
 # --------------------------------------------------------------------------- parser
+# --------------------------------------------------------------------------- tournament and ratings
+def _anchor(s: str | None):
+    if s is None:
+        return None
+    name, _, elo = s.rpartition("=")
+    try:
+        return name, float(elo)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--anchor wants NAME=ELO, got {s!r}") from None
+
+
+def _default_anchor(games, ratings_fn):
+    """The strongest engine (by a first fit) at 2000 when no anchor is named; KataGo at 2700."""
+    r = ratings_fn(None)
+    engines = [n for n in r.elo if n.split(":")[0] in ("gnugo", "pachi", "katago")]
+    if not engines:
+        return None
+    if any(n.startswith("katago") for n in engines):
+        return max((n for n in engines if n.startswith("katago")), key=r.elo.get), 2700.0
+    return max(engines, key=r.elo.get), 2000.0
+
+
+def _print_ratings(r, as_json: bool) -> None:
+    if as_json:
+        _print_json(r.as_dict())
+        return
+    for n in sorted(r.elo, key=r.elo.get, reverse=True):
+        print(f"{n:24s} {r.elo[n]:7.0f}  [{r.low[n]:6.0f}, {r.high[n]:6.0f}]")
+    print(f"({r.games} games; advantage {r.adv:.1f}, drawElo {r.draw_elo:.1f}, scale {r.scale:.3f})")
+
+
+def _fit(games, anchor, prior):
+    from .go.elo import fit_ratings
+
+    def fn(a):
+        return fit_ratings(games, anchor=a, prior=prior)
+
+    return fn(anchor or _default_anchor(games, fn))
+
+
+def cmd_elo(args) -> int:
+    from .go.tournament import read_results
+
+    rows = read_results(args.results)
+    if not rows:
+        raise ValueError(f"{args.results}: no results")
+    games = [(r["black"], r["white"], r["winner"]) for r in rows]
+    _print_ratings(_fit(games, args.anchor, args.prior), args.json)
+    return 0
+
+
+def cmd_tournament(args) -> int:
+    from .eval.report import write_report
+    from .go.tournament import TournamentConfig, run_tournament
+
+    _register_neural_players()
+    cfg = TournamentConfig(players=_specs(args.players), games_per_pair=args.games_per_pair, komi=args.komi,
+                           max_moves=args.max_moves, scorer=args.scorer, seed=args.seed, workers=args.workers)
+    rows = run_tournament(cfg, args.out, progress=not args.no_progress)
+    games = [(r["black"], r["white"], r["winner"]) for r in rows]
+    r = _fit(games, args.anchor, args.prior)
+    from .io import write_json_atomic
+
+    write_json_atomic(Path(args.out) / "ratings.json", r.as_dict())
+    md = write_report(args.out, r, games)
+    if args.json:
+        _print_ratings(r, True)
+    else:
+        print(md)
+    return 0
+
+
+def _register_neural_players() -> None:
+    try:
+        from .agent.players import register_all
+    except ImportError:
+        return
+    register_all()
+
+
 # --------------------------------------------------------------------------- training
 def cmd_train(args) -> int:
     from .train.recipes import get_recipe, run
@@ -356,6 +436,28 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--scorer", default="gnugo:10")
     x.add_argument("--seed", type=int, default=0)
     x.set_defaults(fn=cmd_match)
+
+    x = sub.add_parser("tournament", help="round robin between players (resumable, parallel), ratings, report")
+    x.add_argument("--players", required=True, help="comma list of player specs")
+    x.add_argument("--games-per-pair", type=int, default=4)
+    x.add_argument("--out", required=True)
+    x.add_argument("--komi", type=float, default=7.5)
+    x.add_argument("--max-moves", type=int, default=160)
+    x.add_argument("--scorer", default="gnugo:10", help="engine that lists dead stones (or none)")
+    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--workers", type=int, default=None)
+    x.add_argument("--anchor", type=_anchor, default=None, help="NAME=ELO (default: strongest engine = 2000)")
+    x.add_argument("--prior", type=float, default=2.0, help="virtual draws between every pair that met")
+    x.add_argument("--no-progress", action="store_true")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_tournament)
+
+    x = sub.add_parser("elo", help="BayesElo ratings of a results file (JSON lines: black, white, winner)")
+    x.add_argument("results")
+    x.add_argument("--anchor", type=_anchor, default=None)
+    x.add_argument("--prior", type=float, default=2.0)
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_elo)
 
     x = sub.add_parser("train", help="train a model with the one trainer (resumable, torchrun-ready)")
     x.add_argument("task", choices=["tokenizer", "ldm", "transformer"])

@@ -75,3 +75,19 @@ def test_torch_renderer_on_cuda_gives_the_same_pixels():
     boards = rng.integers(0, 3, size=(8, 9, 9))
     t = render_boards_torch(torch.from_numpy(boards).cuda(), 256)
     assert t.is_cuda and np.array_equal(t.cpu().numpy(), render_boards(boards, 256))
+
+
+@pytest.mark.parametrize("size", [32, 64, 256])
+def test_pixel_reader_finds_the_new_stone(size):
+    from videoworld.go.reader import move_from_pixels
+
+    rng = np.random.default_rng(size)
+    for _ in range(5):
+        board = np.where(rng.random((9, 9)) < 0.3, rng.integers(1, 3, (9, 9)), 0).astype(np.int8)
+        empty = np.flatnonzero(board.ravel() == 0)
+        p = int(rng.choice(empty))
+        after = board.copy()
+        after.flat[p] = 1 + int(rng.integers(0, 2))
+        f0, f1 = render_boards(board[None], size)[0], render_boards(after[None], size)[0]
+        assert move_from_pixels(f0, f1) == p
+        assert move_from_pixels(f0, f0) is None

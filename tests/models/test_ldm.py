@@ -53,6 +53,9 @@ def test_encoder_features_are_causal_in_time():
 def test_decoder_target_h_uses_codes_up_to_h_only():
     torch.manual_seed(3)
     m = LatentDynamicsModel(CFG)
+    with torch.no_grad():  # the code paths start at zero; give them weights so codes matter
+        for p in m.decoder.parameters():
+            p.add_(torch.randn_like(p) * 0.05)
     x = _clip(seed=3)
     codes = m.encode(x)
     out = m.decode(x[:, 0], codes)

@@ -27,3 +27,63 @@ def move_from_boards(board: Board, after: np.ndarray, colour: int | None = None)
             if np.array_equal(b.array(), after):
                 return p
     return None
+
+
+def _morph(mask: np.ndarray, k: int, close: bool = False) -> np.ndarray:
+    """Morphological opening (erode, dilate) or closing (dilate, erode) with a (2k+1)^2 square, numpy only."""
+    if k <= 0:
+        return mask
+
+    def shift_all(m, op):
+        p = np.pad(m, k, constant_values=op is np.logical_and)
+        out = m.copy() if op is np.logical_and else np.zeros_like(m)
+        h, w = m.shape
+        for dy in range(-k, k + 1):
+            for dx in range(-k, k + 1):
+                win = p[k + dy : k + dy + h, k + dx : k + dx + w]
+                out = op(out, win)
+        return out
+
+    if close:
+        return shift_all(shift_all(mask, np.logical_or), np.logical_and)
+    return shift_all(shift_all(mask, np.logical_and), np.logical_or)
+
+
+def _largest_blob(mask: np.ndarray) -> np.ndarray | None:
+    """Pixels (y, x) of the largest 4-connected component, or None."""
+    seen = np.zeros_like(mask, dtype=bool)
+    best = None
+    h, w = mask.shape
+    for y0, x0 in zip(*np.nonzero(mask)):
+        if seen[y0, x0]:
+            continue
+        stack, comp = [(y0, x0)], []
+        seen[y0, x0] = True
+        while stack:
+            y, x = stack.pop()
+            comp.append((y, x))
+            for yy, xx in ((y - 1, x), (y + 1, x), (y, x - 1), (y, x + 1)):
+                if 0 <= yy < h and 0 <= xx < w and mask[yy, xx] and not seen[yy, xx]:
+                    seen[yy, xx] = True
+                    stack.append((yy, xx))
+        if best is None or len(comp) > len(best):
+            best = comp
+    return None if best is None else np.array(best)
+
+
+def move_from_pixels(current: np.ndarray, generated: np.ndarray, n: int = 9, threshold: float = 60.0) -> int | None:
+    """The authors' reader: |generated - current| -> grey -> threshold -> morphology (a closing fills the
+    grid lines that cross a black stone, an opening drops specks) -> centroid of the largest blob ->
+    nearest intersection. Frames are uint8 ``[S, S, 3]``; None when nothing changed."""
+    from .render import layout
+
+    diff = np.abs(generated.astype(np.float32) - current.astype(np.float32)).mean(-1)  # grey (S, S)
+    size = diff.shape[0]
+    pos, _, _ = layout(n, size)
+    mask = _morph(_morph(diff > threshold, 1, close=True), max(0, int(round(size / 256 * 3))))
+    blob = _largest_blob(mask)
+    if blob is None:
+        return None
+    cy, cx = blob.mean(0)
+    r, c = int(np.abs(pos - cy).argmin()), int(np.abs(pos - cx).argmin())
+    return r * n + c

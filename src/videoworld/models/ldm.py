@@ -109,7 +109,7 @@ class CausalEncoder3d(nn.Module):
     def __init__(self, cfg: LDMConfig):
         super().__init__()
         w = [cfg.width * m for m in cfg.channel_mult]
-        self.stem = CausalConv3d(3, w[0], cfg.stem_kernel)
+        self.stem = CausalConv3d(6, w[0], cfg.stem_kernel)  # each frame and its change since frame t
         layers = []
         for i in range(len(w) - 1):
             layers.append(CausalResBlock3d(w[i], w[i], cfg.kernel_t))
@@ -120,6 +120,7 @@ class CausalEncoder3d(nn.Module):
         self.out_channels = w[-1]
 
     def forward(self, x):  # (B, 3, T, S, S) -> (B, C, T, g, g)
+        x = torch.cat([x, x - x[:, :, :1]], dim=1)  # (B, 6, T, S, S): x_j and x_j - x_t, still causal
         return F.silu(self.norm(self.body(self.stem(x))))
 
 
@@ -132,15 +133,16 @@ class CrossAttentionLayer(nn.Module):
     def __init__(self, dim: int, heads: int):
         super().__init__()
         self.heads = heads
-        self.norm_q, self.norm_kv, self.norm_mlp = nn.LayerNorm(dim), nn.LayerNorm(dim), nn.LayerNorm(dim)
-        self.q, self.kv, self.proj = nn.Linear(dim, dim), nn.Linear(dim, 2 * dim), nn.Linear(dim, dim)
+        self.norm_q, self.norm_k, self.norm_mlp = nn.LayerNorm(dim), nn.LayerNorm(dim), nn.LayerNorm(dim)
+        self.q, self.k, self.v, self.proj = nn.Linear(dim, dim), nn.Linear(dim, dim), nn.Linear(dim, dim), nn.Linear(dim, dim)
         self.mlp = nn.Sequential(nn.Linear(dim, 4 * dim), nn.GELU(), nn.Linear(4 * dim, dim))
 
-    def forward(self, q, kv, mask):  # q (B, H, D), kv (B, N, D), mask (H, N) bool: True = may attend
+    def forward(self, q, feat, pos, mask):  # q (B, H, D), feat (B, N, D), pos (N, D), mask (H, N): True = may attend
         b, nq, d = q.shape
         hd = d // self.heads
         qh = self.q(self.norm_q(q)).view(b, nq, self.heads, hd).transpose(1, 2)  # (B, heads, H, hd)
-        k, v = self.kv(self.norm_kv(kv)).view(b, -1, 2, self.heads, hd).permute(2, 0, 3, 1, 4)  # 2 x (B, heads, N, hd)
+        k = self.k(self.norm_k(feat) + pos).view(b, -1, self.heads, hd).transpose(1, 2)  # (B, heads, N, hd)
+        v = self.v(feat).view(b, -1, self.heads, hd).transpose(1, 2)  # (B, heads, N, hd): no norm, no position
         a = F.scaled_dot_product_attention(qh, k, v, attn_mask=mask)  # (B, heads, H, hd)
         q = q + self.proj(a.transpose(1, 2).reshape(b, nq, d))  # (B, H, D)
         return q + self.mlp(self.norm_mlp(q))
@@ -155,8 +157,8 @@ class LatentQueries(nn.Module):
         self.horizon = cfg.horizon
         self.inp = nn.Linear(channels, cfg.dim)
         self.inp_change = nn.Linear(channels, cfg.dim)  # f_j - f_t: what changed since frame t (still causal)
-        self.pos = nn.Parameter(torch.randn(g * g, cfg.dim) * 0.02)  # image position embedding
-        self.frame = nn.Parameter(torch.randn(t, cfg.dim) * 0.02)  # which frame of the clip
+        self.pos = nn.Parameter(torch.randn(g * g, cfg.dim))  # image position embedding (in the keys)
+        self.frame = nn.Parameter(torch.randn(t, cfg.dim))  # which frame of the clip (in the keys)
         self.queries = nn.Parameter(torch.randn(cfg.horizon, cfg.dim) * 0.02)
         self.layers = nn.ModuleList(CrossAttentionLayer(cfg.dim, cfg.heads) for _ in range(cfg.depth))
         self.norm = nn.LayerNorm(cfg.dim)
@@ -169,10 +171,11 @@ class LatentQueries(nn.Module):
         b, c, t, g, _ = feats.shape
         f = feats.permute(0, 2, 3, 4, 1).reshape(b, t, g * g, c)  # (B, T, g*g, C)
         kv = self.inp(f) + self.inp_change(f - f[:, :1])  # (B, T, g*g, D)
-        kv = (kv + self.pos + self.frame[:t, None]).reshape(b, t * g * g, -1)  # (B, T*g*g, D)
+        kv = kv.reshape(b, t * g * g, -1)  # (B, T*g*g, D)
+        pos = (self.pos + self.frame[:t, None]).reshape(t * g * g, -1)  # (T*g*g, D): image position + frame
         q = self.queries.expand(b, -1, -1)  # (B, H, D)
         for layer in self.layers:
-            q = layer(q, kv, self.mask[:, : t * g * g])
+            q = layer(q, kv, pos, self.mask[:, : t * g * g])
         return self.head(self.norm(q))  # (B, H, d)
 
 
@@ -225,6 +228,11 @@ class CodeDecoder(nn.Module):
         self.out = nn.Conv2d(w[-1], 3, 3, padding=1)
         # causal_mask[h, j]: target x_{t+h+1} may use code j
         self.register_buffer("causal_mask", torch.tril(torch.ones(cfg.horizon, cfg.horizon)), persistent=False)
+        # every path from the codes starts at zero (as adaLN-zero): random codes would be noise to the
+        # decoder at first, and the fastest cure for noise is codes that say nothing (collapse)
+        for m in [self.code_proj, self.code_map_conv] + [b.mod for b in [*self.blocks, self.last]]:
+            nn.init.zeros_(m.weight)
+            nn.init.zeros_(m.bias)
 
     def forward(self, feat0, codes):  # feat0 (B, C, g, g) of frame t, codes (B, H, d) -> (B, H, 3, S, S)
         b, h, d = codes.shape

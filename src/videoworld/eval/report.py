@@ -1,0 +1,65 @@
+"""Tables and figures of a tournament: ratings in the paper's Table 1 shape and a win-rate heat map."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..go.elo import Ratings, win_matrix
+from ..io import atomic_path, write_text_atomic
+
+
+def agent_kind(name: str) -> tuple[str, str, str]:
+    """(train, search?, input) for a player spec, for the table's descriptive columns."""
+    kind = name.split(":")[0]
+    return {"random": ("-", "no", "state"), "gnugo": ("hand-made", "yes", "state"), "pachi": ("-", "MCTS", "state"),
+            "katago": ("self-play", "MCTS", "state"), "videoworld": ("video", "no", "video"),
+            "video": ("video", "no", "video"), "state": ("states", "no", "state")}.get(kind, ("?", "?", "?"))
+
+
+def table1(ratings: Ratings, metrics: dict | None = None) -> str:
+    """Markdown: agent, train, search?, input, legal %, action-value %, best-action acc %, Elo +- 95%."""
+    metrics = metrics or {}
+    head = ("| agent | train | search? | input | legal % | action-value % | best-action acc % | Elo |\n"
+            "|---|---|---|---|---|---|---|---|\n")
+    rows = []
+    for name in sorted(ratings.elo, key=ratings.elo.get, reverse=True):
+        m = metrics.get(name, {})
+        pct = [f"{100 * m[k]:.1f}" if k in m else "-" for k in ("legal_rate", "action_value", "action_accuracy")]
+        half = (ratings.high[name] - ratings.low[name]) / 2
+        rows.append(f"| {name} | {' | '.join(agent_kind(name))} | {' | '.join(pct)} | "
+                    f"{ratings.elo[name]:.0f} +- {half:.0f} |")
+    return head + "\n".join(rows) + "\n"
+
+
+def winrate_heatmap(games: list[tuple[str, str, str | None]], path: str | Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names, m = win_matrix(games)
+    fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(names), 1 + 0.8 * len(names)))
+    im = ax.imshow([[v if not math.isnan(v) else float("nan") for v in row] for row in m], vmin=0, vmax=1, cmap="RdBu")
+    ax.set_xticks(range(len(names)), names, rotation=45, ha="right")
+    ax.set_yticks(range(len(names)), names)
+    for i, row in enumerate(m):
+        for j, v in enumerate(row):
+            if not math.isnan(v):
+                ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=8)
+    ax.set_title("win rate of row vs column")
+    fig.colorbar(im, ax=ax, fraction=0.046)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def write_report(out: str | Path, ratings: Ratings, games, metrics: dict | None = None) -> str:
+    md = "# Tournament\n\n" + table1(ratings, metrics) + (
+        f"\n{ratings.games} games; BayesElo fit: advantage {ratings.adv:.1f}, drawElo {ratings.draw_elo:.1f}, "
+        f"scale {ratings.scale:.3f}. Win rates: `winrate.png`; games: `games/*.sgf`.\n")
+    write_text_atomic(Path(out) / "report.md", md)
+    winrate_heatmap(games, Path(out) / "winrate.png")
+    return md
