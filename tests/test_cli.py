@@ -35,3 +35,29 @@ def test_bad_input_exits_nonzero_with_a_reason(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "bad.sgf" in err and "occupied" in err
     assert main(["gobench", "stats", str(tmp_path / "missing")]) == 2
+
+
+def test_elo_command_fits_a_results_file(tmp_path, capsys):
+    rows = [{"black": "weak", "white": "strong", "winner": "W"}] * 6 + [{"black": "strong", "white": "weak", "winner": "B"}] * 5
+    rows += [{"black": "weak", "white": "strong", "winner": "B"}]
+    p = tmp_path / "results.jsonl"
+    p.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert main(["elo", str(p), "--anchor", "strong=2700", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["ratings"]["strong"]["elo"] == 2700 and d["ratings"]["weak"]["elo"] < 2500
+    assert d["ratings"]["weak"]["low"] < d["ratings"]["weak"]["elo"] < d["ratings"]["weak"]["high"]
+    assert main(["elo", str(p), "--anchor", "nobody=1"]) == 2
+
+
+def test_eval_gobench_random_player_on_a_tiny_testset(tmp_path, capsys, pachi):
+    from videoworld.data.store import write_shard
+    from videoworld.data.testset import TestsetConfig, build_testset
+
+    from conftest import random_records
+
+    write_shard(tmp_path / "g" / "a", random_records(2, seed=5, max_moves=30))
+    build_testset(tmp_path / "g", tmp_path / "ts", TestsetConfig(oracle="pachi:500", skip_opening=5, positions=3, chunk=3),
+                  workers=1, progress=False)
+    assert main(["eval", "gobench", "--player", "random", "--testset", str(tmp_path / "ts"), "--json", "--no-progress"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["positions"] == 3 and d["legal_rate"] == 1.0 and 0 <= d["action_accuracy"] <= 1

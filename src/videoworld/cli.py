@@ -320,6 +320,27 @@ def _cuda() -> bool:
     return torch.cuda.is_available()
 
 
+def cmd_eval_gobench(args) -> int:
+    from .eval.gobench import evaluate_player, metrics_markdown
+    from .go.players import make_player
+    from .io import write_json_atomic, write_text_atomic
+
+    _register_neural_players()
+    player = make_player(args.player, seed=args.seed)
+    try:
+        res = evaluate_player(player, args.testset, limit=args.limit, progress=not args.no_progress)
+    finally:
+        player.close()
+    if args.out:
+        write_json_atomic(Path(args.out) / "metrics.json", res)
+        write_text_atomic(Path(args.out) / "metrics.md", metrics_markdown(res))
+    if args.json:
+        _print_json(res)
+    else:
+        print(metrics_markdown(res))
+    return 0
+
+
 def cmd_presets(args) -> int:
     from .train.recipes import describe_presets
 
@@ -511,6 +532,15 @@ def build_parser() -> argparse.ArgumentParser:
         x.add_argument("--device", default="cpu")
         x.add_argument("--json", action="store_true")
         x.set_defaults(fn=cmd_eval_frames)
+    x = es.add_parser("gobench", help="legal rate, best-action accuracy, action-value of a player on a test set")
+    x.add_argument("--player", required=True, help="any player spec: gnugo:10, videoworld:RUN, state:RUN, ...")
+    x.add_argument("--testset", required=True)
+    x.add_argument("--limit", type=int, default=None)
+    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--out", default=None, help="write metrics.json and metrics.md here")
+    x.add_argument("--no-progress", action="store_true")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_eval_gobench)
     return p
 
 

@@ -171,7 +171,7 @@ def _sequence_losses(model, batch, device):
     for name, k in (("code_loss", 1), ("frame_loss", 2)):
         sel = on & (kind.flatten() == k)
         if sel.any():
-            logs[name] = float(ce[sel].mean())
+            logs[name] = float(ce[sel].detach().mean())
     return loss, logs, int(on.sum())
 
 

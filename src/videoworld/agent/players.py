@@ -1,0 +1,147 @@
+"""Neural players for the ``Player`` protocol: ``videoworld:CKPT``, ``video:CKPT``, ``state:CKPT``.
+
+The player renders the game so far as board frames, tokenizes the last frames (and, for the
+``videoworld`` layout, encodes the past steps with the LDM; a step whose future is not yet played is
+replicate-padded with the current frame, as at a game's end), samples the next step and reads the move
+off the generated board: ``reader=board`` (the legal move that turns the current board into the decoded
+one) or ``reader=pixels`` (the authors' frame difference). An unreadable or illegal move is resampled
+up to ``retries`` times (authors: 10); then the player passes. Options follow ``@``:
+``videoworld:runs/vw@temperature=0.5@reader=pixels@retries=10``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..data.clips import frames_to_tensor, tensor_to_frames
+from ..go.board import PASS, Board
+from ..go.reader import move_from_boards, move_from_pixels
+from ..go.render import render_boards
+from ..train.checkpoint import load_model
+from .generator import Generator
+
+
+def history_states(board: Board) -> np.ndarray:
+    """Board states ``(n+1, N, N)`` from the setup position through every move of ``board.history``."""
+    b = Board(board.size, komi=board.komi, superko=board.superko)
+    black = [p for c, p in board.setup_stones if c == 1]
+    white = [p for c, p in board.setup_stones if c == 2]
+    if black or white:
+        b.setup(black=black, white=white)
+    states = [b.array()]
+    for colour, point in board.history:
+        b.play(point, colour)
+        states.append(b.array())
+    return np.stack(states)
+
+
+class NeuralPlayer:
+    def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "board", retries: int = 10,
+                 seed: int | None = None, device: str = "cpu", ldm: str | None = None):
+        if reader not in ("board", "pixels"):
+            raise ValueError(f"reader must be board or pixels, got {reader!r}")
+        self.gen = Generator.load(checkpoint, device=device)
+        self.name = f"{self.gen.layout}:{checkpoint}"
+        self.temperature, self.reader, self.retries, self.device = temperature, reader, retries, device
+        self.seed = seed
+        self.ldm = None
+        if self.gen.layout in ("videoworld", "codes-only"):
+            path = ldm or self.gen.tokens_meta.get("ldm")
+            if path is None:
+                raise ValueError(f"{checkpoint}: no LDM recorded with its tokens; pass ldm=")
+            self.ldm = load_model(path, kind="ldm", device=device)[0]
+        self.reset()
+
+    def reset(self) -> None:
+        self.rng = torch.Generator(device=self.device).manual_seed(self.seed if self.seed is not None else 0)
+        self.stats = {"moves": 0, "first_legal": 0, "resamples": 0, "failures": 0}
+        self.last_fallback = False
+
+    def close(self) -> None:
+        pass
+
+    @torch.no_grad()
+    def _context(self, states: np.ndarray, moves: list[int], n2: int) -> tuple[np.ndarray, np.ndarray]:
+        k = min(self.gen.context, len(states))
+        recent = states[len(states) - k :]  # (k, N, N)
+        if self.gen.layout == "state":
+            mv = np.array([n2 if p == PASS else p for p in moves[len(moves) - (k - 1) :]] if k > 1 else [], np.int64)
+            return recent.reshape(k, -1).astype(np.int64), mv.reshape(-1, 1)
+        tok = self.gen.tokenizer
+        x = frames_to_tensor(render_boards(recent, tok.cfg.image_size)).to(self.device)
+        frames = tok.encode(x)[1].cpu().numpy()  # (k, G)
+        if self.ldm is None:
+            return frames, np.zeros((k - 1, 0), np.int64)
+        h = self.ldm.cfg.horizon
+        fr = frames_to_tensor(render_boards(recent, self.ldm.cfg.image_size)).to(self.device)  # (k, 3, S, S)
+        steps = np.minimum(np.arange(k - 1)[:, None] + np.arange(h + 1)[None], k - 1)  # replicate-pad the future
+        codes = self.ldm.encode(fr[torch.from_numpy(steps).to(self.device)]).cpu().numpy() if k > 1 else np.zeros((0, h), np.int64)
+        return frames, codes
+
+    def genmove(self, board: Board, colour: int) -> int:
+        n2 = board.size * board.size
+        states = history_states(board)
+        frames, codes = self._context(states, [p for _, p in board.history], n2)
+        prompt = self.gen.prompt(frames, codes)
+        self.stats["moves"] += 1
+        self.last_fallback = False
+        for attempt in range(self.retries + 1):
+            out = self.gen.sample([prompt], board.size, temperature=self.temperature, generator=self.rng)
+            move = self._read(board, colour, out, n2)
+            if move is not None and (move == PASS or board.is_legal(move, colour)):
+                self.stats["first_legal"] += attempt == 0
+                self.stats["resamples"] += attempt
+                return move
+        self.stats["failures"] += 1
+        self.stats["resamples"] += self.retries
+        self.last_fallback = True  # nothing readable and legal: a pass that counts as no legal move
+        return PASS
+
+    def _read(self, board: Board, colour: int, out: dict, n2: int) -> int | None:
+        if self.gen.layout == "state":
+            m = int(out["codes"][0][0])
+            return PASS if m == n2 else m
+        if self.reader == "board":
+            return move_from_boards(board, out["boards"][0], colour)
+        size = self.gen.tokenizer.cfg.image_size
+        cur = render_boards(board.array()[None], size)[0]
+        toks = torch.from_numpy(self.gen.vocab.tokens_to_frames(out["tokens"][:, -1 - self.gen.frame_len(n2) : -1]))
+        gen = tensor_to_frames(self.gen.tokenizer.decode(toks.to(self.device)).float().cpu())[0]
+        return move_from_pixels(cur, gen, board.size)
+
+
+def parse_options(arg: str | None) -> tuple[str, dict]:
+    if not arg:
+        raise ValueError("a neural player needs a checkpoint: KIND:PATH[@key=value...]")
+    path, *opts = arg.split("@")
+    kw = {}
+    for o in opts:
+        k, _, v = o.partition("=")
+        if k in ("temperature",):
+            kw[k] = float(v)
+        elif k in ("retries",):
+            kw[k] = int(v)
+        elif k in ("reader", "device", "ldm"):
+            kw[k] = v
+        else:
+            raise ValueError(f"unknown neural player option {k!r} (temperature, reader, retries, device, ldm)")
+    return path, kw
+
+
+def _factory(kind: str):
+    def make(arg, seed):
+        path, kw = parse_options(arg)
+        p = NeuralPlayer(path, seed=seed, **kw)
+        if p.gen.layout != kind and not (kind == "videoworld" and p.gen.layout == "codes-only"):
+            raise ValueError(f"{path} is a {p.gen.layout} model, asked for {kind}")
+        return p
+
+    return make
+
+
+def register_all() -> None:
+    from ..go.players import register_player
+
+    for kind in ("videoworld", "video", "state"):
+        register_player(kind, _factory(kind))

@@ -1,0 +1,55 @@
+import pytest
+import torch
+
+from videoworld.data.tokens import tokenize
+from videoworld.go.board import PASS, Board
+from videoworld.models.ldm import LatentDynamicsModel, LDMConfig
+from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
+from videoworld.train.checkpoint import save_model_file
+from videoworld.train.recipes import get_recipe, run
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    from tests_support import random_store
+
+    tmp = tmp_path_factory.mktemp("agent")
+    store = random_store(tmp / "games")
+    torch.manual_seed(0)
+    tcfg = TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2))
+    lcfg = LDMConfig(image_size=16, horizon=3, width=8, channel_mult=(1, 2), dim=32, heads=2, depth=1)
+    save_model_file(tmp / "tok.safetensors", "tokenizer", tcfg, FrameTokenizer(tcfg).state_dict())
+    save_model_file(tmp / "ldm.safetensors", "ldm", lcfg, LatentDynamicsModel(lcfg).state_dict())
+    from videoworld.train.checkpoint import load_model
+
+    tok, ldm = load_model(tmp / "tok.safetensors")[0], load_model(tmp / "ldm.safetensors")[0]
+    tokenize(tok, ldm, store, tmp / "tokens", sources={"tokenizer": str(tmp / "tok.safetensors"),
+                                                       "ldm": str(tmp / "ldm.safetensors")}, progress=False)
+    out = {}
+    for layout in ("videoworld", "video", "state"):
+        r = get_recipe("transformer", "tiny", data={"layout": layout, "context": 3}, steps=3, batch_size=4,
+                       eval_every=0)
+        run("transformer", r, tmp / "tokens", tmp / layout, progress=False)
+        out[layout] = tmp / layout
+    return out
+
+
+@pytest.mark.parametrize("layout", ["videoworld", "video", "state"])
+def test_neural_players_return_legal_moves_and_count_resamples(runs, layout):
+    from videoworld.agent.players import register_all
+    from videoworld.go.players import make_player
+
+    register_all()
+    p = make_player(f"{layout}:{runs[layout]}@retries=2@temperature=1.0", seed=1)
+    b = Board(9)
+    for mv in (40, 41, 30):
+        b.play(mv)
+    for reader in ("board", "pixels"):
+        p.reader = reader
+        m = p.genmove(b, b.to_play)
+        assert m == PASS or b.is_legal(m)
+    assert p.stats["moves"] == 2 and 0 <= p.stats["resamples"] <= 2 * 2
+    with pytest.raises(ValueError, match="asked for"):
+        make_player(f"{'state' if layout != 'state' else 'video'}:{runs[layout]}")
+    with pytest.raises(ValueError, match="unknown neural player option"):
+        make_player(f"{layout}:{runs[layout]}@colour=3")
