@@ -286,12 +286,12 @@ def _register_neural_players() -> None:
 def cmd_train(args) -> int:
     from .train.recipes import get_recipe, run
 
-    data = {"layout": args.layout, "context": args.context, "vocab": args.vocab}
+    data = {"layout": args.layout, "context": args.context, "vocab": args.vocab, "labelled": args.labelled}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every)
     summary = run(args.task, recipe, args.data, args.out, val_data=args.val_data, resume=args.resume,
-                  device=args.device, progress=not args.no_progress, preset=args.preset)
+                  device=args.device, progress=not args.no_progress, preset=args.preset, ldm=args.ldm)
     if args.json:
         _print_json(summary)
     return 0
@@ -481,7 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
     x.set_defaults(fn=cmd_elo)
 
     x = sub.add_parser("train", help="train a model with the one trainer (resumable, torchrun-ready)")
-    x.add_argument("task", choices=["tokenizer", "ldm", "transformer"])
+    x.add_argument("task", choices=["tokenizer", "ldm", "transformer", "idm"])
     x.add_argument("--preset", default="tiny")
     x.add_argument("--data", "--tokens", dest="data", required=True,
                    help="game store folder (tokenizer, ldm) or token folder (transformer: `videoworld tokenize`)")
@@ -491,6 +491,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="transformer sequence layout (default videoworld)")
     x.add_argument("--context", type=int, default=None, help="transformer: steps per window (Go: 6)")
     x.add_argument("--vocab", choices=["compact", "full"], default=None)
+    x.add_argument("--ldm", default=None, help="idm: the frozen LDM whose codes it reads")
+    x.add_argument("--labelled", type=int, default=None, help="idm: games with move labels to train on")
     x.add_argument("--out", required=True, help="run folder")
     x.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     x.add_argument("--steps", type=int)

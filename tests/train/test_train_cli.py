@@ -17,6 +17,11 @@ def test_train_and_eval_tokenizer_and_ldm_from_the_cli(tiny_store, tmp_path, cap
         assert {"board_recovery", "code_usage"} <= set(res) and 0 < res["code_usage"] <= 1
         assert main(args) == 2  # the folder holds a run: refused without --resume
         assert "--resume" in capsys.readouterr().err
+    out = tmp_path / "idm"
+    assert main(["train", "idm", "--preset", "tiny", "--data", str(tiny_store), "--ldm", str(tmp_path / "ldm"),
+                 "--labelled", "3", "--out", str(out), "--steps", "3", "--batch-size", "4", "--eval-every", "0",
+                 "--no-progress"]) == 0
+    assert 0 <= json.loads((out / "summary.json").read_text())["move_accuracy"] <= 1
     usage = json.loads((tmp_path / "ldm" / "code_usage.json").read_text())
     assert len(usage["by_position"]) == 5
     assert (tmp_path / "ldm" / "ldm_samples.png").stat().st_size > 0

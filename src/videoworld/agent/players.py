@@ -4,7 +4,8 @@ The player renders the game so far as board frames, tokenizes the last frames (a
 ``videoworld`` layout, encodes the past steps with the LDM; a step whose future is not yet played is
 replicate-padded with the current frame, as at a game's end), samples the next step and reads the move
 off the generated board: ``reader=board`` (the legal move that turns the current board into the decoded
-one) or ``reader=pixels`` (the authors' frame difference). An unreadable or illegal move is resampled
+one), ``reader=pixels`` (the authors' frame difference) or ``reader=idm@idm=RUN`` (the paper's inverse
+dynamics model on the current frame, the generated frame and the generated codes). An unreadable or illegal move is resampled
 up to ``retries`` times (authors: 10); then the player passes. Options follow ``@``:
 ``videoworld:runs/vw@temperature=0.5@reader=pixels@retries=10``.
 """
@@ -38,9 +39,12 @@ def history_states(board: Board) -> np.ndarray:
 
 class NeuralPlayer:
     def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "board", retries: int = 10,
-                 seed: int | None = None, device: str = "cpu", ldm: str | None = None):
-        if reader not in ("board", "pixels"):
-            raise ValueError(f"reader must be board or pixels, got {reader!r}")
+                 seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None):
+        if reader not in ("board", "pixels", "idm"):
+            raise ValueError(f"reader must be board, pixels or idm, got {reader!r}")
+        if reader == "idm" and idm is None:
+            raise ValueError("reader=idm needs idm=CHECKPOINT")
+        self.idm = load_model(idm, kind="idm", device=device)[0] if idm else None
         self.gen = Generator.load(checkpoint, device=device)
         self.name = f"{self.gen.layout}:{checkpoint}"
         self.temperature, self.reader, self.retries, self.device = temperature, reader, retries, device
@@ -107,8 +111,13 @@ class NeuralPlayer:
         size = self.gen.tokenizer.cfg.image_size
         cur = render_boards(board.array()[None], size)[0]
         toks = torch.from_numpy(self.gen.vocab.tokens_to_frames(out["tokens"][:, -1 - self.gen.frame_len(n2) : -1]))
-        gen = tensor_to_frames(self.gen.tokenizer.decode(toks.to(self.device)).float().cpu())[0]
-        return move_from_pixels(cur, gen, board.size)
+        nxt = self.gen.tokenizer.decode(toks.to(self.device)).float()  # (1, 3, S, S)
+        if self.reader == "pixels":
+            return move_from_pixels(cur, tensor_to_frames(nxt.cpu())[0], board.size)
+        codes = torch.from_numpy(out["codes"]).to(self.device) if out["codes"] is not None and self.idm.cfg.horizon else None
+        logits = self.idm(frames_to_tensor(cur)[None].to(self.device), nxt, codes)[0]  # (N*N+1,)
+        m = int(logits.argmax())
+        return PASS if m == n2 else m
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
@@ -122,10 +131,10 @@ def parse_options(arg: str | None) -> tuple[str, dict]:
             kw[k] = float(v)
         elif k in ("retries",):
             kw[k] = int(v)
-        elif k in ("reader", "device", "ldm"):
+        elif k in ("reader", "device", "ldm", "idm"):
             kw[k] = v
         else:
-            raise ValueError(f"unknown neural player option {k!r} (temperature, reader, retries, device, ldm)")
+            raise ValueError(f"unknown neural player option {k!r} (temperature, reader, retries, device, ldm, idm)")
     return path, kw
 
 

@@ -163,6 +163,9 @@ class LatentQueries(nn.Module):
         self.layers = nn.ModuleList(CrossAttentionLayer(cfg.dim, cfg.heads) for _ in range(cfg.depth))
         self.norm = nn.LayerNorm(cfg.dim)
         self.head = nn.Linear(cfg.dim, len(cfg.levels))
+        # z standardised over the batch (per code position and channel): at the start the clips differ
+        # by far less than one FSQ step, so without it every clip gets the same code and stays there
+        self.z_norm = nn.BatchNorm1d(cfg.horizon * len(cfg.levels), affine=False)
         frame_of_key = torch.arange(t).repeat_interleave(g * g)  # (T*g*g,)
         mask = frame_of_key[None, :] <= torch.arange(cfg.horizon)[:, None] + 1  # (H, T*g*g)
         self.register_buffer("mask", mask, persistent=False)
@@ -176,7 +179,8 @@ class LatentQueries(nn.Module):
         q = self.queries.expand(b, -1, -1)  # (B, H, D)
         for layer in self.layers:
             q = layer(q, kv, pos, self.mask[:, : t * g * g])
-        return self.head(self.norm(q))  # (B, H, d)
+        z = self.head(self.norm(q))  # (B, H, d)
+        return self.z_norm(z.flatten(1)).view_as(z)  # (B, H*d) normalised over B, back to (B, H, d)
 
 
 # ---------------------------------------------------------------------------------------------------

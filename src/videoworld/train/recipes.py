@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
 
-from ..models import ldm, tokenizer, transformer
+from ..models import idm, ldm, tokenizer, transformer
 from .tasks import DataConfig
 from .trainer import TrainConfig
 
@@ -36,7 +36,7 @@ RECIPES = {
     },
     "ldm": {
         "tiny": Recipe(ldm.PRESETS["tiny"],
-                       TrainConfig(steps=600, batch_size=16, lr=2e-3, warmup=50, ckpt_every=200, eval_every=200),
+                       TrainConfig(steps=1000, batch_size=16, lr=2e-3, warmup=50, ckpt_every=250, eval_every=250),
                        DataConfig(image_size=32, horizon=5)),
         "small": Recipe(ldm.PRESETS["small"],
                         TrainConfig(steps=20_000, batch_size=32, lr=5e-4, warmup=1000, ckpt_every=2000, eval_every=1000),
@@ -57,6 +57,14 @@ RECIPES = {
                         TrainConfig(steps=1_000_000, batch_size=256, lr=3e-4, warmup=30_000, betas=(0.9, 0.98),
                                     ckpt_every=10_000, eval_every=10_000),
                         DataConfig(context=6, vocab="full")) for name in ("50m", "150m", "300m")},
+    },
+    "idm": {
+        "tiny": Recipe(idm.PRESETS["tiny"],
+                       TrainConfig(steps=500, batch_size=32, lr=1e-3, warmup=20, ckpt_every=250, eval_every=250),
+                       DataConfig(image_size=32, horizon=5, labelled=20)),
+        "paper": Recipe(idm.PRESETS["paper"],
+                        TrainConfig(steps=50_000, batch_size=256, lr=1e-4, warmup=1000, ckpt_every=5000, eval_every=5000),
+                        DataConfig(image_size=256, horizon=5, labelled=10_000)),
     },
 }
 
@@ -91,11 +99,14 @@ def describe_presets() -> list[str]:
 
 
 def run(task: str, recipe: Recipe, data: str, out: str, val_data: str | None = None, resume: bool = False,
-        device: str | None = None, progress: bool = True, preset: str = "custom", callback=None) -> dict:
+        device: str | None = None, progress: bool = True, preset: str = "custom", callback=None,
+        ldm: str | None = None) -> dict:
     """Train one task under a recipe: the plain function behind ``videoworld train TASK``."""
     from .tasks import TASKS
     from .trainer import fit
 
-    t = TASKS[task](recipe.model, data=str(data), val_data=None if val_data is None else str(val_data), dcfg=recipe.data)
+    kw = {"ldm": str(ldm) if ldm else None} if task == "idm" else {}
+    t = TASKS[task](recipe.model, data=str(data), val_data=None if val_data is None else str(val_data),
+                    dcfg=recipe.data, **kw)
     meta = {"preset": preset, "data": str(data), "val_data": val_data, "data_config": asdict(recipe.data)}
     return fit(t, recipe.train, out, resume=resume, device=device, meta=meta, progress=progress, callback=callback)

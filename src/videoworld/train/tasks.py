@@ -29,6 +29,7 @@ class DataConfig:
     layout: str = "videoworld"  # transformer: videoworld | video | state | codes-only
     context: int = 6  # transformer: steps per window (Go: 6)
     vocab: str = "compact"  # transformer: compact (codes seen in training) | full (both codebooks)
+    labelled: int = 10**9  # idm: games with move labels (the paper's small labelled subset)
 
 
 def split_games(store: GameStore, val_fraction: float) -> tuple[range, range]:
@@ -253,4 +254,73 @@ class TransformerTask(Task):
         return r
 
 
-TASKS = {"tokenizer": TokenizerTask, "ldm": LDMTask, "transformer": TransformerTask}
+@dataclass
+class IDMTask(Task):
+    """Moves from (frame, next frame, LDM codes) on the first ``dcfg.labelled`` games of ``data``."""
+
+    kind: str = "idm"
+    ldm: str | None = None
+
+    def __post_init__(self):
+        self._ldm = None
+        if self.model_config.horizon:
+            if self.ldm is None:
+                raise ValueError("the IDM reads latent codes: pass --ldm (or use a config with horizon 0)")
+            from .checkpoint import load_model
+
+            self._ldm = load_model(self.ldm, kind="ldm")[0]
+            for p in self._ldm.parameters():
+                p.requires_grad_(False)
+            if self._ldm.cfg.horizon != self.model_config.horizon:
+                raise ValueError(f"IDM horizon {self.model_config.horizon} != LDM horizon {self._ldm.cfg.horizon}")
+
+    def datasets(self):
+        store = GameStore(self.data)
+        h = max(1, self.model_config.horizon)
+        if self.val_data is not None:
+            tr, val = range(min(len(store), self.dcfg.labelled)), None
+            vds = GoClipDataset(GameStore(self.val_data), horizon=h, size=self.dcfg.image_size)
+        else:
+            tr, val = split_games(store, self.dcfg.val_fraction)
+            tr = range(0, min(len(tr), self.dcfg.labelled))
+            vds = GoClipDataset(store, horizon=h, size=self.dcfg.image_size, games=val)
+        return GoClipDataset(store, horizon=h, size=self.dcfg.image_size, games=tr), vds
+
+    def _logits(self, model, batch, device):
+        clip = batch["frames"].to(device, non_blocking=True)  # (B, H+1, 3, S, S)
+        codes = None
+        if self._ldm is not None:
+            self._ldm.to(device).eval()
+            with torch.no_grad():
+                codes = self._ldm.encode(clip)
+        return model(clip[:, 0], clip[:, 1], codes), batch["moves"][:, 0].to(device)
+
+    def loss(self, model, batch, device):
+        import torch.nn.functional as F
+
+        logits, target = self._logits(model, batch, device)
+        return F.cross_entropy(logits.float(), target, ignore_index=-1), {}
+
+    def validate(self, model, val, batches, batch_size, device):
+        import torch.nn.functional as F
+        from torch.utils.data import DataLoader
+
+        from ..eval.frames import spaced_subset
+
+        ok = n = 0
+        tot = 0.0
+        for batch in DataLoader(spaced_subset(val, batches * batch_size), batch_size=batch_size):
+            logits, target = self._logits(model, batch, device)
+            keep = target >= 0
+            tot += float(F.cross_entropy(logits.float()[keep], target[keep], reduction="sum"))
+            ok += int((logits.argmax(-1)[keep] == target[keep]).sum())
+            n += int(keep.sum())
+        return {"val_loss": tot / max(n, 1), "move_accuracy": ok / max(n, 1)}
+
+    def finish(self, model, val, out: Path, device):
+        r = self.validate(model, val, 10**9, 64, device)
+        write_json_atomic(Path(out) / "eval_idm.json", r)
+        return r
+
+
+TASKS = {"tokenizer": TokenizerTask, "ldm": LDMTask, "transformer": TransformerTask, "idm": IDMTask}
