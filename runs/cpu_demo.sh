@@ -23,5 +23,18 @@ $VW gobench stats "$OUT/gobench/test_games" --against "$OUT/gobench/train" --plo
 step "a match through the project's GTP client: random vs gnugo:1"
 $VW match --black random --white gnugo:1 --games 2 --scorer gnugo:1 --out "$OUT/match"
 
+step "tiny models on the tiny set: tokenizer, LDM, tokens, transformers (videoworld and video-only), IDM"
+LDM_STEPS=${LDM_STEPS:-400} TRANSFORMER_STEPS=${TRANSFORMER_STEPS:-250} IDM_STEPS=${IDM_STEPS:-200} bash runs/tiny_models.sh "$OUT/gobench" "$OUT/models"
+
+step "Video-GoBench metrics on the tiny test set"
+for p in "videoworld:$OUT/models/transformer-videoworld" "video:$OUT/models/transformer-video" gnugo:1; do
+  $VW eval gobench --player "$p" --testset "$OUT/gobench/testset" --no-progress --out "$OUT/eval/${p%%:*}"
+done
+
+step "a short tournament: the tiny models against random and gnugo:1 (Table 1 rows)"
+$VW tournament --players "random,gnugo:1,videoworld:$OUT/models/transformer-videoworld,video:$OUT/models/transformer-video" \
+  --games-per-pair 2 --max-moves 80 --scorer gnugo:1 --out "$OUT/tournament" --no-progress \
+  --metrics "$OUT/eval/videoworld/metrics.json,$OUT/eval/video/metrics.json,$OUT/eval/gnugo/metrics.json"
+
 echo
 echo "demo finished in $(( $(date +%s) - t0 )) s; outputs in $OUT/"

@@ -8,6 +8,8 @@ VW=${VW:-.venv/bin/videoworld}
 GB=${1:?usage: tiny_models.sh GOBENCH_DIR OUT_DIR}
 OUT=${2:?usage: tiny_models.sh GOBENCH_DIR OUT_DIR}
 TSTEPS=${TRANSFORMER_STEPS:-400}
+LSTEPS=${LDM_STEPS:-1000}
+ISTEPS=${IDM_STEPS:-500}
 mkdir -p "$OUT"
 step() { echo; echo "== $* =="; }
 train() { # train TASK OUTDIR ARGS...: a fresh run, or resume one that has checkpoints
@@ -21,7 +23,7 @@ train tokenizer "$OUT/tokenizer" --preset tiny --data "$GB/train" --val-data "$G
 $VW eval tokenizer --checkpoint "$OUT/tokenizer" --data "$GB/test_games" --json
 
 step "latent dynamics model (tiny: H=5 codes per move)"
-train ldm "$OUT/ldm" --preset tiny --data "$GB/train" --val-data "$GB/test_games"
+train ldm "$OUT/ldm" --preset tiny --steps "$LSTEPS" --data "$GB/train" --val-data "$GB/test_games"
 
 step "tokens of the training and the test games (frozen tokenizer + LDM)"
 $VW tokenize --tokenizer "$OUT/tokenizer" --ldm "$OUT/ldm" --data "$GB/train" --out "$OUT/tokens/train" --no-progress
@@ -32,3 +34,6 @@ for layout in videoworld video; do
   train transformer "$OUT/transformer-$layout" --preset tiny --layout "$layout" --steps "$TSTEPS" \
     --tokens "$OUT/tokens/train" --val-tokens "$OUT/tokens/test"
 done
+
+step "inverse dynamics model on a small labelled subset (20 games)"
+train idm "$OUT/idm" --preset tiny --steps "$ISTEPS" --data "$GB/train" --ldm "$OUT/ldm" --labelled 20 --val-data "$GB/test_games"

@@ -266,7 +266,11 @@ def cmd_tournament(args) -> int:
     from .io import write_json_atomic
 
     write_json_atomic(Path(args.out) / "ratings.json", r.as_dict())
-    md = write_report(args.out, r, games)
+    metrics = {}
+    for f in _specs(args.metrics or ""):
+        m = json.loads(Path(f).read_text())
+        metrics[m["player"]] = m
+    md = write_report(args.out, r, games, metrics)
     if args.json:
         _print_ratings(r, True)
     else:
@@ -469,6 +473,7 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--workers", type=int, default=None)
     x.add_argument("--anchor", type=_anchor, default=None, help="NAME=ELO (default: strongest engine = 2000)")
     x.add_argument("--prior", type=float, default=2.0, help="virtual draws between every pair that met")
+    x.add_argument("--metrics", default=None, help="comma list of `eval gobench` metrics.json files for the table")
     x.add_argument("--no-progress", action="store_true")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_tournament)

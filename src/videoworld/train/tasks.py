@@ -126,7 +126,7 @@ class TokenizerTask(Task):
     def finish(self, model, val, out: Path, device):
         from ..eval.frames import evaluate_tokenizer
 
-        r = evaluate_tokenizer(model, val, 64, device)
+        r = evaluate_tokenizer(model, val, 64, device, limit=4096)
         write_json_atomic(Path(out) / "eval_tokenizer.json", r)
         return {k: r[k] for k in ("board_recovery", "code_usage", "mse")}
 
@@ -154,7 +154,7 @@ class LDMTask(Task):
         from ..eval.frames import evaluate_ldm
         from ..eval.figures import ldm_reconstruction_figure
 
-        r = evaluate_ldm(model, val, 16, device)
+        r = evaluate_ldm(model, val, 16, device, limit=1024)
         write_json_atomic(Path(out) / "code_usage.json", r)
         ldm_reconstruction_figure(model, val, Path(out) / "ldm_samples.png", device)
         return {k: r[k] for k in ("board_recovery", "code_usage", "perplexity", "mse")}

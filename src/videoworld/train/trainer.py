@@ -372,7 +372,9 @@ def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: s
         return json.loads(prev.read_text()) if prev.exists() else {"task": task.kind, "steps": step}
     summary = {"task": task.kind, "steps": step, "parameters": nparams, **evaluate(step)}
     if d.main:
-        summary.update(task.finish(raw, val_ds, out, dev))
+        raw.eval()
+        with torch.no_grad(), amp:
+            summary.update(task.finish(raw, val_ds, out, dev))
         write_json_atomic(out / "summary.json", summary)
         plot_losses(out)
         if tb is not None:
