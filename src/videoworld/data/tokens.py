@@ -74,6 +74,9 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
     """Tokenize every game of the store ``data`` into ``out``; ``ldm`` may be None (video / state layouts)."""
     store, out = GameStore(data), Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    tokenizer.eval()  # frozen: no batch statistics, no dropout
+    if ldm is not None:
+        ldm.eval()
     meta = {"version": TOKENS_VERSION, "data": str(data), "grid_tokens": tokenizer.cfg.grid ** 2,
             "frame_codebook": tokenizer.vocab_size, "horizon": ldm.cfg.horizon if ldm else 0,
             "code_codebook": ldm.codebook_size if ldm else 0, **(sources or {})}
