@@ -3,10 +3,11 @@
 The player renders the game so far as board frames, tokenizes the last frames (and, for the
 ``videoworld`` layout, encodes the past steps with the LDM; a step whose future is not yet played is
 replicate-padded with the current frame, as at a game's end), samples the next step and reads the move
-off the generated board: ``reader=board`` (the legal move that turns the current board into the decoded
-one), ``reader=pixels`` (the authors' frame difference) or ``reader=idm@idm=RUN`` (the paper's inverse
-dynamics model on the current frame, the generated frame and the generated codes). An unreadable or illegal move is resampled
-up to ``retries`` times (authors: 10); then the player passes. Options follow ``@``:
+off the generated board: ``reader=pixels`` (the default, the authors' frame difference),
+``reader=board`` (the legal move that turns the current board into the decoded one exactly) or
+``reader=idm@idm=RUN`` (the paper's inverse dynamics model on the current frame, the generated frame and
+the generated codes). An unreadable or illegal move is resampled up to ``retries`` times (authors: 10);
+then the player passes. Options follow ``@``:
 ``videoworld:runs/vw@temperature=0.5@reader=pixels@retries=10``.
 """
 
@@ -38,7 +39,7 @@ def history_states(board: Board) -> np.ndarray:
 
 
 class NeuralPlayer:
-    def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "board", retries: int = 10,
+    def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "pixels", retries: int = 10,
                  seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None):
         if reader not in ("board", "pixels", "idm"):
             raise ValueError(f"reader must be board, pixels or idm, got {reader!r}")
