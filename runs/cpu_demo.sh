@@ -27,12 +27,12 @@ step "tiny models on the tiny set: tokenizer, LDM, tokens, transformers (videowo
 LDM_STEPS=${LDM_STEPS:-400} TRANSFORMER_STEPS=${TRANSFORMER_STEPS:-250} IDM_STEPS=${IDM_STEPS:-200} bash runs/tiny_models.sh "$OUT/gobench" "$OUT/models"
 
 step "Video-GoBench metrics on the tiny test set"
-for p in "videoworld:$OUT/models/transformer-videoworld" "video:$OUT/models/transformer-video" gnugo:1; do
+for p in "videoworld:$OUT/models/transformer-videoworld@retries=3" "video:$OUT/models/transformer-video@retries=3" gnugo:1; do
   $VW eval gobench --player "$p" --testset "$OUT/gobench/testset" --no-progress --out "$OUT/eval/${p%%:*}"
 done
 
 step "a short tournament: the tiny models against random and gnugo:1 (Table 1 rows)"
-$VW tournament --players "random,gnugo:1,videoworld:$OUT/models/transformer-videoworld,video:$OUT/models/transformer-video" \
+$VW tournament --players "random,gnugo:1,videoworld:$OUT/models/transformer-videoworld@retries=3,video:$OUT/models/transformer-video@retries=3" \
   --games-per-pair 2 --max-moves 80 --scorer gnugo:1 --out "$OUT/tournament" --no-progress \
   --metrics "$OUT/eval/videoworld/metrics.json,$OUT/eval/video/metrics.json,$OUT/eval/gnugo/metrics.json"
 

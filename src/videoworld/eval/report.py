@@ -24,7 +24,7 @@ def table1(ratings: Ratings, metrics: dict | None = None) -> str:
             "|---|---|---|---|---|---|---|---|\n")
     rows = []
     for name in sorted(ratings.elo, key=ratings.elo.get, reverse=True):
-        m = metrics.get(name, {})
+        m = metrics.get(name) or metrics.get(name.split("@")[0], {})  # a spec with options, its player without
         pct = [f"{100 * m[k]:.1f}" if k in m else "-" for k in ("legal_rate", "action_value", "action_accuracy")]
         half = (ratings.high[name] - ratings.low[name]) / 2
         rows.append(f"| {name} | {' | '.join(agent_kind(name))} | {' | '.join(pct)} | "
