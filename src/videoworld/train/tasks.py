@@ -268,7 +268,8 @@ class IDMTask(Task):
                 raise ValueError("the IDM reads latent codes: pass --ldm (or use a config with horizon 0)")
             from .checkpoint import load_model
 
-            self._ldm = load_model(self.ldm, kind="ldm")[0]
+            self._ldm = load_model(self.ldm, kind="ldm")[0]  # eval mode, frozen
+            self._ldm_device = "cpu"
             for p in self._ldm.parameters():
                 p.requires_grad_(False)
             if self._ldm.cfg.horizon != self.model_config.horizon:
@@ -290,7 +291,9 @@ class IDMTask(Task):
         clip = batch["frames"].to(device, non_blocking=True)  # (B, H+1, 3, S, S)
         codes = None
         if self._ldm is not None:
-            self._ldm.to(device).eval()
+            if self._ldm_device != device:  # move the frozen LDM once, not every batch
+                self._ldm.to(device)
+                self._ldm_device = device
             with torch.no_grad():
                 codes = self._ldm.encode(clip)
         return model(clip[:, 0], clip[:, 1], codes), batch["moves"][:, 0].to(device)
