@@ -102,6 +102,10 @@ def cmd_stats(args) -> int:
               f"mean length {st['mean_length']:.1f} moves")
         top = sorted(st["sources"].items(), key=lambda kv: -kv[1])
         print("  sources: " + ", ".join(f"{k}={v}" for k, v in top[:8]) + (f" (+{len(top) - 8} more)" if len(top) > 8 else ""))
+        dup = st["duplicate_pairs"]
+        print(f"  repeated (state, next move) pairs: {dup['played']} of {st['pairs']} as played"
+              + (f", {dup['oracle']} with the oracle's moves; played = oracle in "
+                 f"{100 * st['played_equals_oracle']:.1f}%" if "oracle" in dup else ""))
         if "repetition_rate" in st:
             rep = st["repetition_by_move"]
             marks = [k for k in (1, 5, 10, 20, 30, 40) if k in rep]
@@ -125,6 +129,21 @@ def cmd_generate(args) -> int:
         print(f"generated {rep.games_played} games in {rep.seconds:.1f} s ({d['games_per_s']:.2f} games/s); "
               f"{rep.chunks_skipped} chunks already done; {rep.store_games} games in {args.out}; "
               f"{rep.cross_chunk_duplicates + rep.duplicates_replaced} duplicates dropped")
+    return 0
+
+
+def cmd_annotate(args) -> int:
+    from .data.annotate import annotate_store
+
+    meta = annotate_store(args.games, args.out, args.oracle, workers=args.workers, chunk=args.chunk,
+                          progress=not args.json)
+    if args.json:
+        _print_json(meta)
+    else:
+        print(f"labelled {meta['positions']} positions of {meta['games']} games in {args.out} with {meta['oracle']}: "
+              f"{meta['unique_positions']} unique ({meta['labelled_now']} labelled now, {meta['cache_hits']} repeats "
+              f"served from the cache), {meta['seconds_per_unique_position']:.3f} oracle s/position; "
+              f"played move = oracle's best in {100 * meta['played_equals_oracle']:.1f}%")
     return 0
 
 
@@ -158,6 +177,7 @@ def cmd_gtp(args) -> int:
     from .go.gtp_engine import GTPEngine
     from .go.players import make_player
 
+    _register_neural_players()
     player = make_player(args.player, seed=args.seed)
     engine = GTPEngine(player, name=f"videoworld ({args.player})", komi=args.komi, size=args.size,
                        superko=args.superko, log=sys.stderr)
@@ -165,6 +185,35 @@ def cmd_gtp(args) -> int:
         engine.serve()
     finally:
         player.close()
+    return 0
+
+
+def cmd_play(args) -> int:
+    import time
+
+    from .go.board import BLACK, WHITE
+    from .go.engines import find_gnugo
+    from .go.play import TerminalGame, read_line_from
+    from .go.players import make_player
+    from .go.sgf import write_sgf
+    from .io import write_bytes_atomic
+
+    _register_neural_players()
+    player = make_player(args.player, seed=args.seed)
+    scorer_spec = args.scorer if args.scorer is not None else ("gnugo:10" if find_gnugo() else "none")
+    scorer = make_player(scorer_spec) if scorer_spec != "none" else None
+    hint = make_player(args.hint, seed=args.seed) if args.hint else None
+    game = TerminalGame(player, human=BLACK if args.color.upper() == "B" else WHITE, size=args.size,
+                        komi=args.komi, read_line=read_line_from(), scorer=scorer, hint=hint)
+    try:
+        rec = game.run()
+    finally:
+        for p in (player, scorer, hint):
+            if p is not None:
+                p.close()
+    sgf = Path(args.sgf or time.strftime("videoworld-game-%Y%m%d-%H%M%S.sgf"))
+    write_bytes_atomic(sgf, write_sgf(rec))
+    print(f"saved {sgf} ({len(rec.moves)} moves, {rec.result})")
     return 0
 
 
@@ -177,6 +226,7 @@ def cmd_match(args) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    _register_neural_players()
     a, b = make_player(args.black, seed=args.seed), make_player(args.white, seed=args.seed + 1)
     scorer = make_player(args.scorer) if args.scorer != "none" else None
     games, wins = [], {args.black: 0, args.white: 0}
@@ -290,7 +340,8 @@ def _register_neural_players() -> None:
 def cmd_train(args) -> int:
     from .train.recipes import get_recipe, run
 
-    data = {"layout": args.layout, "context": args.context, "vocab": args.vocab, "labelled": args.labelled}
+    data = {"layout": args.layout, "context": args.context, "vocab": args.vocab, "labelled": args.labelled,
+            "target": args.target, "dedup": args.dedup or None}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every)
@@ -310,7 +361,8 @@ def cmd_tokenize(args) -> int:
     ldm = load_model(args.ldm, kind="ldm", device=dev)[0] if args.ldm else None
     sources = {"tokenizer": str(resolve_checkpoint(args.tokenizer)),
                "ldm": str(resolve_checkpoint(args.ldm)) if args.ldm else None}
-    res = tokenize(tok, ldm, args.data, args.out, args.batch_size, dev, sources, progress=not args.no_progress)
+    res = tokenize(tok, ldm, args.data, args.out, args.batch_size, dev, sources, progress=not args.no_progress,
+                   target=args.target)
     if args.json:
         _print_json(res)
     else:
@@ -435,6 +487,15 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_testset)
 
+    x = gs.add_parser("annotate", help="label every position of a game store with an oracle's best move")
+    x.add_argument("--games", required=True)
+    x.add_argument("--out", required=True, help="labelled store (may be --games: labels are written beside it)")
+    x.add_argument("--oracle", default="gnugo:10", help="gnugo:LEVEL, pachi:PLAYOUTS or katago")
+    x.add_argument("--chunk", type=int, default=16, help="unique positions per work unit")
+    x.add_argument("--workers", type=int, default=None)
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_annotate)
+
     x = gs.add_parser("build", help="the whole recipe at a preset size: train games, test set, statistics")
     x.add_argument("--preset", default="tiny")
     x.add_argument("--out", required=True)
@@ -450,6 +511,17 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--superko", action="store_true", help="forbid positional superko (default: simple ko)")
     x.add_argument("--seed", type=int, default=None)
     x.set_defaults(fn=cmd_gtp)
+
+    x = sub.add_parser("play", help="play a game against any player in the terminal (saved as SGF)")
+    x.add_argument("--player", required=True, help="opponent: videoworld:CKPT, gnugo:LEVEL, pachi:N, random, ...")
+    x.add_argument("--color", "--colour", dest="color", choices=["B", "W", "b", "w"], default="B", help="your colour")
+    x.add_argument("--komi", type=float, default=7.5)
+    x.add_argument("--size", type=int, default=9)
+    x.add_argument("--scorer", default=None, help="engine listing dead stones at the end (default gnugo:10 if found; none)")
+    x.add_argument("--hint", default=None, help="player that answers `hint` (default: the opponent)")
+    x.add_argument("--sgf", default=None, help="where to save the game (default videoworld-game-DATE.sgf)")
+    x.add_argument("--seed", type=int, default=None)
+    x.set_defaults(fn=cmd_play)
 
     x = sub.add_parser("match", help="play games between two players, colours alternating, saved as SGF")
     x.add_argument("--black", required=True)
@@ -498,6 +570,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--vocab", choices=["compact", "full"], default=None)
     x.add_argument("--ldm", default=None, help="idm: the frozen LDM whose codes it reads")
     x.add_argument("--labelled", type=int, default=None, help="idm: games with move labels to train on")
+    x.add_argument("--target", choices=["played", "oracle"], default=None,
+                   help="next frame: the move played, or the oracle's best (labelled store / oracle tokens)")
+    x.add_argument("--dedup", action="store_true", help="transformer: one window per (board, side, target move)")
     x.add_argument("--out", required=True, help="run folder")
     x.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     x.add_argument("--steps", type=int)
@@ -519,6 +594,8 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--ldm", default=None, help="LDM checkpoint (needed for the videoworld and codes-only layouts)")
     x.add_argument("--data", required=True, help="game store folder")
     x.add_argument("--out", required=True, help="token folder (resumable)")
+    x.add_argument("--target", choices=["played", "oracle"], default="played",
+                   help="oracle: also tokenize each position's oracle step (store labelled by gobench annotate)")
     x.add_argument("--batch-size", type=int, default=64)
     x.add_argument("--device", default=None)
     x.add_argument("--no-progress", action="store_true")

@@ -53,3 +53,24 @@ def test_neural_players_return_legal_moves_and_count_resamples(runs, layout):
         make_player(f"{'state' if layout != 'state' else 'video'}:{runs[layout]}")
     with pytest.raises(ValueError, match="unknown neural player option"):
         make_player(f"{layout}:{runs[layout]}@colour=3")
+
+
+@pytest.mark.parametrize("layout", ["videoworld", "video"])
+def test_imagined_boards(runs, layout):
+    """``imagine``: H boards decoded from one sampled step's codes (videoworld), else the one generated board."""
+    from videoworld.agent.players import register_all
+    from videoworld.go.play import TerminalGame
+    from videoworld.go.players import make_player
+
+    register_all()
+    p = make_player(f"{layout}:{runs[layout]}", seed=1)
+    b = Board(9)
+    b.play(40)
+    boards = p.imagine(b, b.to_play)
+    assert len(boards) == (3 if layout == "videoworld" else 1)
+    assert all(x.shape == (9, 9) and set(x.ravel().tolist()) <= {0, 1, 2} for x in boards)
+    out = []
+    game = TerminalGame(p, write=out.append, read_line=lambda _: "resign")
+    game.board = b
+    game.imagine()
+    assert f"imagines the next {len(boards)} boards" in out[0] and out[1].split()[0] == "+1"

@@ -55,7 +55,9 @@ def test_finished_parts_are_reused_after_an_interrupted_run(gnugo, tiny_store, t
             raise KeyboardInterrupt  # the run dies after its first chunk
         return real(path, positions, spec, part)
 
-    monkeypatch.setattr(T, "ProcessPoolExecutor", _Serial)
+    import videoworld.data.parallel as P
+
+    monkeypatch.setattr(P, "ProcessPoolExecutor", _Serial)
     monkeypatch.setattr(T, "annotate_chunk", flaky)
     with pytest.raises(KeyboardInterrupt):
         build_testset(tiny_store, tmp_path, cfg, workers=1, progress=False)

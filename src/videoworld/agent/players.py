@@ -103,6 +103,23 @@ class NeuralPlayer:
         self.last_fallback = True  # nothing readable and legal: a pass that counts as no legal move
         return PASS
 
+    @torch.no_grad()
+    def imagine(self, board: Board, colour: int) -> list[np.ndarray]:
+        """The boards the model imagines next from ``board``: one sampled step's H latent codes decoded by the
+        LDM from the current frame (``videoworld`` layout), else the one generated next board."""
+        states = history_states(board)
+        frames, codes = self._context(states, [p for _, p in board.history], board.size ** 2)
+        out = self.gen.sample([self.gen.prompt(frames, codes)], board.size, temperature=self.temperature,
+                              generator=self.rng)
+        if self.ldm is None or out["codes"] is None:
+            return [out["boards"][0]]
+        from ..eval.frames import boards_from_frames
+
+        s = self.ldm.cfg.image_size
+        cur = frames_to_tensor(render_boards(board.array()[None], s)).to(self.device)  # (1, 3, S, S)
+        x = self.ldm.decode(cur, torch.from_numpy(np.asarray(out["codes"], np.int64)).to(self.device))  # (1, H, 3, S, S)
+        return list(boards_from_frames(x[0].float().cpu(), board.size))  # H boards (N, N)
+
     def _read(self, board: Board, colour: int, out: dict, n2: int) -> int | None:
         if self.gen.layout == "state":
             m = int(out["codes"][0][0])

@@ -3,6 +3,10 @@
 Item ``i`` is a position ``(game g, move t)``: the frame before move ``t`` and the next ``H`` frames
 (replicate padding past the game's end), the boards under them and the moves between them. No frame is
 stored on disk; a game's board states are replayed once and cached.
+
+``target="oracle"`` (a store labelled by ``gobench annotate``): the frame after ``x_t`` is ``x_t`` plus the
+oracle's best move (captures applied), the re-annotated video of the paper; the oracle gives one move
+per position, so the frames after it repeat it (as the padding at a game's end does).
 """
 
 from __future__ import annotations
@@ -31,6 +35,16 @@ def tensor_to_frames(x: torch.Tensor) -> np.ndarray:
     return x.movedim(-3, -1).cpu().numpy()
 
 
+TARGETS = ("played", "oracle")
+
+
+def check_target(store: GameStore, target: str) -> None:
+    if target not in TARGETS:
+        raise ValueError(f"unknown target {target!r}; choose from {TARGETS}")
+    if target == "oracle" and not store.labelled:
+        raise ValueError(f"{store.folder}: target 'oracle' needs oracle labels (run `videoworld gobench annotate`)")
+
+
 class GoClipDataset(Dataset):
     """Clips ``frames [H+1, 3, S, S]`` (float, [-1, 1]) with ``boards [H+1, N, N]`` and ``moves [H]``.
 
@@ -40,8 +54,11 @@ class GoClipDataset(Dataset):
     """
 
     def __init__(self, store: GameStore | str, horizon: int = 5, size: int = 64, colour: str = "both",
-                 games: range | list | None = None, render: bool = True, cache_games: int = 4096):
+                 games: range | list | None = None, render: bool = True, cache_games: int = 4096,
+                 target: str = "played"):
         self.store = GameStore(store) if not isinstance(store, GameStore) else store
+        check_target(self.store, target)
+        self.target = target
         self.horizon, self.size, self.render = horizon, size, render
         want = {"both": None, "black": BLACK, "white": WHITE}[colour]
         games = range(len(self.store)) if games is None else games
@@ -63,20 +80,27 @@ class GoClipDataset(Dataset):
         n2 = rec.size * rec.size
         moves = np.array([n2 if p == PASS else p for _, p in rec.moves], dtype=np.int64)
         colours = np.array([c for c, _ in rec.moves], dtype=np.int64)
-        return states, moves, colours
+        if self.target == "oracle":
+            best = self.store.oracle_moves(g)
+            return states, moves, colours, rec.branch_states(best), best
+        return states, moves, colours, None, None
 
     def __len__(self) -> int:
         return len(self.index)
 
     def __getitem__(self, i: int) -> dict:
         g, t = (int(x) for x in self.index[i])
-        states, moves, colours = self._states(g)
-        last = len(states) - 1
-        steps = np.minimum(np.arange(t, t + self.horizon + 1), last)  # replicate padding at the end
-        boards = states[steps]  # (H+1, N, N)
+        states, moves, colours, branch, best = self._states(g)
         mv = np.full(self.horizon, -1, dtype=np.int64)
-        k = min(self.horizon, len(moves) - t)
-        mv[:k] = moves[t : t + k]
+        if branch is not None:  # x_t, then x_t + the oracle's move, repeated
+            boards = np.concatenate([states[t : t + 1], np.repeat(branch[t : t + 1], self.horizon, 0)])
+            mv[:1] = best[t]
+        else:
+            last = len(states) - 1
+            steps = np.minimum(np.arange(t, t + self.horizon + 1), last)  # replicate padding at the end
+            boards = states[steps]  # (H+1, N, N)
+            k = min(self.horizon, len(moves) - t)
+            mv[:k] = moves[t : t + k]
         item = {
             "boards": torch.from_numpy(boards.astype(np.int64)),
             "moves": torch.from_numpy(mv),

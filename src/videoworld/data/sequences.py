@@ -12,6 +12,13 @@ Layouts, per step ``j`` of a window of ``K`` steps (Go: K = 6):
 - ``state``: the board as N*N cell tokens (empty / black / white) for the frame and the move as one
   token for the codes (the state-sequence baseline);
 - ``codes-only``: the ``videoworld`` sequence with loss on the codes only (ablation).
+
+Targets: ``played`` windows start at every move and run ``K`` steps of the game as played, loss on every
+step. ``oracle`` (tokens made with ``--target oracle``, the paper's re-annotated data) windows *end* at
+every move ``t``: the last ``K`` played frames (with their codes) as context, then the oracle's step
+(its codes and the board after its best move) with the loss on that step only, so the played moves
+are never targets. ``dedup`` keeps one window per (board, side to move, target move) of its predicted
+step (the authors' ``filterdup`` sets); the count dropped is ``duplicates``.
 """
 
 from __future__ import annotations
@@ -95,11 +102,12 @@ class Vocab:
         return cls(tuple(d["frame_codes"]), tuple(d["code_codes"]), d["frame_size"], d["code_size"])
 
 
-def step_values(layout: str, game: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Per-state frame values ``(n+1, G)`` and per-move code values ``(n, H)`` of a game for a layout."""
+def step_values(layout: str, game: dict, prefix: str = "") -> tuple[np.ndarray, np.ndarray]:
+    """Per-state frame values ``(n+1, G)`` and per-move code values ``(n, H)`` of a game for a layout;
+    ``prefix="oracle_"``: the oracle's next frame ``(n, G)`` and codes ``(n, H)`` at every move."""
     if layout == "state":
-        return game["boards"].astype(np.int64), game["moves"].astype(np.int64)[:, None]
-    return game["frame_tokens"].astype(np.int64), game["codes"].astype(np.int64)
+        return game[prefix + "boards"].astype(np.int64), game[prefix + "moves"].astype(np.int64)[:, None]
+    return game[prefix + "frame_tokens"].astype(np.int64), game[prefix + "codes"].astype(np.int64)
 
 
 def state_vocab(board_points: int) -> Vocab:
@@ -132,29 +140,56 @@ def loss_kinds(layout: str) -> tuple[int, ...]:
 
 
 class SequenceDataset(Dataset):
-    """Windows of up to ``context`` steps starting at every move of every game; targets -100 off-loss."""
+    """Windows of up to ``context`` steps at every move of every game; targets -100 off-loss."""
 
-    def __init__(self, tokens: TokenStore | str, layout: str, vocab: Vocab, context: int = 6, games=None):
+    def __init__(self, tokens: TokenStore | str, layout: str, vocab: Vocab, context: int = 6, games=None,
+                 target: str = "played", dedup: bool = False):
         if layout not in LAYOUTS:
             raise ValueError(f"unknown layout {layout!r}; choose from {LAYOUTS}")
         self.store = tokens if isinstance(tokens, TokenStore) else TokenStore(tokens)
         if layout in ("videoworld", "codes-only") and self.store.horizon == 0:
             raise ValueError(f"{self.store.folder}: tokens have no LDM codes (tokenize with --ldm) for layout {layout}")
-        self.layout, self.vocab, self.context = layout, vocab, context
+        if target not in ("played", "oracle"):
+            raise ValueError(f"unknown target {target!r} (played or oracle)")
+        if target == "oracle" and self.store.target != "oracle":
+            raise ValueError(f"{self.store.folder}: tokens have no oracle steps (tokenize with --target oracle)")
+        self.layout, self.vocab, self.context, self.target = layout, vocab, context, target
         games = range(len(self.store)) if games is None else games
-        self.index = np.array([(g, t) for g in games for t in range(self.store.num_moves(g))], np.int64).reshape(-1, 2)
-        frame_len = 2 + (self.store.parts[0]["boards"].shape[1] if layout == "state" else self.store.meta["grid_tokens"])
-        code_len = 0 if layout == "video" else 2 + (1 if layout == "state" else self.store.horizon)
-        self.max_len = (context + 1) * frame_len + context * code_len
+        index, seen, self.duplicates = [], set(), 0
+        for g in games:
+            n = self.store.num_moves(g)
+            if dedup:
+                a = self.store.game(g)
+                best = a["oracle_moves"] if target == "oracle" else a["moves"]
+            for t in range(n):
+                if dedup:
+                    key = (a["boards"][t].tobytes(), int(a["colours"][t]), int(best[t]))
+                    if key in seen:
+                        self.duplicates += 1
+                        continue
+                    seen.add(key)
+                index.append((g, t))
+        self.index = np.array(index, np.int64).reshape(-1, 2)
+        self.frame_len = 2 + (self.store.parts[0]["boards"].shape[1] if layout == "state" else self.store.meta["grid_tokens"])
+        self.code_len = 0 if layout == "video" else 2 + (1 if layout == "state" else self.store.horizon)
+        self.max_len = (context + 1) * self.frame_len + context * self.code_len
 
     def __len__(self) -> int:
         return len(self.index)
 
     def __getitem__(self, i: int) -> dict:
         g, s = (int(x) for x in self.index[i])
-        frames, codes = step_values(self.layout, self.store.game(g))
-        e = min(s + self.context, len(codes))
-        toks, kind = encode_window(self.vocab, self.layout, frames[s : e + 1], codes[s:e])
+        game = self.store.game(g)
+        frames, codes = step_values(self.layout, game)
+        if self.target == "oracle":  # played context ending at move t = s, then the oracle's step
+            t, s = s, max(0, s - self.context + 1)
+            of, oc = step_values(self.layout, game, "oracle_")
+            toks, kind = encode_window(self.vocab, self.layout, np.concatenate([frames[s : t + 1], of[t : t + 1]]),
+                                       np.concatenate([codes[s:t], oc[t : t + 1]]))
+            kind[: len(kind) - self.frame_len - self.code_len] = 0  # loss on the oracle's step only
+        else:
+            e = min(s + self.context, len(codes))
+            toks, kind = encode_window(self.vocab, self.layout, frames[s : e + 1], codes[s:e])
         targets = np.where(np.isin(kind[1:], loss_kinds(self.layout)), toks[1:], -100)
         return {"tokens": torch.from_numpy(toks[:-1]), "targets": torch.from_numpy(targets),
                 "kind": torch.from_numpy(kind[1:].astype(np.int64))}

@@ -48,6 +48,7 @@ def dataset_stats(folder: str | Path, against: str | Path | None = None) -> dict
         "positions_by_move": {int(k): by_move[k] for k in sorted(by_move)},
         "unique_by_move": {int(k): len(unique_by_move[k]) for k in sorted(unique_by_move)},
     }
+    out.update(duplicate_pairs(store))
     if against is not None:
         ref = {key for _, key, _ in _states_by_move(GameStore(against))}
         rep = {}
@@ -58,6 +59,34 @@ def dataset_stats(folder: str | Path, against: str | Path | None = None) -> dict
         out["repetition_by_move"] = rep
         total = sum(len(v) for v in unique_by_move.values())
         out["repetition_rate"] = sum(rep[k] * len(unique_by_move[k]) for k in rep) / max(total, 1)
+    return out
+
+
+def duplicate_pairs(store: GameStore) -> dict:
+    """Repeated (board, side to move, next move) training pairs, for the played moves and, where the store
+    is labelled (``gobench annotate``), for the oracle's moves; and how often the two agree."""
+    played, oracle, seen_p, seen_o, agree = 0, 0, set(), set(), 0
+    labelled = store.labelled
+    n = 0
+    for g in range(len(store)):
+        rec = store[g]
+        states = rec.replay()
+        best = store.oracle_moves(g) if labelled else None
+        n2 = rec.size * rec.size
+        for t, (colour, point) in enumerate(rec.moves):
+            n += 1
+            key = (state_key(states[t]), colour)
+            mv = n2 if point < 0 else point
+            played += (key, mv) in seen_p
+            seen_p.add((key, mv))
+            if best is not None:
+                oracle += (key, int(best[t])) in seen_o
+                seen_o.add((key, int(best[t])))
+                agree += int(best[t]) == mv
+    out = {"duplicate_pairs": {"played": played}, "pairs": n}
+    if labelled:
+        out["duplicate_pairs"]["oracle"] = oracle
+        out["played_equals_oracle"] = agree / max(n, 1)
     return out
 
 

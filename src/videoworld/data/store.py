@@ -5,6 +5,8 @@ A shard ``NAME.games.npz`` holds, for G games:
 - ``setup`` int16 ``[S]`` (flat point), ``setup_colours`` int8 ``[S]``, ``setup_offsets`` int64 ``[G+1]``;
 - ``meta``: UTF-8 JSON (uint8 array), one object per game (size, komi, first, result, players, source, name).
 ``GameStore(folder)`` indexes every shard of a folder (sorted by name) as one sequence of games.
+A shard may have oracle labels beside it, ``NAME.oracle.npz`` (``videoworld gobench annotate``): ``best``
+int16 ``[M]``, the oracle's best move before each move (``N*N`` = pass), read by ``oracle_moves``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from ..go.records import GameRecord, RecordError
 from ..io import write_bytes_atomic
 
 SHARD_SUFFIX = ".games.npz"
+ORACLE_SUFFIX = ".oracle.npz"
 FORMAT_VERSION = 1
 
 
@@ -89,12 +92,28 @@ class Shard:
             raise RecordError(str(path), f"corrupt or truncated game shard: {e}") from None
         if len(self.meta) + 1 != len(self.move_offsets) or len(self.move_offsets) != len(self.setup_offsets):
             raise RecordError(str(path), "inconsistent game shard: offsets and metadata disagree")
+        self.oracle = None
+        labels = self.path.with_name(self.path.name[: -len(SHARD_SUFFIX)] + ORACLE_SUFFIX)
+        if labels.exists():
+            try:
+                with np.load(labels, allow_pickle=False) as z:
+                    self.oracle = z["best"]
+            except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as e:
+                raise RecordError(str(labels), f"corrupt or truncated oracle labels: {e}") from None
+            if len(self.oracle) != len(self.moves):
+                raise RecordError(str(labels), f"{len(self.oracle)} labels for {len(self.moves)} moves of {self.path.name}")
 
     def __len__(self) -> int:
         return len(self.meta)
 
     def num_moves(self, i: int) -> int:
         return int(self.move_offsets[i + 1] - self.move_offsets[i])
+
+    def oracle_moves(self, i: int) -> np.ndarray | None:
+        """The oracle's best move before each move of game ``i`` (``N*N`` = pass), or None if unlabelled."""
+        if self.oracle is None:
+            return None
+        return np.asarray(self.oracle[self.move_offsets[i] : self.move_offsets[i + 1]], np.int64)
 
     def __getitem__(self, i: int) -> GameRecord:
         m = self.meta[i]
@@ -141,6 +160,18 @@ class GameStore:
     def num_moves(self, i: int) -> int:
         shard, j = self._locate(i)
         return shard.num_moves(j)
+
+    @property
+    def labelled(self) -> bool:
+        """True when every shard has oracle labels (``gobench annotate``)."""
+        return bool(self.shards) and all(s.oracle is not None for s in self.shards)
+
+    def oracle_moves(self, i: int) -> np.ndarray:
+        shard, j = self._locate(i)
+        best = shard.oracle_moves(j)
+        if best is None:
+            raise ValueError(f"{shard.path}: no oracle labels (run `videoworld gobench annotate`)")
+        return best
 
     def __iter__(self):
         for s in self.shards:

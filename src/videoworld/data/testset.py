@@ -16,11 +16,9 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import random
 import shutil
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -30,6 +28,7 @@ from ..go.board import PASS
 from ..go.oracle import describe_oracle, make_oracle
 from ..go.records import RecordError
 from ..io import write_bytes_atomic, write_json_atomic
+from .parallel import run_units
 from .stats import state_key
 from .store import GameStore, write_shard
 
@@ -61,37 +60,42 @@ def select_positions(store: GameStore, cfg: TestsetConfig) -> list[tuple[int, in
     return sorted(cands[: cfg.positions])
 
 
-def annotate_chunk(games_path: str, positions: list[tuple[int, int]], oracle_spec: str, part: str) -> float:
-    """Label ``positions`` and write them to ``part`` atomically (in the worker, so finished work survives
-    a failure elsewhere); returns the oracle's seconds."""
+def analyze_positions(games_path: str, positions: list[tuple[int, int]], oracle_spec: str):
+    """Yield ``(g, t, record, board, colour, analysis)`` for each (game, move) of a store, one oracle for all."""
     store = GameStore(games_path)
     oracle = make_oracle(oracle_spec)
-    rows = {k: [] for k in ("boards", "to_play", "ko", "move_number", "played", "best", "values", "legal", "game", "t")}
-    t0 = time.time()
     try:
         for g, t in positions:
             rec = store[g]
             board = rec.board_at(t)
             colour = rec.moves[t][0]
-            n2 = rec.size * rec.size
-            an = oracle.analyze(board, colour)
-            vals = np.full(n2 + 1, np.nan, dtype=np.float32)
-            for p, v in an.values.items():
-                vals[n2 if p == PASS else p] = v
-            legal = np.append(board.legal_mask(colour), True)
-            played = rec.moves[t][1]
-            rows["boards"].append(board.array())
-            rows["to_play"].append(colour)
-            rows["ko"].append(board.ko)
-            rows["move_number"].append(t + 1)
-            rows["played"].append(n2 if played == PASS else played)
-            rows["best"].append(n2 if an.best == PASS else an.best)
-            rows["values"].append(vals)
-            rows["legal"].append(legal)
-            rows["game"].append(g)
-            rows["t"].append(t)
+            yield g, t, rec, board, colour, oracle.analyze(board, colour)
     finally:
         oracle.close()
+
+
+def annotate_chunk(games_path: str, positions: list[tuple[int, int]], oracle_spec: str, part: str) -> float:
+    """Label ``positions`` and write them to ``part`` atomically (in the worker, so finished work survives
+    a failure elsewhere); returns the oracle's seconds."""
+    rows = {k: [] for k in ("boards", "to_play", "ko", "move_number", "played", "best", "values", "legal", "game", "t")}
+    t0 = time.time()
+    for g, t, rec, board, colour, an in analyze_positions(games_path, positions, oracle_spec):
+        n2 = rec.size * rec.size
+        vals = np.full(n2 + 1, np.nan, dtype=np.float32)
+        for p, v in an.values.items():
+            vals[n2 if p == PASS else p] = v
+        legal = np.append(board.legal_mask(colour), True)
+        played = rec.moves[t][1]
+        rows["boards"].append(board.array())
+        rows["to_play"].append(colour)
+        rows["ko"].append(board.ko)
+        rows["move_number"].append(t + 1)
+        rows["played"].append(n2 if played == PASS else played)
+        rows["best"].append(n2 if an.best == PASS else an.best)
+        rows["values"].append(vals)
+        rows["legal"].append(legal)
+        rows["game"].append(g)
+        rows["t"].append(t)
     seconds = time.time() - t0
     out = _as_arrays(rows)
     out["seconds"] = np.array(seconds)
@@ -133,26 +137,9 @@ def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, wo
     parts.mkdir(exist_ok=True)
     chunks = [positions[i : i + cfg.chunk] for i in range(0, len(positions), cfg.chunk)]
     todo = [k for k in range(len(chunks)) if not (parts / f"part-{k:05d}.npz").exists()]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=sum(len(chunks[k]) for k in todo), unit="pos", desc=f"annotate ({cfg.oracle})",
-                   dynamic_ncols=True)
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    run_units(annotate_chunk, [((str(out), chunks[k], cfg.oracle, str(parts / f"part-{k:05d}.npz")), len(chunks[k]))
+                               for k in todo], workers, f"annotate ({cfg.oracle})", progress=progress)
     oracle_seconds = 0.0
-    with ProcessPoolExecutor(workers) as ex:
-        futs = {ex.submit(annotate_chunk, str(out), chunks[k], cfg.oracle, str(parts / f"part-{k:05d}.npz")): k
-                for k in todo}
-        pending = set(futs)
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in finished:
-                f.result()
-                if bar:
-                    bar.update(len(chunks[futs[f]]))
-    if bar:
-        bar.close()
     merged = {k: [] for k in _DTYPES}
     for k in range(len(chunks)):
         with np.load(parts / f"part-{k:05d}.npz", allow_pickle=False) as z:

@@ -12,6 +12,11 @@ skips finished parts, so a killed run resumes)::
     tokens/<shard>/state_offsets.npy       int64 (games+1,); positions of game i are
                                            state_offsets[i]-i .. state_offsets[i+1]-i-1
 
+With ``target="oracle"`` (a store labelled by ``gobench annotate``) each position also gets the oracle's
+step: ``oracle_frame_tokens`` (positions, g*g) and ``oracle_boards`` (positions, N*N) of the board after
+the oracle's best move, ``oracle_codes`` (positions, H) of the clip ``x_t, x_t + oracle move, ...``
+(repeated, as at a game's end) and ``oracle_moves`` (positions,).
+
 ``TokenStore`` reads them memory-mapped.
 """
 
@@ -29,10 +34,11 @@ from tqdm.auto import tqdm
 from ..go.board import PASS
 from ..go.render import render_boards
 from ..io import write_json_atomic
-from .clips import frames_to_tensor
+from .clips import check_target, frames_to_tensor
 from .store import SHARD_SUFFIX, GameStore
 
 TOKENS_VERSION = 1
+ORACLE_ARRAYS = ("oracle_frame_tokens", "oracle_codes", "oracle_boards", "oracle_moves")
 
 
 @torch.no_grad()
@@ -45,11 +51,16 @@ def _frame_tokens(tokenizer, boards: np.ndarray, batch: int, device) -> np.ndarr
 
 
 @torch.no_grad()
-def _ldm_codes(ldm, boards: np.ndarray, batch: int, device) -> np.ndarray:
+def _ldm_codes(ldm, boards: np.ndarray, batch: int, device, branch: np.ndarray | None = None) -> np.ndarray:
+    """Codes of the clip at every move; with ``branch`` (n, N, N) the clip is ``x_t`` then ``branch[t]`` repeated."""
     n = len(boards) - 1  # positions
     h = ldm.cfg.horizon
-    frames = frames_to_tensor(render_boards(boards, ldm.cfg.image_size)).to(device)  # (n+1, 3, S, S)
-    steps = np.minimum(np.arange(n)[:, None] + np.arange(h + 1)[None], n)  # (n, H+1), replicate padding
+    if branch is not None:
+        boards = np.concatenate([boards[:-1], branch])  # (2n, N, N): x_0..x_{n-1}, then the branches
+        steps = np.concatenate([np.arange(n)[:, None], np.repeat(np.arange(n, 2 * n)[:, None], h, 1)], 1)  # (n, H+1)
+    else:
+        steps = np.minimum(np.arange(n)[:, None] + np.arange(h + 1)[None], n)  # (n, H+1), replicate padding
+    frames = frames_to_tensor(render_boards(boards, ldm.cfg.image_size)).to(device)  # (n+1 or 2n, 3, S, S)
     out = []
     for i in range(0, n, batch):
         clip = frames[torch.from_numpy(steps[i : i + batch]).to(device)]  # (b, H+1, 3, S, S)
@@ -70,19 +81,20 @@ def _write_part(final: Path, arrays: dict) -> None:
 
 
 def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int = 64, device="cpu",
-             sources: dict | None = None, progress: bool = True) -> dict:
+             sources: dict | None = None, progress: bool = True, target: str = "played") -> dict:
     """Tokenize every game of the store ``data`` into ``out``; ``ldm`` may be None (video / state layouts)."""
     store, out = GameStore(data), Path(out)
+    check_target(store, target)
     out.mkdir(parents=True, exist_ok=True)
     tokenizer.eval()  # frozen: no batch statistics, no dropout
     if ldm is not None:
         ldm.eval()
     meta = {"version": TOKENS_VERSION, "data": str(data), "grid_tokens": tokenizer.cfg.grid ** 2,
             "frame_codebook": tokenizer.vocab_size, "horizon": ldm.cfg.horizon if ldm else 0,
-            "code_codebook": ldm.codebook_size if ldm else 0, **(sources or {})}
+            "code_codebook": ldm.codebook_size if ldm else 0, "target": target, **(sources or {})}
     prev = out / "tokens.json"
     if prev.exists():
-        old = json.loads(prev.read_text())
+        old = {"target": "played", **json.loads(prev.read_text())}
         if {k: old.get(k) for k in meta} != meta:
             raise ValueError(f"{out} holds tokens made with other settings ({prev}); choose another --out")
     write_json_atomic(prev, meta)
@@ -95,6 +107,8 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
             bar.update(len(shard))
             continue
         cols = {"frame_tokens": [], "codes": [], "boards": [], "moves": [], "colours": []}
+        if target == "oracle":
+            cols.update({k: [] for k in ORACLE_ARRAYS})
         offsets = [0]
         for j in range(len(shard)):
             rec = shard[j]
@@ -106,6 +120,14 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
             cols["codes"].append(_ldm_codes(ldm, boards, batch_size, device) if ldm else np.zeros((len(boards) - 1, h), np.int32))
             cols["moves"].append(np.array([n2 if p == PASS else p for _, p in rec.moves], np.int16))
             cols["colours"].append(np.array([c for c, _ in rec.moves], np.int8))
+            if target == "oracle":
+                best = shard.oracle_moves(j)
+                branch = rec.branch_states(best)  # (n, N, N)
+                cols["oracle_boards"].append(branch.reshape(len(branch), -1).astype(np.int8))
+                cols["oracle_frame_tokens"].append(_frame_tokens(tokenizer, branch, batch_size, device))
+                cols["oracle_codes"].append(_ldm_codes(ldm, boards, batch_size, device, branch) if ldm
+                                            else np.zeros((len(branch), h), np.int32))
+                cols["oracle_moves"].append(best.astype(np.int16))
             offsets.append(offsets[-1] + len(boards))
             bar.update(1)
         arrays = {k: np.concatenate(v) for k, v in cols.items()}
@@ -128,13 +150,22 @@ class TokenStore:
         if self.meta.get("version") != TOKENS_VERSION:
             raise ValueError(f"{self.folder}: token format {self.meta.get('version')}, expected {TOKENS_VERSION}")
         self.parts = []
+        names = ["frame_tokens", "codes", "boards", "moves", "colours", "state_offsets"]
+        if self.target == "oracle":
+            names += list(ORACLE_ARRAYS)
         for p in sorted(d for d in self.folder.iterdir() if d.is_dir() and (d / "done").exists()):
-            arr = {k: np.load(p / f"{k}.npy", mmap_mode="r") for k in
-                   ("frame_tokens", "codes", "boards", "moves", "colours", "state_offsets")}
+            try:
+                arr = {k: np.load(p / f"{k}.npy", mmap_mode="r") for k in names}
+            except (OSError, ValueError) as e:
+                raise ValueError(f"{p}: corrupt or incomplete token part: {e}") from None
             self.parts.append(arr)
         if not self.parts:
             raise ValueError(f"{self.folder}: no finished token parts (run `videoworld tokenize`)")
         self.games = [(k, i) for k, a in enumerate(self.parts) for i in range(len(a["state_offsets"]) - 1)]
+
+    @property
+    def target(self) -> str:
+        return self.meta.get("target", "played")
 
     @property
     def horizon(self) -> int:
@@ -154,6 +185,9 @@ class TokenStore:
         a = self.parts[k]
         s0, s1 = int(a["state_offsets"][i]), int(a["state_offsets"][i + 1])
         p0, p1 = s0 - i, s1 - i - 1
-        return {"frame_tokens": np.asarray(a["frame_tokens"][s0:s1]), "boards": np.asarray(a["boards"][s0:s1]),
-                "codes": np.asarray(a["codes"][p0:p1]), "moves": np.asarray(a["moves"][p0:p1]),
-                "colours": np.asarray(a["colours"][p0:p1])}
+        out = {"frame_tokens": np.asarray(a["frame_tokens"][s0:s1]), "boards": np.asarray(a["boards"][s0:s1]),
+               "codes": np.asarray(a["codes"][p0:p1]), "moves": np.asarray(a["moves"][p0:p1]),
+               "colours": np.asarray(a["colours"][p0:p1])}
+        if "oracle_moves" in a:
+            out.update({k: np.asarray(a[k][p0:p1]) for k in ORACLE_ARRAYS})
+        return out

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .board import BLACK, WHITE, Board, IllegalMove
+from .board import BLACK, PASS, WHITE, Board, IllegalMove
 from .coords import colour_to_str, to_gtp
 
 
@@ -70,6 +70,24 @@ class GameRecord:
                 ) from None
             states[i + 1] = board.array()
         return states
+
+    def branch_states(self, alternatives, superko: bool = False) -> np.ndarray:
+        """``[T, N, N]``: the board after ``alternatives[t]`` (flat point, ``N*N`` or PASS = pass) is played
+        instead of move ``t`` (captures applied), e.g. the oracle's best moves of ``gobench annotate``."""
+        board = self.initial_board(superko)
+        n2 = self.size * self.size
+        out = np.empty((len(self.moves), self.size, self.size), dtype=np.int8)
+        for t, (colour, point) in enumerate(self.moves):
+            alt = int(alternatives[t])
+            branch = board.copy()
+            try:
+                branch.play(PASS if alt in (n2, PASS) else alt, colour)
+            except IllegalMove as e:
+                raise RecordError(self.name or "<game>", f"alternative move {to_gtp(alt, self.size)} is illegal: {e}",
+                                  move=t + 1) from None
+            out[t] = branch.array()
+            board.play(point, colour)
+        return out
 
     def board_at(self, t: int, superko: bool = False) -> Board:
         """The position before move ``t`` (0-based) with its history, ready to play."""

@@ -30,6 +30,8 @@ class DataConfig:
     context: int = 6  # transformer: steps per window (Go: 6)
     vocab: str = "compact"  # transformer: compact (codes seen in training) | full (both codebooks)
     labelled: int = 10**9  # idm: games with move labels (the paper's small labelled subset)
+    target: str = "played"  # played | oracle: the next frame is the oracle's best move (gobench annotate)
+    dedup: bool = False  # transformer: one window per (board, side, target move)
 
 
 def split_games(store: GameStore, val_fraction: float) -> tuple[range, range]:
@@ -61,13 +63,14 @@ class RandomBoards(Dataset):
 
 def _clip_sets(data, val_data, dcfg: DataConfig, horizon: int):
     store = GameStore(data)
+    kw = {"horizon": horizon, "size": dcfg.image_size, "target": dcfg.target}
     if val_data is not None:
-        train = GoClipDataset(store, horizon=horizon, size=dcfg.image_size)
-        val = GoClipDataset(GameStore(val_data), horizon=horizon, size=dcfg.image_size)
+        train = GoClipDataset(store, **kw)
+        val = GoClipDataset(GameStore(val_data), **kw)
     else:
         tr, va = split_games(store, dcfg.val_fraction)
-        train = GoClipDataset(store, horizon=horizon, size=dcfg.image_size, games=tr)
-        val = GoClipDataset(store, horizon=horizon, size=dcfg.image_size, games=va)
+        train = GoClipDataset(store, games=tr, **kw)
+        val = GoClipDataset(store, games=va, **kw)
     return train, val
 
 
@@ -203,13 +206,15 @@ class TransformerTask(Task):
             self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"])
         elif self.dcfg.vocab == "compact":
             games = [store.game(g) for g in self._train_games]
+            pre = ("", "oracle_") if self.dcfg.target == "oracle" else ("",)
             self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"],
-                                     np.concatenate([g["frame_tokens"].ravel() for g in games]),
-                                     np.concatenate([g["codes"].ravel() for g in games]))
+                                     np.concatenate([g[p + "frame_tokens"].ravel() for g in games for p in pre]),
+                                     np.concatenate([g[p + "codes"].ravel() for g in games for p in pre]))
         else:
             raise ValueError(f"unknown vocab {self.dcfg.vocab!r} (compact or full)")
-        self._train = SequenceDataset(store, lay, self.vocab, self.dcfg.context, self._train_games)
-        self._val_ds = SequenceDataset(self._val, lay, self.vocab, self.dcfg.context, val_games)
+        kw = {"target": self.dcfg.target, "dedup": self.dcfg.dedup}
+        self._train = SequenceDataset(store, lay, self.vocab, self.dcfg.context, self._train_games, **kw)
+        self._val_ds = SequenceDataset(self._val, lay, self.vocab, self.dcfg.context, val_games, **kw)
         self.model_config = replace(self.model_config, vocab_size=self.vocab.size, block_size=self._train.max_len)
 
     def datasets(self):
