@@ -281,6 +281,9 @@ def _print_ratings(r, as_json: bool) -> None:
     for n in sorted(r.elo, key=r.elo.get, reverse=True):
         print(f"{n:24s} {r.elo[n]:7.0f}  [{r.low[n]:6.0f}, {r.high[n]:6.0f}]")
     print(f"({r.games} games; advantage {r.adv:.1f}, drawElo {r.draw_elo:.1f}, scale {r.scale:.3f})")
+    from .eval.report import los_line
+
+    print(los_line(r).strip())
 
 
 def _fit(games, anchor, prior):

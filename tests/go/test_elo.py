@@ -68,3 +68,20 @@ def test_win_matrix_and_bad_input():
         fit_ratings([("a", "b", "X")])
     with pytest.raises(ValueError, match="anchor"):
         fit_ratings([("a", "b", "B")], anchor=("zz", 1))
+
+
+def test_likelihood_of_superiority():
+    s = {"x": 0, "y": 60, "z": 600}
+    r = fit_ratings(_games(s, 40, seed=4), anchor=("x", 0))
+    assert r.los["z"]["x"] > 0.999 and r.los["x"]["z"] < 0.001
+    for a in s:
+        for b in s:
+            if a != b:
+                assert r.los[a][b] + r.los[b][a] == pytest.approx(1.0)
+    # a small gap from few games is uncertain, and more games make it surer
+    few = fit_ratings(_games({"x": 0, "y": 120}, 4, seed=5), anchor=("x", 0))
+    many = fit_ratings(_games({"x": 0, "y": 120}, 400, seed=5), anchor=("x", 0))
+    assert 0.02 < few.los["y"]["x"] < 0.98 and many.los["y"]["x"] > 0.99
+    # against a direct Laplace computation: LOS = Phi(diff / sd) for the two-player case (anchor fixed)
+    d = (many.elo["y"] - many.elo["x"]) / ((many.high["y"] - many.low["y"]) / (2 * 1.96))
+    assert many.los["y"]["x"] == pytest.approx(0.5 * (1 + math.erf(d / math.sqrt(2))), rel=1e-6)

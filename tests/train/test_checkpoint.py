@@ -68,3 +68,7 @@ def test_config_from_dict_rejects_unknown_fields():
     assert config_from_dict(TokenizerConfig, {"channel_mult": [1, 2]}).channel_mult == (1, 2)
     with pytest.raises(CheckpointError, match="unknown"):
         config_from_dict(TokenizerConfig, {"colour": 3})
+    with pytest.raises(CheckpointError, match=r"TokenizerConfig.width should be int, got '32'"):
+        config_from_dict(TokenizerConfig, {"width": "32"})
+    with pytest.raises(CheckpointError, match="grid should be int, got True"):
+        config_from_dict(TokenizerConfig, {"grid": True})

@@ -56,10 +56,19 @@ def winrate_heatmap(games: list[tuple[str, str, str | None]], path: str | Path) 
     return Path(path)
 
 
+def los_line(ratings: Ratings) -> str:
+    """Likelihood of superiority of each player over the next one down the table (bayeselo's ``los``)."""
+    if not ratings.los:
+        return ""
+    order = sorted(ratings.elo, key=ratings.elo.get, reverse=True)
+    parts = [f"{a} > {b}: {100 * ratings.los[a][b]:.0f}%" for a, b in zip(order, order[1:])]
+    return "\nLikelihood of superiority (next down the table): " + "; ".join(parts) + ".\n"
+
+
 def write_report(out: str | Path, ratings: Ratings, games, metrics: dict | None = None) -> str:
     md = "# Tournament\n\n" + table1(ratings, metrics) + (
         f"\n{ratings.games} games; BayesElo fit: advantage {ratings.adv:.1f}, drawElo {ratings.draw_elo:.1f}, "
-        f"scale {ratings.scale:.3f}. Win rates: `winrate.png`; games: `games/*.sgf`.\n")
+        f"scale {ratings.scale:.3f}. Win rates: `winrate.png`; games: `games/*.sgf`.\n") + los_line(ratings)
     write_text_atomic(Path(out) / "report.md", md)
     winrate_heatmap(games, Path(out) / "winrate.png")
     return md

@@ -13,7 +13,8 @@ a win and half a loss (at drawElo 0 a draw has probability 0). ``adv`` (first-mo
 games (bayeselo's ``mm 1 1``): Go with komi 7.5 has no draws, so a fixed drawElo of 97.3 would distort
 the gaps. Ratings are reported like bayeselo's: ``EloScale * rating`` with ``x = 10^(-drawElo/400)``,
 ``EloScale = 4x / (1 + x)^2`` (1 when drawElo is 0), shifted so that the anchor has its stated Elo.
-95% intervals come from the Laplace approximation (inverse Hessian) with the anchor held fixed.
+95% intervals come from the Laplace approximation (inverse Hessian) with the anchor held fixed, and so
+does bayeselo's *likelihood of superiority* ``los[a][b]`` = P(rating a > rating b) = Phi(diff / sd(diff)).
 """
 
 from __future__ import annotations
@@ -35,10 +36,12 @@ class Ratings:
     draw_elo: float
     scale: float
     games: int
+    los: dict = None  # name -> name -> P(row is stronger than column)
 
     def as_dict(self) -> dict:
         return {"ratings": {n: {"elo": self.elo[n], "low": self.low[n], "high": self.high[n]} for n in self.elo},
-                "adv": self.adv, "draw_elo": self.draw_elo, "elo_scale": self.scale, "games": self.games}
+                "adv": self.adv, "draw_elo": self.draw_elo, "elo_scale": self.scale, "games": self.games,
+                "los": self.los}
 
 
 def elo_scale(draw_elo: float) -> float:
@@ -137,18 +140,26 @@ def fit_ratings(games: list[tuple[str, str, str | None]], anchor: tuple[str, flo
         return objective(full)
 
     h = torch.autograd.functional.hessian(obj_free, theta[free].clone())
+    cov = torch.zeros(n, n, dtype=torch.float64)
     try:
-        cov = torch.linalg.inv(h)
-        sd_free = cov.diagonal().clamp(min=0).sqrt()
+        cov[torch.tensor(free)[:, None], torch.tensor(free)[None]] = torch.linalg.inv(h)
     except RuntimeError:
-        sd_free = torch.full((len(free),), float("inf"), dtype=torch.float64)
-    sd = torch.zeros(n, dtype=torch.float64)
-    sd[free] = sd_free
+        cov[free, free] = float("inf")
+    sd = cov.diagonal().clamp(min=0).sqrt()
     shift = anchor[1] if anchor is not None else 0.0
     elo = {nm: float(r[i]) * scale + shift for nm, i in idx.items()}
     half = {nm: 1.96 * float(sd[i]) * scale for nm, i in idx.items()}
+    los = {a_: {b_: _los(r, cov, idx[a_], idx[b_]) for b_ in names if b_ != a_} for a_ in names}
     return Ratings(elo=elo, low={k: elo[k] - half[k] for k in elo}, high={k: elo[k] + half[k] for k in elo},
-                   adv=float(a), draw_elo=d_val, scale=scale, games=len(games))
+                   adv=float(a), draw_elo=d_val, scale=scale, games=len(games), los=los)
+
+
+def _los(r: torch.Tensor, cov: torch.Tensor, i: int, j: int) -> float:
+    var = float(cov[i, i] + cov[j, j] - 2 * cov[i, j])
+    diff = float(r[i] - r[j])
+    if not math.isfinite(var) or var <= 0:
+        return 0.5 if diff == 0 else float(diff > 0)
+    return 0.5 * (1 + math.erf(diff / math.sqrt(2 * var)))
 
 
 def win_matrix(games: list[tuple[str, str, str | None]]) -> tuple[list[str], list[list[float]]]:

@@ -72,7 +72,14 @@ class GTPEngine:
     def serve(self, stdin=None, stdout=None) -> None:
         stdin = stdin or sys.stdin.buffer
         stdout = stdout or sys.stdout
-        for raw in iter(stdin.readline, b""):
+        while True:
+            raw = stdin.readline(MAX_LINE + 1)  # bounded: a line without end cannot fill the memory
+            if not raw:
+                break
+            if len(raw) > MAX_LINE and not raw.endswith(b"\n"):
+                while raw and not raw.endswith(b"\n"):  # skip the rest of the long line
+                    raw = stdin.readline(1 << 16)
+                raw = b"x" * (MAX_LINE + 1)
             answer = self.handle(raw)
             if answer is not None:
                 stdout.write(answer)

@@ -41,11 +41,15 @@ def draw_board(stones: np.ndarray, marks=()) -> list[str]:
     return lines
 
 
-def side_by_side(boards: list[list[str]], titles: list[str], gap: int = 3) -> str:
+def side_by_side(boards: list[list[str]], titles: list[str], gap: int = 3, per_row: int = 3) -> str:
+    """Drawn boards next to each other, ``per_row`` to a row (fits an 80-120 column terminal)."""
     width = max(len(line) for b in boards for line in b)
-    out = [(" " * gap).join(t.ljust(width) for t in titles)]
-    for i in range(max(len(b) for b in boards)):
-        out.append((" " * gap).join((b[i] if i < len(b) else "").ljust(width) for b in boards))
+    out = []
+    for k in range(0, len(boards), per_row):
+        row, heads = boards[k : k + per_row], titles[k : k + per_row]
+        out.append((" " * gap).join(t.ljust(width) for t in heads).rstrip())
+        for i in range(max(len(b) for b in row)):
+            out.append((" " * gap).join((b[i] if i < len(b) else "").ljust(width) for b in row).rstrip())
     return "\n".join(out)
 
 

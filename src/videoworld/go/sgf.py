@@ -6,7 +6,7 @@ import json
 
 from sgfmill import sgf as _sgf
 
-from .board import BLACK, PASS, WHITE
+from .board import BLACK, MAX_SIZE, PASS, WHITE
 from .coords import colour_from_str, from_rc, from_sgfmill, to_sgfmill
 from .records import GameRecord, RecordError
 
@@ -44,6 +44,8 @@ def read_sgf(data: bytes | str, name: str = "<sgf>", check: bool = True) -> Game
         raise RecordError(name, f"malformed SGF: {e}") from None
     try:
         size = game.get_size()
+        if not 2 <= size <= MAX_SIZE:
+            raise RecordError(name, f"board size {size} is not supported (2..{MAX_SIZE})")
         root = game.get_root()
         komi = float(game.get_komi())
         blacks, whites, _ = root.get_setup_stones()

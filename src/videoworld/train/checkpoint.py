@@ -65,8 +65,12 @@ def config_from_dict(cls, d: dict, where: str = "config"):
         raise CheckpointError(f"{where}: unknown {cls.__name__} fields {sorted(unknown)}")
     kw = {}
     for k, v in d.items():
-        if isinstance(v, list) and (hints.get(k) is tuple or "tuple" in str(hints.get(k))):
+        hint = hints.get(k)
+        if isinstance(v, list) and (hint is tuple or "tuple" in str(hint)):
             v = tuple(v)
+        want = {int: (int,), float: (int, float), bool: (bool,), str: (str,), tuple: (tuple,)}.get(hint)
+        if want and (not isinstance(v, want) or (bool not in want and isinstance(v, bool))):
+            raise CheckpointError(f"{where}: {cls.__name__}.{k} should be {hint.__name__}, got {v!r}")
         kw[k] = v
     return cls(**kw)
 

@@ -1,0 +1,141 @@
+"""kill -9 at random points of long commands, then the same command again: nothing partial is read as
+valid, finished work is kept, and the final outputs equal an uninterrupted run's."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from videoworld.data.store import GameStore, write_shard
+
+CLI = [sys.executable, "-m", "videoworld.cli"]
+
+
+def _timed(argv) -> float:
+    t0 = time.time()
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.time() - t0
+
+
+def _kill_then_finish(argv, duration: float, kills: int, seed: int) -> int:
+    """Start ``argv`` ``kills`` times, SIGKILL its whole process group at a random point of a run's
+    ``duration`` (engines included), then run it to the end. Returns how many starts were killed."""
+    rng, killed = random.Random(seed), 0
+    for _ in range(kills):
+        p = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            p.wait(timeout=rng.uniform(0.3, 0.9) * duration)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+            killed += 1
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return killed
+
+
+def _files(folder: Path, pattern: str) -> dict:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob(pattern))}
+
+
+def _no_temporaries(folder: Path):
+    left = [p for p in folder.rglob("*") if p.name.startswith(".") or p.name.endswith(".tmp")]
+    assert not left, left
+
+
+@pytest.mark.engines
+def test_kill_generate(gnugo, tmp_path):
+    def argv(out):
+        return CLI + ["gobench", "generate", "--engine", "gnugo:1", "--vs", "random", "--games", "8", "--chunk", "1",
+                      "--max-moves", "40", "--scorer", "none", "--seed", "3", "--workers", "2", "--out", str(out)]
+
+    t = _timed(argv(tmp_path / "ref"))
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=1) >= 1
+    assert _files(tmp_path / "run", "*.games.npz") == _files(tmp_path / "ref", "*.games.npz")  # byte-identical
+    _no_temporaries(tmp_path / "run")
+
+
+def test_kill_tokenize(tmp_path):
+    from tests_support import random_store
+
+    from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
+    from videoworld.train.checkpoint import save_model_file
+
+    random_store(tmp_path / "one", games=8, max_moves=40)
+    store = GameStore(tmp_path / "one")
+    for i in range(8):  # one game per shard: a part per game, so kills land between parts
+        write_shard(tmp_path / "games" / f"s{i}", [store[i]])
+    torch.manual_seed(0)
+    cfg = TokenizerConfig(image_size=32, grid=4, width=16, channel_mult=(1, 2, 4, 4))
+    save_model_file(tmp_path / "tok.safetensors", "tokenizer", cfg, FrameTokenizer(cfg).state_dict())
+
+    def argv(out):
+        return CLI + ["tokenize", "--tokenizer", str(tmp_path / "tok.safetensors"), "--data", str(tmp_path / "games"),
+                      "--out", str(out), "--batch-size", "8", "--no-progress"]
+
+    t = _timed(argv(tmp_path / "ref"))
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=2) >= 1
+    assert _files(tmp_path / "run", "*.npy") == _files(tmp_path / "ref", "*.npy")
+    _no_temporaries(tmp_path / "run")
+
+
+def test_kill_train(tiny_store, tmp_path):
+    from videoworld.train.checkpoint import load_model
+
+    def argv(out):
+        return CLI + ["train", "tokenizer", "--data", str(tiny_store), "--steps", "16", "--batch-size", "4",
+                      "--ckpt-every", "2", "--eval-every", "0", "--workers", "0", "--no-progress", "--resume",
+                      "--out", str(out)]
+
+    t = _timed(argv(tmp_path / "ref"))
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=3) >= 1
+    a, b = load_model(tmp_path / "ref")[0].state_dict(), load_model(tmp_path / "run")[0].state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)  # resumed from the last complete checkpoint, exactly
+    rows = (tmp_path / "run" / "train.csv").read_text().splitlines()[1:]
+    steps = [int(r.split(",")[0]) for r in rows]
+    assert steps == sorted(set(steps))  # no step logged twice after the resumes
+    _no_temporaries(tmp_path / "run" / "checkpoints")
+
+
+@pytest.mark.engines
+def test_kill_tournament(gnugo, tmp_path):
+    def argv(out):
+        return CLI + ["tournament", "--players", "random,gnugo:1", "--games-per-pair", "8", "--max-moves", "40",
+                      "--scorer", "none", "--workers", "2", "--no-progress", "--out", str(out)]
+
+    t = _timed(argv(tmp_path / "ref"))
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=4) >= 1
+
+    def results(folder):
+        rows = [json.loads(x) for x in (folder / "results.jsonl").read_text().splitlines()]
+        return sorted((r["game"], r["black"], r["white"], r["winner"], r["result"], r["moves"]) for r in rows)
+
+    assert results(tmp_path / "run") == results(tmp_path / "ref") and len(results(tmp_path / "ref")) == 8
+    assert _files(tmp_path / "run", "*.sgf") == _files(tmp_path / "ref", "*.sgf")
+    _no_temporaries(tmp_path / "run")
+
+
+def test_truncated_token_part_and_checkpoint_are_clear_errors(tmp_path):
+    from videoworld.data.tokens import TokenStore
+    from videoworld.train.checkpoint import CheckpointError, load_model
+
+    part = tmp_path / "tokens" / "p0"
+    part.mkdir(parents=True)
+    (tmp_path / "tokens" / "tokens.json").write_text(json.dumps({"version": 1, "horizon": 0}))
+    for k in ("frame_tokens", "codes", "boards", "moves", "colours", "state_offsets"):
+        np.save(part / f"{k}.npy", np.zeros((4, 2), np.int32))
+    (part / "done").write_text("ok\n")
+    (part / "boards.npy").write_bytes((part / "boards.npy").read_bytes()[:40])  # truncated after the fact
+    with pytest.raises(ValueError, match="p0: corrupt or incomplete token part"):
+        TokenStore(tmp_path / "tokens")
+    bad = tmp_path / "model.safetensors"
+    bad.write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00{not json")
+    with pytest.raises(CheckpointError, match="model.safetensors"):
+        load_model(bad)

@@ -1,0 +1,52 @@
+"""A tiny transformer trained a few hundred steps generates Go-like next boards.
+
+Measured on the project's 2-core CPU (see RESULTS.md, "What a few hundred steps learn"): the `state`
+layout on 5x5 random games, context 3, 300 steps at lr 3e-3 places exactly one new stone in 45% of 64
+samples (twice); with context 6 it was 42% (lr 1e-3), 47% (lr 3e-3) and 44% (600 steps), where the
+untrained model does so in 1.6% and a pure copy of the board in 0%. It has learnt to copy the board
+(frame loss 0.20 nats per cell) but only partly to put the stone where its own move token says. The
+thresholds sit well under the measured rate (P(< 16 of 64 | p = 0.42) = 0.15%); the run is seeded.
+"""
+
+import numpy as np
+import torch
+
+from videoworld.data.sequences import state_vocab
+from videoworld.data.store import write_shard
+from videoworld.data.tokens import TokenStore, tokenize
+from videoworld.go.match import play_game
+from videoworld.go.players import RandomPlayer
+from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
+from videoworld.train.recipes import get_recipe, run
+
+
+def test_tiny_state_model_places_one_new_stone_after_300_steps(tmp_path):
+    from videoworld.agent.generator import Generator
+    from videoworld.eval.generation import next_step_stats, spaced_positions
+    from videoworld.models.transformer import Transformer
+
+    recs = [play_game(RandomPlayer(2 * k), RandomPlayer(2 * k + 1), size=5, max_moves=37, seed=k) for k in range(60)]
+    write_shard(tmp_path / "games" / "g", recs)
+    torch.manual_seed(0)
+    tok = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2)))
+    tokenize(tok, None, tmp_path / "games", tmp_path / "tokens", progress=False)  # the state layout reads boards
+    r = get_recipe("transformer", "tiny", data={"layout": "state", "context": 3}, steps=300, batch_size=16,
+                   lr=3e-3, eval_every=150)
+    summary = run("transformer", r, tmp_path / "tokens", tmp_path / "run", progress=False)
+    evals = [line.split(",") for line in (tmp_path / "run" / "eval.csv").read_text().splitlines()[1:]]
+    assert float(evals[-1][1]) < float(evals[0][1])  # validation loss falls
+    assert summary["val_frame_loss"] < 0.5  # the board is copied (uniform over 3 cell values: 1.10)
+    assert summary["samples"] == 64 and summary["one_new_stone"] >= 0.25
+
+    # the same positions from an untrained model of the same shape rarely give one new stone
+    store = TokenStore(tmp_path / "tokens")
+    cfg = get_recipe("transformer", "tiny").model
+    from dataclasses import replace
+
+    torch.manual_seed(1)
+    vocab = state_vocab(25)
+    blank = Transformer(replace(cfg, vocab_size=vocab.size, block_size=512))
+    gen = Generator(blank, vocab, "state", 3, store.meta)
+    games = sorted({int(g) for g in np.linspace(0, len(store) - 1, 6).round()})
+    base = next_step_stats(gen, store, spaced_positions(store, games, 64))
+    assert base["one_new_stone"] < summary["one_new_stone"] - 0.15
