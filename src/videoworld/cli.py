@@ -182,7 +182,12 @@ def cmd_gtp(args) -> int:
     engine = GTPEngine(player, name=f"videoworld ({args.player})", komi=args.komi, size=args.size,
                        superko=args.superko, log=sys.stderr)
     try:
-        engine.serve()
+        if args.port is not None:
+            engine.serve_tcp(args.host, args.port, log=sys.stderr)
+        else:
+            engine.serve()
+    except KeyboardInterrupt:
+        pass
     finally:
         player.close()
     return 0
@@ -513,6 +518,8 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--size", type=int, default=9)
     x.add_argument("--superko", action="store_true", help="forbid positional superko (default: simple ko)")
     x.add_argument("--seed", type=int, default=None)
+    x.add_argument("--port", type=int, default=None, help="serve on this TCP port instead of stdin/stdout (0: any free one)")
+    x.add_argument("--host", default="127.0.0.1", help="with --port: the address to bind (default loopback only)")
     x.set_defaults(fn=cmd_gtp)
 
     x = sub.add_parser("play", help="play a game against any player in the terminal (saved as SGF)")

@@ -154,3 +154,34 @@ def test_engine_player_restarts_after_a_crash(gnugo):
     mv = g.genmove(b, WHITE)  # restarted, position replayed
     assert b.is_legal(mv, WHITE) and g.restarts == 1
     g.close()
+
+
+def test_tcp_only_when_asked_and_loopback_by_default(tmp_path):
+    import re
+    import socket
+    import subprocess
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "videoworld.cli", "gtp", "--player", "random", "--port", "0"],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()
+        m = re.search(r"listening on 127\.0\.0\.1:(\d+)", line)
+        assert m, line
+        port = int(m.group(1))
+        for _ in range(2):  # one controller after another, each from an empty board
+            with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+                f = s.makefile("rwb")
+                f.write(b"play b D4\nshowboard\nquit\n")
+                f.flush()
+                out = b""
+                t0 = time.time()
+                while out.count(b"\n\n") < 3 and time.time() - t0 < 10:
+                    chunk = s.recv(4096)
+                    if not chunk:
+                        break
+                    out += chunk
+                assert out.startswith(b"=\n\n= ") and out.count(b"X") == 1
+    finally:
+        proc.kill()
+        proc.wait()

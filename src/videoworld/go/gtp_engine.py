@@ -1,7 +1,9 @@
 """A GTP v2 engine serving any ``Player`` (``videoworld gtp --player SPEC``), for GoGui, Sabaki, matches.
 
 Handlers are ``cmd_<name>(self, *args) -> str`` methods; a handler raises ``GTPFailure(reason)`` for a
-``? reason`` answer. Input is preprocessed as the GTP spec says (control characters dropped, tabs to
+``? reason`` answer. The server reads stdin and writes stdout; it opens a TCP port only when asked
+(``serve_tcp``, ``videoworld gtp --port N``), bound to the loopback interface unless ``--host`` says
+otherwise. Input is preprocessed as the GTP spec says (control characters dropped, tabs to
 spaces, comments removed, empty lines ignored, optional numeric id echoed back). Nothing a controller
 sends can stop the server except ``quit`` or the end of its input.
 """
@@ -86,6 +88,25 @@ class GTPEngine:
                 stdout.flush()
             if self.quit:
                 break
+
+    def serve_tcp(self, host: str = "127.0.0.1", port: int = 0, log=None, connections: int | None = None) -> None:
+        """Serve GTP on a TCP port (only when asked: ``videoworld gtp --port``), loopback by default. One
+        controller at a time; each connection starts from an empty board; ``connections`` limits how many."""
+        import socket
+
+        with socket.create_server((host, port)) as srv:
+            print(f"[gtp] listening on {host}:{srv.getsockname()[1]}", file=log or sys.stderr, flush=True)
+            served = 0
+            while connections is None or served < connections:
+                conn, peer = srv.accept()
+                with conn, conn.makefile("rb") as rfile, conn.makefile("w", encoding="utf-8", newline="\n") as wfile:
+                    self.moves, self.quit = [], False
+                    self._rebuild()
+                    try:
+                        self.serve(rfile, wfile)
+                    except (ConnectionError, OSError) as e:
+                        print(f"[gtp] connection from {peer[0]} closed: {e}", file=log or sys.stderr, flush=True)
+                served += 1
 
     # ---------------------------------------------------------------- helpers
     @staticmethod
