@@ -5,13 +5,13 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 TORCH   := torch==2.13.0
 
-.PHONY: demo test venv engines bench clean
+.PHONY: demo test venv engines browser bench clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip setuptools wheel
 	$(BIN)/pip install -q $(TORCH)
-	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/pip install -q -e '.[dev,probes]'
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -22,7 +22,13 @@ engines: $(STAMP)
 demo: engines
 	bash runs/cpu_demo.sh
 
-test: engines
+# Debian's Chromium renders the run report in a test (skipped when it cannot be installed)
+browser:
+	@command -v chromium >/dev/null || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } || \
+	  echo "chromium not installed: the report screenshot test will skip"
+
+test: engines browser
 	$(BIN)/python -m pytest -q
 
 bench: engines

@@ -36,5 +36,9 @@ $VW tournament --players "random,gnugo:1,videoworld:$OUT/models/transformer-vide
   --games-per-pair 2 --max-moves 80 --scorer gnugo:1 --out "$OUT/tournament" --no-progress \
   --metrics "$OUT/eval/videoworld/metrics.json,$OUT/eval/video/metrics.json,$OUT/eval/gnugo/metrics.json"
 
-echo
-echo "demo finished in $(( $(date +%s) - t0 )) s; outputs in $OUT/"
+step "oracle re-annotation of the training games (gnugo:1 on CPU; gnugo:10 or pachi for real sets), as the paper re-annotates human games"
+$VW gobench annotate --games "$OUT/gobench/train" --out "$OUT/gobench/train-oracle" --oracle gnugo:1
+
+step "the report: models, generated frames, decoded codes, code maps (UMAP), interventions, Table 1"
+echo "demo pipeline finished in $(( $(date +%s) - t0 )) s; outputs in $OUT/"
+$VW report "$OUT"

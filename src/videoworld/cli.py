@@ -222,6 +222,26 @@ def cmd_play(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from .eval.run_report import write_run_report
+
+    _register_neural_players()
+    res = write_run_report(args.run_dir, probes=not args.no_probes, oracle=None if args.oracle == "none" else args.oracle,
+                           positions=args.positions, progress=False)
+    if args.json:
+        _print_json(res)
+    else:
+        im = res.get("imagination")
+        if im:
+            print(f"imagination: {im['positions']} positions, imagined move readable {100 * im['first_readable_rate']:.0f}%, "
+                  f"reply readable {100 * im['reply_readable_rate']:.0f}%")
+        for label, m in res.get("intervention", {}).items():
+            print(f"intervention ({label}): legal {100 * m['legal_rate']:.0f}%, best-action {100 * m['action_accuracy']:.0f}%")
+        print(f"markdown: {res['markdown']}")
+        print(f"report: {res['html']}")
+    return 0
+
+
 def cmd_match(args) -> int:
     from .data.store import write_shard
     from .go.match import play_game
@@ -532,6 +552,14 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--sgf", default=None, help="where to save the game (default videoworld-game-DATE.sgf)")
     x.add_argument("--seed", type=int, default=None)
     x.set_defaults(fn=cmd_play)
+
+    x = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for a run folder")
+    x.add_argument("run_dir", help="a folder as `make demo` writes it (demo_out)")
+    x.add_argument("--no-probes", action="store_true", help="only collect what is there (no generation, no probes)")
+    x.add_argument("--oracle", default="auto", help="oracle for the imagined replies (default gnugo:10 if found; none)")
+    x.add_argument("--positions", type=int, default=12, help="test positions for the imagination probe")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_report)
 
     x = sub.add_parser("match", help="play games between two players, colours alternating, saved as SGF")
     x.add_argument("--black", required=True)

@@ -50,21 +50,31 @@ class Generator:
         nxt = "<im>" if self.layout == "video" else "<act>"
         return torch.from_numpy(np.append(toks, self.vocab.special(nxt)))
 
-    def template(self, board_points: int) -> list[Slot]:
+    def template(self, board_points: int, forced_codes: dict | None = None) -> list[Slot]:
+        """Slots of one generated step; ``forced_codes`` {h: token} fixes code h (an intervention)."""
         v = self.vocab
         frame = [Slot(lo=v.frame_range[0], hi=v.frame_range[1] - 1)] * self.frame_len(board_points)  # no unknown
         end = [Slot(forced=v.special("</im>"))]
         if self.layout == "video":
             return frame + end
         codes = [Slot(lo=v.code_range[0], hi=v.code_range[1] - 1)] * self.horizon
+        for h, tok in (forced_codes or {}).items():
+            codes[h] = Slot(forced=int(tok))
         return codes + [Slot(forced=v.special("</act>")), Slot(forced=v.special("<im>"))] + frame + end
 
     @torch.no_grad()
     def sample(self, prompts: list[torch.Tensor], board_size: int = 9, temperature: float = 1.0, top_k: int = 0,
-               top_p: float = 1.0, generator: torch.Generator | None = None, use_cache: bool = True) -> dict:
-        """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video) and the raw tokens."""
+               top_p: float = 1.0, generator: torch.Generator | None = None, use_cache: bool = True,
+               random_codes: tuple = ()) -> dict:
+        """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video) and the raw tokens.
+
+        ``random_codes``: code indices h (0-based) replaced by a uniformly random code before the frame
+        is generated (the paper's intervention, Table 4c); one draw for the batch."""
         n2 = board_size * board_size
-        out = generate(self.model, prompts, self.template(n2), self.vocab.special("<pad>"), temperature, top_k,
+        lo, hi = self.vocab.code_range
+        forced = {h: lo + int(torch.randint(hi - 1 - lo, (1,), generator=generator, device=generator.device if generator
+                                            is not None else "cpu")) for h in random_codes}
+        out = generate(self.model, prompts, self.template(n2, forced), self.vocab.special("<pad>"), temperature, top_k,
                        top_p, use_cache=use_cache, generator=generator).cpu().numpy()
         g = self.frame_len(n2)
         frame_tok = out[:, -1 - g : -1]

@@ -7,7 +7,8 @@ off the generated board: ``reader=pixels`` (the default, the authors' frame diff
 ``reader=board`` (the legal move that turns the current board into the decoded one exactly) or
 ``reader=idm@idm=RUN`` (the paper's inverse dynamics model on the current frame, the generated frame and
 the generated codes). An unreadable or illegal move is resampled up to ``retries`` times (authors: 10);
-then the player passes. Options follow ``@``:
+then the player passes. ``intervene=K`` (1-based) or ``intervene=all`` replaces that predicted latent
+code by a random one before the frame is generated (paper Table 4c). Options follow ``@``:
 ``videoworld:runs/vw@temperature=0.5@reader=pixels@retries=10``.
 """
 
@@ -40,7 +41,8 @@ def history_states(board: Board) -> np.ndarray:
 
 class NeuralPlayer:
     def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "pixels", retries: int = 10,
-                 seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None):
+                 seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None,
+                 intervene: str | None = None):
         if reader not in ("board", "pixels", "idm"):
             raise ValueError(f"reader must be board, pixels or idm, got {reader!r}")
         if reader == "idm" and idm is None:
@@ -50,6 +52,17 @@ class NeuralPlayer:
         self.name = f"{self.gen.layout}:{checkpoint}"
         self.temperature, self.reader, self.retries, self.device = temperature, reader, retries, device
         self.seed = seed
+        h = self.gen.horizon
+        if intervene is None:
+            self.random_codes = ()
+        elif self.gen.layout not in ("videoworld", "codes-only"):
+            raise ValueError(f"intervene needs latent codes; {checkpoint} is a {self.gen.layout} model")
+        elif intervene == "all":
+            self.random_codes = tuple(range(h))
+        elif intervene.isdigit() and 1 <= int(intervene) <= h:
+            self.random_codes = (int(intervene) - 1,)
+        else:
+            raise ValueError(f"intervene must be 1..{h} or all, got {intervene!r}")
         self.ldm = None
         if self.gen.layout in ("videoworld", "codes-only"):
             path = ldm or self.gen.tokens_meta.get("ldm")
@@ -92,7 +105,8 @@ class NeuralPlayer:
         self.stats["moves"] += 1
         self.last_fallback = False
         for attempt in range(self.retries + 1):
-            out = self.gen.sample([prompt], board.size, temperature=self.temperature, generator=self.rng)
+            out = self.gen.sample([prompt], board.size, temperature=self.temperature, generator=self.rng,
+                                  random_codes=self.random_codes)
             move = self._read(board, colour, out, n2)
             if move is not None and (move == PASS or board.is_legal(move, colour)):
                 self.stats["first_legal"] += attempt == 0
@@ -103,22 +117,32 @@ class NeuralPlayer:
         self.last_fallback = True  # nothing readable and legal: a pass that counts as no legal move
         return PASS
 
-    @torch.no_grad()
     def imagine(self, board: Board, colour: int) -> list[np.ndarray]:
         """The boards the model imagines next from ``board``: one sampled step's H latent codes decoded by the
         LDM from the current frame (``videoworld`` layout), else the one generated next board."""
+        return self.imagination(board, colour)["boards"]
+
+    @torch.no_grad()
+    def imagination(self, board: Board, colour: int) -> dict:
+        """One sampled step: ``generated``, the board of the transformer's next frame; ``codes`` (H,) (None
+        without an LDM), ``frames`` uint8 ``(H+1, S, S, 3)`` (the current frame, then the codes decoded by
+        the LDM from it) and their ``boards`` ``H x (N, N)`` (without an LDM: the generated board)."""
         states = history_states(board)
         frames, codes = self._context(states, [p for _, p in board.history], board.size ** 2)
         out = self.gen.sample([self.gen.prompt(frames, codes)], board.size, temperature=self.temperature,
-                              generator=self.rng)
+                              generator=self.rng, random_codes=self.random_codes)
         if self.ldm is None or out["codes"] is None:
-            return [out["boards"][0]]
+            size = self.gen.tokenizer.cfg.image_size if self.gen.tokenizer else 64
+            return {"codes": None, "boards": [out["boards"][0]], "generated": out["boards"][0],
+                    "frames": render_boards(np.stack([board.array(), out["boards"][0]]), size)}
         from ..eval.frames import boards_from_frames
 
         s = self.ldm.cfg.image_size
         cur = frames_to_tensor(render_boards(board.array()[None], s)).to(self.device)  # (1, 3, S, S)
-        x = self.ldm.decode(cur, torch.from_numpy(np.asarray(out["codes"], np.int64)).to(self.device))  # (1, H, 3, S, S)
-        return list(boards_from_frames(x[0].float().cpu(), board.size))  # H boards (N, N)
+        codes = np.asarray(out["codes"], np.int64)  # (1, H)
+        x = self.ldm.decode(cur, torch.from_numpy(codes).to(self.device))[0].float().cpu()  # (H, 3, S, S)
+        return {"codes": codes[0], "boards": list(boards_from_frames(x, board.size)), "generated": out["boards"][0],
+                "frames": np.concatenate([render_boards(board.array()[None], s), tensor_to_frames(x)])}
 
     def _read(self, board: Board, colour: int, out: dict, n2: int) -> int | None:
         if self.gen.layout == "state":
@@ -149,10 +173,11 @@ def parse_options(arg: str | None) -> tuple[str, dict]:
             kw[k] = float(v)
         elif k in ("retries",):
             kw[k] = int(v)
-        elif k in ("reader", "device", "ldm", "idm"):
+        elif k in ("reader", "device", "ldm", "idm", "intervene"):
             kw[k] = v
         else:
-            raise ValueError(f"unknown neural player option {k!r} (temperature, reader, retries, device, ldm, idm)")
+            raise ValueError(f"unknown neural player option {k!r} (temperature, reader, retries, device, ldm, idm, "
+                             "intervene)")
     return path, kw
 
 

@@ -1,0 +1,264 @@
+"""``videoworld report RUN_DIR``: one self-contained HTML page (and a Markdown twin) for a run folder.
+
+A run folder is what ``make demo`` writes (any part may be missing; its section is then left out):
+``gobench/`` (build.json, testset/), ``models/<run>/`` (config.json, summary.json, loss.png, figures),
+``eval/<player>/metrics.json``, ``tournament/`` (report.md, winrate.png, games/*.sgf) and top-level
+figures (``stats.png``, ``train_game0.gif``). With ``probes=True`` the report also computes, from the
+models it finds: generated next frames next to the truth, the decoded latent codes (imagination) with
+their measured match to an oracle, code maps (UMAP or PCA) of the LDM's and of the predicted codes, and
+the intervention on the predicted codes (paper Table 4c). Images are embedded (base64), SGFs linked.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..io import write_text_atomic
+
+
+class Page:
+    """Sections of HTML and Markdown written side by side."""
+
+    def __init__(self, root: Path, files: Path):
+        self.root, self.files = root, files
+        self.html: list[str] = []
+        self.md: list[str] = []
+
+    def h(self, text: str, level: int = 2):
+        self.html.append(f"<h{level}>{html.escape(text)}</h{level}>")
+        self.md.append("\n" + "#" * level + " " + text + "\n")
+
+    def p(self, text: str):
+        self.html.append(f"<p>{html.escape(text)}</p>")
+        self.md.append(text + "\n")
+
+    def img(self, path: Path, caption: str = ""):
+        path = Path(path)
+        if not path.exists():
+            return
+        mime = "image/gif" if path.suffix.lower() == ".gif" else "image/png"
+        data = base64.b64encode(path.read_bytes()).decode()
+        self.html.append(f'<figure><img src="data:{mime};base64,{data}" alt="{html.escape(caption)}">'
+                         f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+        self.md.append(f"![{caption}]({_rel(path, self.root)})\n")
+
+    def table(self, head: list[str], rows: list[list]):
+        cells = "".join(f"<th>{html.escape(str(c))}</th>" for c in head)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(c))}</td>" for c in r) + "</tr>" for r in rows)
+        self.html.append(f"<table><thead><tr>{cells}</tr></thead><tbody>{body}</tbody></table>")
+        self.md.append("| " + " | ".join(head) + " |\n|" + "---|" * len(head) + "\n"
+                       + "".join("| " + " | ".join(_fmt(c) for c in r) + " |\n" for r in rows))
+
+    def pre(self, text: str, summary: str):
+        self.html.append(f"<details><summary>{html.escape(summary)}</summary><pre>{html.escape(text)}</pre></details>")
+        self.md.append(f"<details><summary>{summary}</summary>\n\n```\n{text}\n```\n</details>\n")
+
+    def links(self, paths: list[Path], limit: int = 40):
+        shown = paths[:limit]
+        more = f" (+{len(paths) - limit} more)" if len(paths) > limit else ""
+        self.html.append("<p>" + ", ".join(f'<a href="{html.escape(_rel(p, self.root))}">{html.escape(p.name)}</a>'
+                                           for p in shown) + html.escape(more) + "</p>")
+        self.md.append(", ".join(f"[{p.name}]({_rel(p, self.root)})" for p in shown) + more + "\n")
+
+
+def _rel(p: Path, root: Path) -> str:
+    try:
+        return Path(p).resolve().relative_to(root.resolve()).as_posix()
+    except ValueError:
+        return Path(p).resolve().as_uri()
+
+
+def _fmt(x) -> str:
+    if isinstance(x, float):
+        return f"{x:.4g}"
+    return "-" if x is None else str(x)
+
+
+def _md_table(text: str) -> tuple[list[str], list[list[str]]] | None:
+    lines = [ln for ln in text.splitlines() if ln.startswith("|")]
+    if len(lines) < 3:
+        return None
+    split = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines]
+    return split[0], split[2:]
+
+
+def _runs(root: Path) -> list[Path]:
+    return sorted(p.parent for p in root.rglob("summary.json") if (p.parent / "config.json").exists())
+
+
+CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:3px 8px;font-size:14px}
+th{background:#f3f3f3}img{max-width:100%;image-rendering:pixelated}figure{margin:.5em 0}
+figcaption{font-size:13px;color:#555}pre{background:#f7f7f7;padding:.5em;overflow:auto;font-size:12px}
+h1{border-bottom:2px solid #e8a33d}"""
+
+
+def write_run_report(root: str | Path, probes: bool = True, oracle: str | None = "auto", positions: int = 12,
+                     progress: bool = True, maps: str = "auto") -> dict:
+    """Write ``root/report.html`` and ``root/report.md``; returns their paths and what was measured."""
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"run folder not found: {root}")
+    files = root / "report_files"
+    files.mkdir(exist_ok=True)
+    page = Page(root, files)
+    measured: dict = {}
+    page.h(f"videoworld run: {root.name}", 1)
+    page.p(f"{root.resolve()} - report written {time.strftime('%Y-%m-%d %H:%M')}")
+
+    gb = root / "gobench"
+    if (gb / "build.json").exists():
+        page.h("Video-GoBench data")
+        page.pre(json.dumps(json.loads((gb / "build.json").read_text()), indent=1), "build.json")
+    page.img(root / "train_game0.gif", "the first training game as board video")
+    page.img(root / "stats.png", "dataset statistics: positions and unique states by move number; repetition")
+
+    runs = _runs(root)
+    if runs:
+        page.h("Models")
+        rows = []
+        for r in runs:
+            s = json.loads((r / "summary.json").read_text())
+            c = json.loads((r / "config.json").read_text())
+            keys = [k for k in s if k not in ("task", "steps", "parameters")]
+            rows.append([_rel(r, root), s.get("task"), c.get("preset"), s.get("parameters"), s.get("steps"),
+                         ", ".join(f"{k} {_fmt(s[k])}" for k in keys[:6])])
+        page.table(["run", "task", "preset", "parameters", "steps", "final metrics"], rows)
+        for r in runs:
+            page.h(_rel(r, root), 3)
+            page.img(r / "loss.png", f"{r.name}: loss curves")
+            for fig in sorted(r.glob("*.png")):
+                if fig.name != "loss.png":
+                    page.img(fig, f"{r.name}: {fig.stem}")
+            page.pre((r / "config.json").read_text(), "config.json")
+
+    testset = gb / "testset"
+    if probes and (testset / "testset.json").exists():
+        measured.update(_probe_sections(page, root, runs, testset, oracle, positions, files, maps))
+
+    evals = sorted((root / "eval").glob("*/metrics.json")) if (root / "eval").is_dir() else []
+    if evals:
+        page.h("Video-GoBench metrics (test set)")
+        rows = []
+        for m in evals:
+            d = json.loads(m.read_text())
+            rows.append([d.get("player"), d.get("positions"), d.get("legal_rate"), d.get("legal_rate_first_sample"),
+                         d.get("action_accuracy"), d.get("action_value"), d.get("oracle")])
+        page.table(["player", "positions", "legal", "legal (first sample)", "best-action acc", "action-value", "oracle"],
+                   rows)
+
+    tour = root / "tournament"
+    if (tour / "report.md").exists():
+        page.h("Tournament: Table 1 rows")
+        text = (tour / "report.md").read_text()
+        t = _md_table(text)
+        if t:
+            page.table(*t)
+        for line in text.splitlines():
+            if line and not line.startswith(("|", "#")):
+                page.p(line)
+        page.img(tour / "winrate.png", "win rate of row against column")
+        page.links(sorted((tour / "games").glob("*.sgf")))
+
+    out_html, out_md = root / "report.html", root / "report.md"
+    write_text_atomic(out_html, "<!doctype html><html><head><meta charset='utf-8'><title>videoworld report</title>"
+                      f"<style>{CSS}</style></head><body>" + "\n".join(page.html) + "</body></html>\n")
+    write_text_atomic(out_md, "\n".join(page.md))
+    return {"html": str(out_html), "markdown": str(out_md), **measured}
+
+
+def _probe_sections(page: Page, root: Path, runs: list[Path], testset: Path, oracle_spec, n: int, files: Path,
+                    maps: str) -> dict:
+    from ..agent.players import NeuralPlayer
+    from ..data.testset import Testset
+    from . import probes
+    from .figures import image_grid, save_png
+    from .gobench import evaluate_player
+
+    measured = {}
+    ts = Testset(testset)
+    players = {}
+    for r in runs:
+        c = json.loads((r / "config.json").read_text())
+        if c.get("task") == "transformer":
+            try:
+                players[r] = NeuralPlayer(str(r), seed=0, retries=3)
+            except (ValueError, FileNotFoundError) as e:
+                page.p(f"{r.name}: not loadable as a player ({e})")
+    if not players:
+        return measured
+    page.h("Generated next frames next to the truth")
+    page.p("Per test position: the current frame, the game's next frame, then three sampled next frames.")
+    games = ts.games()
+    idx = np.linspace(0, len(ts) - 1, min(4, len(ts))).round().astype(int)
+    from ..go.render import render_boards
+
+    for r, pl in players.items():
+        rows = []
+        for i in idx:
+            rec = games[int(ts.arrays["game"][i])]
+            t = int(ts.arrays["t"][i])
+            states = rec.replay()
+            size = pl.gen.tokenizer.cfg.image_size if pl.gen.tokenizer else 64
+            samples = [pl.imagination(rec.board_at(t), int(ts.arrays["to_play"][i]))["generated"] for _ in range(3)]
+            rows.append(render_boards(np.stack([states[t], states[t + 1], *samples]), size))
+        fig = save_png(files / f"generated-{r.name}.png", image_grid(rows), max(1, 96 // rows[0].shape[1]))
+        page.img(fig, f"{r.name}: current | truth | 3 samples")
+
+    vw = {r: p for r, p in players.items() if p.ldm is not None}
+    if not vw:
+        return measured
+    r, pl = next(iter(vw.items()))
+    oracle = None
+    if oracle_spec:
+        from ..go.engines import find_gnugo
+        from ..go.oracle import make_oracle
+
+        spec = ("gnugo:10" if find_gnugo() else None) if oracle_spec == "auto" else oracle_spec
+        oracle = make_oracle(spec) if spec else None
+    try:
+        im = probes.imagination(pl, ts, oracle, n=n, strip=files / "imagination.png")
+    finally:
+        if oracle is not None:
+            oracle.close()
+    measured["imagination"] = im
+    page.h("Decoded latent codes: the model's imagination")
+    page.img(files / "imagination.png", "per row: the current frame, then the H predicted codes decoded by the LDM "
+             "(new stones ringed)")
+    page.table(["positions", "imagined move readable", "imagined reply readable", "reply = oracle's best",
+                "reply action-value", "oracle"],
+               [[im["positions"], im["first_readable_rate"], im["reply_readable_rate"], im["reply_accuracy"],
+                 im["reply_action_value"], im["oracle"]]])
+
+    from ..data.clips import GoClipDataset
+
+    ldm = pl.ldm
+    train = root / "gobench" / "train"
+    if train.is_dir():
+        ds = GoClipDataset(train, horizon=ldm.cfg.horizon, size=ldm.cfg.image_size)
+        z, lab = probes.ldm_code_points(ldm, ds, n=400)
+        page.h("Latent code maps")
+        page.img(probes.code_map_figure(z, lab, files / "codes-ldm.png", "LDM codes of training clips", maps),
+                 "continuous LDM codes per index h, coloured by the distance of the move from the one before")
+    zp, lp = probes.predicted_code_points(pl, ts, n=min(64, len(ts)))
+    page.img(probes.code_map_figure(zp, lp, files / "codes-predicted.png", "codes predicted by the transformer", maps),
+             "FSQ vectors of the codes the transformer samples at test positions")
+
+    page.h("Intervention on the predicted codes (paper Table 4c)")
+    rows = []
+    for label, opt in (("as predicted", None), ("code 1 random", "1"), ("all codes random", "all")):
+        pl.random_codes = () if opt is None else ((0,) if opt == "1" else tuple(range(pl.gen.horizon)))
+        pl.reset()
+        m = evaluate_player(pl, ts, progress=False)
+        rows.append([label, m["positions"], m["legal_rate"], m.get("legal_rate_first_sample"), m["action_accuracy"],
+                     m["action_value"]])
+        measured.setdefault("intervention", {})[label] = m
+    pl.random_codes = ()
+    page.table(["codes", "positions", "legal", "legal (first sample)", "best-action acc", "action-value"], rows)
+    return measured
