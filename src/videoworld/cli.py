@@ -222,6 +222,24 @@ def cmd_play(args) -> int:
     return 0
 
 
+def cmd_ablate(args) -> int:
+    from .train.ablate import AblationConfig, ablate
+
+    _register_neural_players()
+    steps = (("tokenizer", args.tokenizer_steps), ("ldm", args.ldm_steps), ("transformer", args.transformer_steps))
+    cfg = AblationConfig(gobench=args.gobench, preset=args.preset, steps=steps, eval_positions=args.positions,
+                         tokenizer=args.tokenizer)
+    import contextlib
+
+    with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():  # stdout: the JSON only
+        res = ablate(cfg, args.vary, args.out)
+    if args.json:
+        _print_json(res["rows"])
+    else:
+        print(res["markdown"])
+    return 0
+
+
 def cmd_report(args) -> int:
     from .eval.run_report import write_run_report
 
@@ -552,6 +570,20 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--sgf", default=None, help="where to save the game (default videoworld-game-DATE.sgf)")
     x.add_argument("--seed", type=int, default=None)
     x.set_defaults(fn=cmd_play)
+
+    x = sub.add_parser("ablate", help="train and evaluate variants of the pipeline, one table (resumable)")
+    x.add_argument("--gobench", required=True, help="a Video-GoBench folder (train/, test_games/, testset/)")
+    x.add_argument("--vary", action="append", required=True,
+                   help="STAGE.FIELD=V1,V2 (e.g. ldm.horizon=1,3,5, transformer.layout=videoworld,codes-only) or data=DIR1,DIR2")
+    x.add_argument("--out", required=True)
+    x.add_argument("--preset", default="tiny")
+    x.add_argument("--tokenizer", default=None, help="a trained tokenizer run to share (else one is trained)")
+    x.add_argument("--tokenizer-steps", type=int, default=None)
+    x.add_argument("--ldm-steps", type=int, default=None)
+    x.add_argument("--transformer-steps", type=int, default=None)
+    x.add_argument("--positions", type=int, default=None, help="test positions to evaluate (default all)")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_ablate)
 
     x = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for a run folder")
     x.add_argument("run_dir", help="a folder as `make demo` writes it (demo_out)")

@@ -72,7 +72,7 @@ def embed_2d(x: np.ndarray, method: str = "auto", seed: int = 0) -> tuple[np.nda
             if method == "umap":
                 raise ImportError("UMAP needs umap-learn: pip install 'videoworld[probes]'") from None
         else:
-            reducer = umap.UMAP(n_components=2, n_neighbors=min(15, len(x) - 1), random_state=seed)
+            reducer = umap.UMAP(n_components=2, n_neighbors=min(15, len(x) - 1), random_state=seed, n_jobs=1)
             return reducer.fit_transform(x), "UMAP"
     xc = x - x.mean(0, keepdims=True)
     _, _, vt = np.linalg.svd(xc, full_matrices=False)

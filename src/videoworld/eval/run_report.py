@@ -2,7 +2,8 @@
 
 A run folder is what ``make demo`` writes (any part may be missing; its section is then left out):
 ``gobench/`` (build.json, testset/), ``models/<run>/`` (config.json, summary.json, loss.png, figures),
-``eval/<player>/metrics.json``, ``tournament/`` (report.md, winrate.png, games/*.sgf) and top-level
+``eval/<player>/metrics.json``, ``tournament/`` (report.md, winrate.png, games/*.sgf), any
+``ablation.md`` (``videoworld ablate``) and top-level
 figures (``stats.png``, ``train_game0.gif``). With ``probes=True`` the report also computes, from the
 models it finds: generated next frames next to the truth, the decoded latent codes (imagination) with
 their measured match to an oracle, code maps (UMAP or PCA) of the LDM's and of the predicted codes, and
@@ -152,6 +153,12 @@ def write_run_report(root: str | Path, probes: bool = True, oracle: str | None =
                          d.get("action_accuracy"), d.get("action_value"), d.get("oracle")])
         page.table(["player", "positions", "legal", "legal (first sample)", "best-action acc", "action-value", "oracle"],
                    rows)
+
+    for abl in sorted(root.rglob("ablation.md")):
+        page.h(f"Ablation: {_rel(abl.parent, root)}")
+        t = _md_table(abl.read_text())
+        if t:
+            page.table(*t)
 
     tour = root / "tournament"
     if (tour / "report.md").exists():
