@@ -59,7 +59,8 @@ def test_kill_generate(gnugo, tmp_path):
     t = _timed(argv(tmp_path / "ref"))
     assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=1) >= 1
     assert _files(tmp_path / "run", "*.games.npz") == _files(tmp_path / "ref", "*.games.npz")  # byte-identical
-    _no_temporaries(tmp_path / "run")
+    # (a temporary file a killed writer left is never read: shards may be written by several `--shard` jobs at
+    # once, so generate does not sweep others' temporaries)
 
 
 def test_kill_tokenize(tmp_path):
@@ -139,3 +140,26 @@ def test_truncated_token_part_and_checkpoint_are_clear_errors(tmp_path):
     bad.write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00{not json")
     with pytest.raises(CheckpointError, match="model.safetensors"):
         load_model(bad)
+
+
+def test_torn_results_line_and_stale_temporaries_are_cleaned(tmp_path):
+    from videoworld.go.tournament import read_results
+    from videoworld.io import drop_torn_tail, remove_stale_temporaries
+    from videoworld.train.checkpoint import remove_partial_checkpoints
+
+    p = tmp_path / "results.jsonl"
+    p.write_text('{"black": "a", "white": "b", "winner": "B"}\n{"black": "a", "wh')
+    assert len(read_results(p)) == 1  # the torn line is not a result
+    assert drop_torn_tail(p) > 0 and drop_torn_tail(p) == 0
+    with open(p, "a") as f:
+        f.write('{"black": "b", "white": "a", "winner": "W"}\n')
+    assert [r["black"] for r in read_results(p)] == ["a", "b"]  # the next append starts on its own line
+    (tmp_path / "run" / "checkpoints" / ".step_00000004.123.tmp").mkdir(parents=True)
+    (tmp_path / "run" / "checkpoints" / "step_00000002").mkdir()
+    assert [x.name for x in remove_partial_checkpoints(tmp_path / "run")] == [".step_00000004.123.tmp"]
+    assert [x.name for x in (tmp_path / "run" / "checkpoints").iterdir()] == ["step_00000002"]
+    (tmp_path / "g").mkdir()
+    (tmp_path / "g" / ".0001.sgf.abc.tmp").write_text("partial")
+    (tmp_path / "g" / "0000.sgf").write_text("(;)")
+    remove_stale_temporaries(tmp_path / "g")
+    assert [x.name for x in (tmp_path / "g").iterdir()] == ["0000.sgf"]

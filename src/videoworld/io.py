@@ -48,3 +48,32 @@ def write_text_atomic(path, text: str) -> None:
 
 def write_json_atomic(path, obj) -> None:
     write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=True) + "\n")
+
+
+def remove_stale_temporaries(folder, pattern: str = ".*.tmp") -> list[Path]:
+    """Delete the temporary files or folders that killed writers left in ``folder`` (never read as data).
+    Only for folders with one writer at a time (a run's checkpoints, a token folder, a tournament)."""
+    import shutil
+
+    gone = sorted(Path(folder).glob(pattern)) if Path(folder).is_dir() else []
+    for p in gone:
+        if p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+    return gone
+
+
+def drop_torn_tail(path) -> int:
+    """If an append-only text file ends in a torn line (a writer killed mid-line), cut it off so the next
+    append starts on a fresh line; returns the bytes removed."""
+    path = Path(path)
+    if not path.exists():
+        return 0
+    data = path.read_bytes()
+    if not data or data.endswith(b"\n"):
+        return 0
+    keep = data.rfind(b"\n") + 1
+    with open(path, "r+b") as f:
+        f.truncate(keep)
+    return len(data) - keep

@@ -33,7 +33,7 @@ from tqdm.auto import tqdm
 
 from ..go.board import PASS
 from ..go.render import render_boards
-from ..io import write_json_atomic
+from ..io import remove_stale_temporaries, write_json_atomic
 from .clips import check_target, frames_to_tensor
 from .store import SHARD_SUFFIX, GameStore
 
@@ -98,6 +98,7 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
         if {k: old.get(k) for k in meta} != meta:
             raise ValueError(f"{out} holds tokens made with other settings ({prev}); choose another --out")
     write_json_atomic(prev, meta)
+    remove_stale_temporaries(out)  # parts a killed run was writing (one tokenize per folder)
     total = sum(len(s) for s in store.shards)
     bar = tqdm(total=total, desc="tokenize", unit="game", disable=not progress)
     done = 0

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from ..io import write_bytes_atomic
+from ..io import drop_torn_tail, remove_stale_temporaries, write_bytes_atomic
 from .gtp import EngineError
 
 
@@ -107,6 +107,9 @@ def run_tournament(cfg: TournamentConfig, out: str | Path, progress: bool = True
     (out / "games").mkdir(parents=True, exist_ok=True)
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     results_path = out / "results.jsonl"
+    if drop_torn_tail(results_path):
+        log(f"[tournament] {results_path}: dropped a torn last line (a killed run); that game is replayed")
+    remove_stale_temporaries(out / "games")  # SGFs a killed run was writing
     done = {r["game"]: r for r in read_results(results_path) if "game" in r}
     todo = [g for g in schedule(cfg) if g["id"] not in done]
     if done:

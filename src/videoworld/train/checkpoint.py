@@ -115,10 +115,18 @@ def save_checkpoint(run: str | Path, step: int, kind: str, cfg, model_state: dic
     if final.exists():
         shutil.rmtree(final)
     os.replace(tmp, final)
+    remove_partial_checkpoints(run)
     steps = sorted(p for p in ckdir.glob("step_*") if p.is_dir())
     for old in steps[:-keep] if keep > 0 else []:
         shutil.rmtree(old, ignore_errors=True)
     return final
+
+
+def remove_partial_checkpoints(run: str | Path) -> list[Path]:
+    """Delete the temporary folders of checkpoints whose writer died (one writer per run: rank 0)."""
+    from ..io import remove_stale_temporaries
+
+    return remove_stale_temporaries(Path(run) / "checkpoints", ".step_*.tmp")
 
 
 def latest_checkpoint(run: str | Path) -> Path | None:

@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader, Sampler
 from tqdm.auto import tqdm
 
 from ..io import write_json_atomic, write_text_atomic
-from .checkpoint import latest_checkpoint, load_train_state, save_checkpoint
+from .checkpoint import latest_checkpoint, load_train_state, remove_partial_checkpoints, save_checkpoint
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,9 @@ class CSVLog:
             with open(path, newline="") as f:
                 r = csv.DictReader(f)
                 self.fields = r.fieldnames
-                self.rows = [row for row in r if int(row["step"]) <= resume_step]
+                # a torn last row (a killed run) has missing fields: dropped with the rows past the resumed step
+                self.rows = [row for row in r if None not in row.values() and row.get("step", "").isdigit()
+                             and int(row["step"]) <= resume_step]
             self._rewrite()
         elif path.exists():
             path.unlink()
@@ -251,6 +253,7 @@ def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: s
                               "or choose another --out")
     if d.main:
         out.mkdir(parents=True, exist_ok=True)
+        remove_partial_checkpoints(out)  # what a killed run was writing: never read, now removed
         if last is None:
             write_json_atomic(out / "config.json", run_meta)
 
