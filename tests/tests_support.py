@@ -12,3 +12,23 @@ def random_store(folder: Path, games: int = 4, seed: int = 7, max_moves: int = 3
             for k in range(games)]
     write_shard(Path(folder) / "random", recs)
     return Path(folder)
+
+
+class SerialExecutor:
+    """A stand-in for ``ProcessPoolExecutor`` running tasks inline (so a failure can be injected deterministically)."""
+
+    def __init__(self, *a):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        f = Future()
+        f.set_result(fn(*args))
+        return f

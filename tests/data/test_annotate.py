@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 import torch
-from tests_support import random_store
+from tests_support import SerialExecutor, random_store
 
 from videoworld.data.annotate import annotate_store, position_key, store_positions
 from videoworld.data.clips import GoClipDataset
@@ -197,23 +197,6 @@ def test_an_interrupted_annotation_keeps_finished_chunks(tmp_path, monkeypatch, 
     import videoworld.data.annotate as A
     import videoworld.data.parallel as P
 
-    class Serial:
-        def __init__(self, *a):
-            pass
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *a):
-            return False
-
-        def submit(self, fn, *args):
-            from concurrent.futures import Future
-
-            f = Future()
-            f.set_result(fn(*args))
-            return f
-
     random_store(tmp_path / "games", games=1, max_moves=6)
     real, calls = A.annotate_chunk, []
 
@@ -223,7 +206,7 @@ def test_an_interrupted_annotation_keeps_finished_chunks(tmp_path, monkeypatch, 
             raise KeyboardInterrupt  # killed while labelling the second chunk
         return real(*args)
 
-    monkeypatch.setattr(P, "ProcessPoolExecutor", Serial)
+    monkeypatch.setattr(P, "ProcessPoolExecutor", SerialExecutor)
     monkeypatch.setattr(A, "annotate_chunk", flaky)
     with pytest.raises(KeyboardInterrupt):
         annotate_store(tmp_path / "games", tmp_path / "lab", "gnugo:1", chunk=2, progress=False)

@@ -2,6 +2,7 @@ import json
 
 import numpy as np
 import pytest
+from tests_support import SerialExecutor
 
 from videoworld.cli import main
 from videoworld.data.stats import state_key
@@ -57,7 +58,7 @@ def test_finished_parts_are_reused_after_an_interrupted_run(gnugo, tiny_store, t
 
     import videoworld.data.parallel as P
 
-    monkeypatch.setattr(P, "ProcessPoolExecutor", _Serial)
+    monkeypatch.setattr(P, "ProcessPoolExecutor", SerialExecutor)
     monkeypatch.setattr(T, "annotate_chunk", flaky)
     with pytest.raises(KeyboardInterrupt):
         build_testset(tiny_store, tmp_path, cfg, workers=1, progress=False)
@@ -67,23 +68,3 @@ def test_finished_parts_are_reused_after_an_interrupted_run(gnugo, tiny_store, t
     monkeypatch.setattr(T, "annotate_chunk", real)
     meta = build_testset(tiny_store, tmp_path, cfg, workers=1, progress=False)
     assert meta["positions"] == 6
-
-
-class _Serial:
-    """A stand-in executor running tasks inline (so a failure can be injected deterministically)."""
-
-    def __init__(self, *a):
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def submit(self, fn, *args):
-        from concurrent.futures import Future
-
-        f = Future()
-        f.set_result(fn(*args))
-        return f

@@ -72,8 +72,8 @@ class Generator:
         is generated (the paper's intervention, Table 4c); one draw for the batch."""
         n2 = board_size * board_size
         lo, hi = self.vocab.code_range
-        forced = {h: lo + int(torch.randint(hi - 1 - lo, (1,), generator=generator, device=generator.device if generator
-                                            is not None else "cpu")) for h in random_codes}
+        dev = generator.device if generator is not None else "cpu"
+        forced = {h: lo + int(torch.randint(hi - 1 - lo, (1,), generator=generator, device=dev)) for h in random_codes}
         out = generate(self.model, prompts, self.template(n2, forced), self.vocab.special("<pad>"), temperature, top_k,
                        top_p, use_cache=use_cache, generator=generator).cpu().numpy()
         g = self.frame_len(n2)

@@ -78,7 +78,8 @@ CACHE = "oracle-cache.npz"
 def _read_cache(out: Path) -> tuple[dict, float]:
     """Every label made so far in ``out``: the merged cache of earlier runs plus finished parts."""
     cache, seconds = {}, 0.0
-    for p in [out / CACHE] * (out / CACHE).exists() + sorted((out / "parts").glob("part-*.npz")):
+    merged = [out / CACHE] if (out / CACHE).exists() else []
+    for p in merged + sorted((out / "parts").glob("part-*.npz")):
         with np.load(p, allow_pickle=False) as z:
             seconds += float(z["seconds"])
             for k, b in zip(z["keys"], z["best"]):
