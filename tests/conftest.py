@@ -27,6 +27,15 @@ def gnugo():
 
 
 @pytest.fixture(scope="session")
+def katanet_model():
+    from videoworld.go.katanet import find_model
+
+    if find_model() is None:
+        pytest.skip("KataGo network not installed (make test installs it)")
+    return find_model()
+
+
+@pytest.fixture(scope="session")
 def pachi():
     if find_pachi() is None:
         pytest.skip("Pachi not installed (make test installs it)")

@@ -16,7 +16,7 @@ def test_help_lists_subcommands():
 def test_engines_json(capsys):
     assert main(["engines", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert {e["name"] for e in d["engines"]} == {"gnugo", "pachi", "katago"}
+    assert {e["name"] for e in d["engines"]} == {"gnugo", "pachi", "katanet", "katago"}
 
 
 def test_render_gif(tiny_store, tmp_path, capsys):

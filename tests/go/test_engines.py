@@ -6,12 +6,13 @@ from videoworld.go import engines
 
 
 @pytest.mark.engines
-def test_install_is_idempotent(gnugo, pachi, capsys):
+def test_install_is_idempotent(gnugo, pachi, katanet_model, capsys):
     before = os.stat(pachi).st_mtime_ns
     infos = {i.name: i for i in engines.install_engines()}
     assert "nothing to do" in capsys.readouterr().err
     assert os.stat(pachi).st_mtime_ns == before
     assert infos["gnugo"].version.startswith("GNU Go") and infos["pachi"].version.startswith("Pachi")
+    assert infos["katanet"].path == katanet_model
 
 
 def test_cache_dir_follows_xdg(monkeypatch, tmp_path):

@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+
+def process_pool(workers: int) -> ProcessPoolExecutor:
+    """A process pool whose workers start fresh (``spawn``): a forked child of a process that already ran
+    torch can deadlock in torch's thread pools, and the neural players and the katanet oracle run torch."""
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
 
 
 def run_units(fn, units: list[tuple[tuple, int]], workers: int | None = None, desc: str = "",
@@ -20,7 +27,7 @@ def run_units(fn, units: list[tuple[tuple, int]], workers: int | None = None, de
         bar = tqdm(total=sum(n for _, n in units), unit=unit, desc=desc, dynamic_ncols=True)
     results = [None] * len(units)
     try:
-        with ProcessPoolExecutor(max(1, min(workers or os.cpu_count() or 1, len(units)))) as ex:
+        with process_pool(max(1, min(workers or os.cpu_count() or 1, len(units)))) as ex:
             futs = {ex.submit(fn, *args): k for k, (args, _) in enumerate(units)}
             pending = set(futs)
             while pending:

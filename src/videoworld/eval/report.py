@@ -13,7 +13,7 @@ def agent_kind(name: str) -> tuple[str, str, str]:
     """(train, search?, input) for a player spec, for the table's descriptive columns."""
     kind = name.split(":")[0]
     return {"random": ("-", "no", "state"), "gnugo": ("hand-made", "yes", "state"), "pachi": ("-", "MCTS", "state"),
-            "katago": ("self-play", "MCTS", "state"), "videoworld": ("video", "no", "video"),
+            "katago": ("self-play", "MCTS", "state"), "katanet": ("self-play", "no", "state"), "videoworld": ("video", "no", "video"),
             "video": ("video", "no", "video"), "state": ("states", "no", "state")}.get(kind, ("?", "?", "?"))
 
 

@@ -3,6 +3,8 @@
 - ``pachi:PLAYOUTS`` — Pachi's ``pachi-evaluate COLOUR``: an MCTS win rate for *every* legal move.
 - ``gnugo:LEVEL`` — GNU Go's ``top_moves_COLOUR``: best move plus move values (points, not win rates)
   for up to 10 candidates; other moves have no value.
+- ``katanet[:MODEL][@symmetries=8]`` — KataGo's network run natively in PyTorch, no search: the policy's best
+  move, the policy, and a win rate for every legal move (``videoworld.agent.katanet``).
 - ``katago`` — KataGo's ``kata-search_analyze`` (optional; needs a ``katago`` binary and model).
 
 Values are from the side to move's point of view; ``values[N*N]`` is the pass.
@@ -128,20 +130,41 @@ def parse_kata_analysis(text: str, size: int) -> Analysis:
     return Analysis(best, {p: v for p, v in vals.items() if not math.isnan(v)}, policy=prior)
 
 
+_REGISTRY: dict = {}  # kind -> (factory(arg, seed), describe(arg, seed))
+_LAZY = {"katanet": "videoworld.agent.katanet"}  # kinds whose module registers them when first asked for
+
+
+def register_oracle(kind: str, factory, describe) -> None:
+    """Register ``factory(arg, seed) -> Oracle`` and ``describe(arg, seed) -> dict`` under ``kind``."""
+    _REGISTRY[kind] = (factory, describe)
+
+
+def _registered(kind: str):
+    if kind not in _REGISTRY and kind in _LAZY:
+        import importlib
+
+        importlib.import_module(_LAZY[kind]).register()
+    return _REGISTRY.get(kind)
+
+
 def make_oracle(spec: str, seed: int | None = 1) -> Oracle:
     kind, arg = parse_spec(spec)
+    if _registered(kind):
+        return _REGISTRY[kind][0](arg, seed)
     if kind == "pachi":
         return PachiOracle(int(arg or 5000), seed)
     if kind == "gnugo":
         return GnuGoOracle(int(arg or 10), seed)
     if kind == "katago":
         return KataGoOracle(model=arg)
-    raise ValueError(f"unknown oracle {spec!r} (known: pachi:PLAYOUTS, gnugo:LEVEL, katago[:MODEL])")
+    raise ValueError(f"unknown oracle {spec!r} (known: pachi:PLAYOUTS, gnugo:LEVEL, katago[:MODEL], katanet)")
 
 
 def describe_oracle(spec: str, seed: int | None = 1) -> dict:
     """The settings ``make_oracle(spec, seed)`` uses, without starting an engine (for test-set metadata)."""
     kind, arg = parse_spec(spec)
+    if _registered(kind):
+        return _REGISTRY[kind][1](arg, seed)
     if kind == "pachi":
         return {"engine": "pachi", "playouts": int(arg or 5000), "seed": seed, "threads": 1,
                 "command": "pachi-evaluate", "value": "winrate"}

@@ -162,6 +162,7 @@ def katago_argv(path: str | None = None, model: str | None = None, config: str |
 
 
 _REGISTRY: dict[str, Callable[..., Player]] = {}
+_LAZY = {"katanet": "videoworld.agent.katanet"}  # kinds whose module registers them when first asked for
 
 
 def register_player(kind: str, factory: Callable[..., Player]) -> None:
@@ -175,7 +176,7 @@ def parse_spec(spec: str) -> tuple[str, str | None]:
 
 
 def make_player(spec: str, seed: int | None = None, timeout: float = 120.0, log_path=None) -> Player:
-    """Build a player from its spec (``random``, ``gnugo:5``, ``pachi:1000``, ``katago[:MODEL]``, ...)."""
+    """Build a player from its spec (``random``, ``gnugo:5``, ``pachi:1000``, ``katago[:MODEL]``, ``katanet``, ...)."""
     kind, arg = parse_spec(spec)
     try:
         if kind == "random":
@@ -188,6 +189,10 @@ def make_player(spec: str, seed: int | None = None, timeout: float = 120.0, log_
             return EnginePlayer(spec, katago_argv(model=arg), timeout, log_path)
     except ValueError as e:
         raise ValueError(f"bad player spec {spec!r}: {e}") from None
+    if kind not in _REGISTRY and kind in _LAZY:
+        import importlib
+
+        importlib.import_module(_LAZY[kind]).register()
     if kind in _REGISTRY:
         return _REGISTRY[kind](arg, seed)
     raise ValueError(f"unknown player {spec!r} (known: random, gnugo:LEVEL, pachi:PLAYOUTS, katago, "

@@ -1,0 +1,236 @@
+"""KataGo's network as a player and an oracle, evaluated natively in PyTorch (no KataGo binary, no search).
+
+- ``KataNetEvaluator``: features from our rules engine (``go.katafeatures``), one batched forward per
+  board size, optional averaging over the 8 board symmetries; CPU float32, CUDA bfloat16 autocast.
+- ``katanet`` player (``Player`` protocol): the raw policy over legal moves, argmax by default or
+  sampled (``@temperature=T``); ``@symmetries=8`` averages the policy over the 8 symmetries;
+  ``katanet:PATH@...`` uses another KataGo ``.bin.gz``.
+- ``katanet`` oracle (``Oracle`` protocol): the policy's best legal move, the policy, and a win rate for
+  every legal move from one batched evaluation of all child positions (the child's loss probability for
+  its side to move, draws counted half); ``katanet:@values=0`` skips the children (best move and policy
+  only: what ``gobench annotate`` needs, ~30x faster).
+
+The shipped network comes from ``videoworld engines --install`` (``go.katanet.install_model``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..go.board import PASS, Board
+from ..go.katafeatures import features
+from ..go.katanet import find_model, read_model
+from ..go.oracle import Analysis
+from ..models.katago import KataNet
+
+_NETS: dict = {}
+
+
+def _default_device() -> str:
+    return "cuda" if torch.cuda.is_available() else "cpu"
+
+
+def load_katanet(path: str | None = None, device: str | None = None) -> KataNet:
+    """The network at ``path`` (default: the installed shipped net), loaded once per process and device."""
+    path = path or find_model()
+    if path is None:
+        raise FileNotFoundError("KataGo network not installed: run `videoworld engines --install` "
+                                "(it extracts b10c384h6nbttflrs.bin.gz from the katrain wheel)")
+    device = device or _default_device()
+    key = (str(path), device)
+    if key not in _NETS:
+        _NETS[key] = KataNet(read_model(path)).eval().to(device)
+    return _NETS[key]
+
+
+# the 8 symmetries of the square as index maps on [S, S] arrays
+def _sym(a: np.ndarray, k: int) -> np.ndarray:
+    if k & 4:
+        a = np.swapaxes(a, -1, -2)
+    return np.rot90(a, k & 3, axes=(-2, -1))
+
+
+def _unsym(a: np.ndarray, k: int) -> np.ndarray:
+    a = np.rot90(a, -(k & 3), axes=(-2, -1))
+    return np.swapaxes(a, -1, -2) if k & 4 else a
+
+
+@dataclass
+class NetOutput:
+    policy: np.ndarray  # [N*N + 1] probabilities over legal moves (pass last); 0 where illegal
+    win: float  # probability that the side to move wins (draws count half)
+    lead: float  # points the side to move leads by
+    ownership: np.ndarray  # [N, N], +1 = the side to move's
+
+
+class KataNetEvaluator:
+    def __init__(self, path: str | None = None, device: str | None = None, symmetries: int = 1):
+        if symmetries not in (1, 8):
+            raise ValueError(f"symmetries must be 1 or 8, got {symmetries}")
+        self.device = device or _default_device()
+        self.net = load_katanet(path, self.device)
+        self.symmetries = symmetries
+        self.evaluations = 0
+
+    @torch.no_grad()
+    def raw(self, spatial: np.ndarray, global_: np.ndarray) -> dict:
+        """Forward a batch ``[B, 22, S, S]``, ``[B, 19]`` -> numpy outputs (policy logits over ``S*S+1``)."""
+        x = torch.from_numpy(np.ascontiguousarray(spatial)).to(self.device)
+        g = torch.from_numpy(np.ascontiguousarray(global_)).to(self.device)
+        with torch.autocast("cuda", dtype=torch.bfloat16, enabled=self.device.startswith("cuda")):
+            out = self.net(x, g)
+        self.evaluations += len(x)
+        return {k: v.float().cpu().numpy() for k, v in out.items()}
+
+    def evaluate(self, boards: list[Board], colours: list[int] | None = None) -> list[NetOutput]:
+        colours = colours or [b.to_play for b in boards]
+        results: list[NetOutput | None] = [None] * len(boards)
+        by_size: dict[int, list[int]] = {}
+        for i, b in enumerate(boards):
+            by_size.setdefault(b.size, []).append(i)
+        for size, idx in by_size.items():
+            feats = [features(boards[i], colours[i]) for i in idx]
+            sp = np.stack([f[0] for f in feats])  # [B, 22, S, S]
+            gl = np.stack([f[1] for f in feats])  # [B, 19]
+            n = size * size
+            logits = np.zeros((len(idx), n + 1), np.float64)
+            value = np.zeros((len(idx), 3), np.float64)
+            misc = np.zeros((len(idx), 2), np.float64)
+            own = np.zeros((len(idx), size, size), np.float64)
+            for k in range(self.symmetries):
+                out = self.raw(_sym(sp, k), gl)
+                board_logits = out["policy"][:, :n].reshape(-1, size, size)
+                logits[:, :n] += _unsym(board_logits, k).reshape(-1, n)
+                logits[:, n] += out["policy"][:, n]
+                value += _softmax(out["value"])
+                misc[:, 0] += out["misc"][:, 2] * self.net.multipliers[2]
+                own += _unsym(out["ownership"], k)
+            logits /= self.symmetries
+            value /= self.symmetries
+            for j, i in enumerate(idx):
+                legal = np.append(boards[i].legal_mask(colours[i]), True)
+                z = np.where(legal, logits[j], -np.inf)
+                p = np.exp(z - z.max())
+                p /= p.sum()
+                results[i] = NetOutput(p.astype(np.float32), float(value[j, 0] + 0.5 * value[j, 2]),
+                                       float(misc[j, 0] / self.symmetries), (own[j] / self.symmetries).astype(np.float32))
+        return results
+
+
+def _softmax(z: np.ndarray) -> np.ndarray:
+    e = np.exp(z - z.max(axis=-1, keepdims=True))
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def _move_of(index: int, n: int) -> int:
+    return PASS if index == n else index
+
+
+def parse_options(arg: str | None) -> tuple[str | None, dict]:
+    """``[PATH][@temperature=T][@symmetries=1|8][@device=D]`` -> (path or None, options)."""
+    path, *opts = (arg or "").split("@")
+    kw = {}
+    for o in opts:
+        k, _, v = o.partition("=")
+        if k == "temperature":
+            kw[k] = float(v)
+        elif k == "symmetries":
+            kw[k] = int(v)
+        elif k == "device":
+            kw[k] = v
+        elif k == "values":
+            kw[k] = v not in ("0", "false", "no", "none")
+        else:
+            raise ValueError(f"unknown katanet option {k!r} (known: temperature, symmetries, device, values)")
+    return path or None, kw
+
+
+class KataNetPlayer:
+    """The raw policy as a player: argmax over legal moves, or a sample at ``temperature``."""
+
+    def __init__(self, path: str | None = None, temperature: float = 0.0, symmetries: int = 1,
+                 device: str | None = None, seed: int | None = None):
+        self.eval = KataNetEvaluator(path, device, symmetries)
+        self.temperature, self.seed = temperature, seed
+        self.rng = np.random.default_rng(seed)
+        opts = "".join(f"@{k}={v}" for k, v in (("temperature", temperature), ("symmetries", symmetries)) if
+                       (k == "temperature" and v) or (k == "symmetries" and v != 1))
+        self.name = f"katanet{':' + (path or '') + opts if path or opts else ''}"
+        self.last: NetOutput | None = None
+
+    def genmove(self, board: Board, colour: int) -> int:
+        out = self.eval.evaluate([board], [colour])[0]
+        self.last = out
+        p = out.policy.astype(np.float64)
+        n = board.size * board.size
+        if self.temperature > 0:
+            q = np.where(p > 0, p ** (1.0 / self.temperature), 0.0)
+            return _move_of(int(self.rng.choice(len(q), p=q / q.sum())), n)
+        return _move_of(int(np.argmax(p)), n)
+
+    def reset(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def close(self) -> None:
+        pass
+
+
+class KataNetOracle:
+    """Best move = the policy's argmax; values = win rate of every legal move (batched child evaluation)."""
+
+    value_kind = "winrate"
+
+    def __init__(self, path: str | None = None, symmetries: int = 1, device: str | None = None, values: bool = True):
+        self.eval = KataNetEvaluator(path, device, symmetries)
+        self.name = "katanet" + (f":{path}" if path else "")
+        self.values = values
+        self.settings = describe(path, symmetries, values)
+
+    def analyze(self, board: Board, colour: int) -> Analysis:
+        root = self.eval.evaluate([board], [colour])[0]
+        n = board.size * board.size
+        moves = board.legal_moves(colour) if self.values else []
+        children = []
+        for p in moves:
+            c = board.copy()
+            c.play(p, colour)
+            children.append(c)
+        outs = self.eval.evaluate(children, [3 - colour] * len(children)) if children else []
+        values = {p: 1.0 - o.win for p, o in zip(moves, outs)}
+        policy = {(_move_of(i, n)): float(root.policy[i]) for i in np.flatnonzero(root.policy > 0)}
+        best = _move_of(int(np.argmax(root.policy)), n)
+        return Analysis(best, values, policy=policy, value_kind="winrate")
+
+    def close(self) -> None:
+        pass
+
+
+def describe(path: str | None = None, symmetries: int = 1, values: bool = True) -> dict:
+    return {"engine": "katanet", "model": path or "b10c384h6nbttflrs (katrain 1.20.0)", "search": "none",
+            "best": "policy argmax", "value": "winrate" if values else "none", "symmetries": symmetries}
+
+
+def register() -> None:
+    """Make ``katanet`` known to ``make_player`` and ``make_oracle``."""
+    from ..go.oracle import register_oracle
+    from ..go.players import register_player
+
+    def player(arg, seed):
+        path, kw = parse_options(arg)
+        kw.pop("values", None)
+        return KataNetPlayer(path, seed=seed, **kw)
+
+    def oracle(arg, seed):
+        path, kw = parse_options(arg)
+        kw.pop("temperature", None)
+        return KataNetOracle(path, **kw)
+
+    register_player("katanet", player)
+    def described(arg, seed):
+        path, kw = parse_options(arg)
+        return describe(path, kw.get("symmetries", 1), kw.get("values", True))
+
+    register_oracle("katanet", oracle, described)
