@@ -37,6 +37,7 @@ bench: engines
 	$(BIN)/python benchmarks/selfplay.py
 	$(BIN)/python benchmarks/train.py
 	$(BIN)/python benchmarks/generate.py
+	$(BIN)/python benchmarks/katanet.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info
