@@ -160,3 +160,17 @@ def test_testset_and_annotate_accept_katanet(evaluator, tmp_path):
     ts = build_testset(tmp_path / "games", tmp_path / "ts", TestsetConfig(oracle="katanet", skip_opening=2, positions=3),
                        workers=1, progress=False)
     assert ts["oracle_settings"]["search"] == "none" and ts["positions"] == 3
+
+
+def test_other_board_sizes(evaluator):
+    """The same net plays 13x13 and 19x19 (evaluated at the board's own size)."""
+    from videoworld.agent.katanet import KataNetPlayer
+
+    p = KataNetPlayer(device="cpu")
+    for size in (13, 19):
+        b = Board(size)
+        for _ in range(4):
+            m = p.genmove(b, b.to_play)
+            assert m != PASS and b.is_legal(m)
+            b.play(m)
+        assert p.last.policy.shape == (size * size + 1,)
