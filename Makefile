@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip setuptools wheel
 	$(BIN)/pip install -q $(TORCH)
-	$(BIN)/pip install -q -e '.[dev,probes]'
+	$(BIN)/pip install -q -e '.[dev,probes,robot]'
 	touch $(STAMP)
 
 venv: $(STAMP)

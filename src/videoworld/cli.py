@@ -9,6 +9,7 @@ from pathlib import Path
 
 from .cli_gobench import _print_json, _specs
 from .cli_gobench import add_parser as add_gobench_parser
+from .cli_robot import add_parser as add_robot_parser
 
 
 # --------------------------------------------------------------------------- engines
@@ -329,11 +330,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     e = sub.add_parser("engines", help="list (or --install) the Go engines")
-    e.add_argument("--install", action="store_true", help="install what is missing (GNU Go, Pachi)")
+    e.add_argument("--install", action="store_true", help="install what is missing (GNU Go, Pachi, KataGo's network)")
     e.add_argument("--json", action="store_true")
     e.set_defaults(fn=cmd_engines)
 
     add_gobench_parser(sub)
+    add_robot_parser(sub)
 
     x = sub.add_parser("gtp", help="serve a player over GTP v2 on stdin/stdout (GoGui, Sabaki, matches)")
     x.add_argument("--player", default="random", help="random, gnugo:LEVEL, pachi:PLAYOUTS, katago, ...")

@@ -1,0 +1,141 @@
+"""Scripted experts: waypoints from the true scene state on the tabletop (followed with CALVIN-style
+relative actions, at most 2 cm per step per axis, gripper closed as a pusher) and Meta-World's own
+policies. Their rollouts are the demonstrations: the frames are the unlabeled video, the actions are kept
+for the small labelled subset that trains the IDM.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .tabletop import INSTRUCTIONS, POS_SCALE, TASKS, Tabletop, TabletopConfig
+
+ENVS = ("tabletop", "metaworld")
+
+
+def make_env(name: str, image_size: int = 96):
+    if name == "tabletop":
+        return Tabletop(TabletopConfig(image_size=image_size))
+    if name == "metaworld":
+        from .metaworld_env import MetaWorld, available
+
+        if not available():
+            raise RuntimeError("Meta-World is not installed: pip install metaworld packaging mujoco==3.3.0")
+        return MetaWorld(image_size=image_size)
+    raise ValueError(f"unknown environment {name!r} (known: {', '.join(ENVS)})")
+
+
+def env_tasks(name: str) -> tuple:
+    if name == "metaworld":
+        from .metaworld_env import TASKS as MW
+
+        return tuple(MW)
+    return TASKS
+
+
+def instruction(env_name: str, task: str) -> str:
+    if env_name == "metaworld":
+        from .metaworld_env import TASKS as MW
+
+        return MW[task][2]
+    return INSTRUCTIONS[task]
+
+
+class MetaWorldExpert:
+    finished = False
+
+    def __init__(self, env):
+        self.env = env
+
+    def act(self) -> np.ndarray:
+        return self.env.expert_action()
+
+
+def expert_for(env, task: str):
+    return ScriptedExpert(env, task) if isinstance(env, Tabletop) else MetaWorldExpert(env)
+
+
+class ScriptedExpert:
+    def __init__(self, env: Tabletop, task: str, tolerance: float = 0.012):
+        self.env, self.task, self.tol = env, task, tolerance
+        self.plan = self._plan()
+        self.k = 0
+
+    def _knob(self) -> np.ndarray:
+        pb, e = self.env.pb, self.env
+        return np.array(pb.getLinkState(e.drawer, 1, physicsClientId=e.cid)[0])
+
+    def _plan(self) -> list:
+        """Waypoints: functions of the scene (evaluated when reached, so a moving drawer is followed)."""
+        e, t = self.env, self.task
+        if t in ("push_block_left", "push_block_right"):
+            side = -1.0 if t == "push_block_left" else 1.0  # start on the far side of the push
+            b = e.block_pos()
+            return [lambda: (b[0], b[1] + side * 0.075, 0.10), lambda: (b[0], b[1] + side * 0.075, 0.02),
+                    lambda: (b[0], b[1] - side * 0.13, 0.02), lambda: (b[0], b[1] - side * 0.13, 0.10)]
+        if t in ("open_drawer", "close_drawer"):
+            k = self._knob()
+            side = 1.0 if t == "open_drawer" else -1.0  # open: behind the knob, pull; close: in front, push
+            return [lambda: (k[0] + side * 0.035, k[1], 0.17), lambda: (k[0] + side * 0.035, k[1], 0.085),
+                    lambda: (k[0] - side * 0.16, k[1], 0.085), lambda: (k[0] - side * 0.16, k[1], 0.17)]
+        bx, by = e.cfg.button_xy
+        return [lambda: (bx, by, 0.12), lambda: (bx, by, 0.015), lambda: (bx, by, 0.12)]
+
+    def act(self) -> np.ndarray:
+        pos, _ = self.env.tcp()
+        while self.k < len(self.plan):
+            wp = np.array(self.plan[self.k]())
+            if np.linalg.norm(wp - pos) > self.tol:
+                break
+            self.k += 1
+        if self.k >= len(self.plan):
+            return np.array([0, 0, 0, 0, 0, 0, -1.0])
+        delta = np.clip((wp - pos) / POS_SCALE, -1.0, 1.0)
+        return np.concatenate([delta, [0.0, 0.0, 0.0, -1.0]])
+
+    @property
+    def finished(self) -> bool:
+        return self.k >= len(self.plan)
+
+
+def rollout(env: Tabletop, task: str, seed: int, record: bool = False) -> dict:
+    """One expert episode: success, steps, and (``record``) frames, actions, robot/scene states."""
+    obs = env.reset(task, seed)
+    expert = expert_for(env, task)
+    frames, actions, robot, scene = [obs["rgb_static"]] if record else [], [], [obs["robot_obs"]], [obs["scene_obs"]]
+    ok = False
+    idle = 0
+    while True:
+        a = expert.act()
+        obs, ok, done = env.step(a)
+        if record:
+            frames.append(obs["rgb_static"])
+        actions.append(a)
+        robot.append(obs["robot_obs"])
+        scene.append(obs["scene_obs"])
+        idle = idle + 1 if expert.finished else 0
+        if done or idle > 10:
+            break
+    out = {"task": task, "seed": seed, "success": bool(ok), "steps": len(actions)}
+    if record:
+        out.update(frames=np.stack(frames), actions=np.stack(actions).astype(np.float32),
+                   robot_obs=np.stack(robot), scene_obs=np.stack(scene))
+    return out
+
+
+def expert_success(episodes: int, env_name: str = "tabletop", tasks=None, seed: int = 0, progress=None) -> dict:
+    """Success rate of the scripted expert on every task over ``episodes`` seeded episodes."""
+    env = make_env(env_name, image_size=64)
+    tasks = tasks or env_tasks(env_name)
+    try:
+        rates = {}
+        for t in tasks:
+            wins = 0
+            for k in range(episodes):
+                wins += rollout(env, t, seed + k)["success"]
+                if progress:
+                    progress(t, k)
+            rates[t] = wins / episodes
+        return rates
+    finally:
+        env.close()
