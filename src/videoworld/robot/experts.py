@@ -66,7 +66,13 @@ class ScriptedExpert:
         return np.array(pb.getLinkState(e.drawer, 1, physicsClientId=e.cid)[0])
 
     def _plan(self) -> list:
-        """Waypoints: functions of the scene (evaluated when reached, so a moving drawer is followed)."""
+        """Waypoints: functions of the scene (evaluated when reached, so a moving drawer is followed). The
+        tcp first rises to travel height, so a task started where another ended does not sweep the scene."""
+        pos = self.env.tcp()[0]
+        lift = [lambda: (pos[0], pos[1], 0.17)] if pos[2] < 0.15 else []
+        return lift + self._task_plan()
+
+    def _task_plan(self) -> list:
         e, t = self.env, self.task
         if t in ("push_block_left", "push_block_right"):
             side = -1.0 if t == "push_block_left" else 1.0  # start on the far side of the push

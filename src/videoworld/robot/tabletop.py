@@ -160,13 +160,19 @@ class Tabletop:
         pb.resetJointState(self.drawer, 0, drawer0, physicsClientId=c)
         self._set_lamp(task == "turn_off_light")
         self.pressed = False
-        self.task, self.steps = task, 0
-        self.start = {"block": self.block_pos(), "drawer": drawer0, "light": self.light}
         self.target_orn = np.array([math.pi, 0.0, 0.0])
         self.gripper = 1.0
         for _ in range(30):
             self._actuate(self.tcp()[0])
+        self.begin_task(task)
         return self.observation()
+
+    def begin_task(self, task: str) -> None:
+        """Start ``task`` from the scene as it is (CALVIN's chains: no reset between instructions)."""
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS)})")
+        self.task, self.steps = task, 0
+        self.start = {"block": self.block_pos(), "drawer": self.drawer_state(), "light": self.light}
 
     def _actuate(self, target_pos):
         pb, c = self.pb, self.cid

@@ -1,0 +1,177 @@
+"""Closed-loop evaluation: success rate per task with a 95% interval, CALVIN-style chains, episode videos.
+
+Every policy implements CALVIN's interface, ``reset()`` and ``step(obs, goal) -> 7-D relative action``
+(``obs``: ``rgb_static``, ``robot_obs``, ``scene_obs``; ``goal``: the language instruction), so a policy
+written for this module runs in CALVIN's official evaluation too, and the other way round. Specs:
+``expert`` (the scripted expert, privileged scene state: the upper bound) and ``random`` (uniform
+actions: the floor). Learned policies register with ``register_policy``.
+
+Chains (tabletop): five instructions in a row without resetting the scene, each drawn among the tasks
+feasible in the current state (a closed drawer can only be opened, a lit lamp only turned off, ...);
+a chain stops at the first failure; the score is the average number of tasks completed (CALVIN's
+"average length", 0-5).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Protocol
+
+import numpy as np
+
+from ..eval.gobench import wilson
+from .experts import env_tasks, expert_for, instruction, make_env
+
+
+class Policy(Protocol):
+    def reset(self) -> None: ...
+
+    def step(self, obs: dict, goal: str) -> np.ndarray: ...
+
+
+class ExpertPolicy:
+    """The scripted expert behind CALVIN's interface (it reads the true scene; the goal names the task)."""
+
+    def __init__(self, env, env_name: str):
+        self.env, self.env_name = env, env_name
+        self.by_goal = {instruction(env_name, t): t for t in env_tasks(env_name)}
+        self.expert, self.goal = None, None
+
+    def reset(self) -> None:
+        self.expert, self.goal = None, None
+
+    def step(self, obs: dict, goal: str) -> np.ndarray:
+        if goal != self.goal or self.expert is None:
+            self.expert, self.goal = expert_for(self.env, self.by_goal[goal]), goal
+        return self.expert.act()
+
+
+class RandomPolicy:
+    def __init__(self, seed: int = 0):
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, obs: dict, goal: str) -> np.ndarray:
+        a = self.rng.uniform(-1, 1, 7)
+        a[3:6] = 0.0
+        return a
+
+
+_POLICIES: dict[str, Callable] = {}
+
+
+def register_policy(kind: str, factory: Callable) -> None:
+    """``factory(arg, env, env_name, seed) -> Policy`` under ``kind`` (spec ``kind[:arg]``)."""
+    _POLICIES[kind] = factory
+
+
+def make_policy(spec: str, env, env_name: str, seed: int = 0) -> Policy:
+    kind, _, arg = spec.partition(":")
+    if kind == "expert":
+        return ExpertPolicy(env, env_name)
+    if kind == "random":
+        return RandomPolicy(seed)
+    if kind in _POLICIES:
+        return _POLICIES[kind](arg or None, env, env_name, seed)
+    raise ValueError(f"unknown policy {spec!r} (known: expert, random, {', '.join(sorted(_POLICIES)) or 'no others'})")
+
+
+def _save_video(frames: list, path: Path) -> None:
+    import imageio.v3 as iio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    iio.imwrite(tmp, np.stack(frames), duration=1000 / 15, loop=0)
+    tmp.replace(path)
+
+
+def run_episode(env, policy: Policy, task: str, goal: str, seed: int, frames: list | None = None) -> tuple[bool, int]:
+    obs = env.reset(task, seed)
+    policy.reset()
+    if frames is not None:
+        frames.append(obs["rgb_static"])
+    steps, ok = 0, False
+    while True:
+        obs, ok, done = env.step(policy.step(obs, goal))
+        steps += 1
+        if frames is not None:
+            frames.append(obs["rgb_static"])
+        if done:
+            return ok, steps
+
+
+def evaluate(env_name: str, policy_spec: str, episodes: int, tasks=None, seed: int = 1000, videos: str | None = None,
+             n_videos: int = 1, image_size: int = 64, progress=None) -> dict:
+    """Success rate per task (seeds ``seed .. seed+episodes-1``, disjoint from demo seeds 0..) with intervals."""
+    env = make_env(env_name, image_size=image_size)
+    tasks = tasks or env_tasks(env_name)
+    policy = make_policy(policy_spec, env, env_name, seed)
+    out = {}
+    try:
+        for t in tasks:
+            wins, lengths = 0, []
+            for k in range(episodes):
+                frames = [] if videos and k < n_videos else None
+                ok, steps = run_episode(env, policy, t, instruction(env_name, t), seed + k, frames)
+                wins += ok
+                lengths.append(steps)
+                if frames:
+                    _save_video(frames, Path(videos) / f"{t}-{k:03d}-{'ok' if ok else 'fail'}.gif")
+                if progress:
+                    progress(t, k)
+            lo, hi = wilson(wins, episodes)
+            out[t] = {"success": float(wins / episodes), "low": float(lo), "high": float(hi), "episodes": episodes,
+                      "mean_steps": float(np.mean(lengths))}
+    finally:
+        env.close()
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ chains
+def feasible_tasks(env) -> list[str]:
+    """Tabletop tasks that make sense in the current scene state."""
+    out = ["push_block_left", "push_block_right"]
+    out.append("close_drawer" if env.drawer_state() > 0.1 else "open_drawer")
+    out.append("turn_off_light" if env.light else "turn_on_light")
+    return out
+
+
+def evaluate_chains(policy_spec: str, chains: int, length: int = 5, seed: int = 2000, image_size: int = 64,
+                    videos: str | None = None, progress=None) -> dict:
+    """CALVIN-style chains on the tabletop: average number of consecutive tasks completed (0..length)."""
+    env = make_env("tabletop", image_size=image_size)
+    policy = make_policy(policy_spec, env, "tabletop", seed)
+    completed = []
+    try:
+        for c in range(chains):
+            rng = np.random.default_rng(seed + c)
+            env.reset("open_drawer", seed + c)
+            frames = [] if videos and c == 0 else None
+            done_tasks = 0
+            for _ in range(length):
+                task = str(rng.choice(feasible_tasks(env)))
+                env.begin_task(task)
+                policy.reset()
+                obs, ok = env.observation(), False
+                while True:
+                    obs, ok, done = env.step(policy.step(obs, instruction("tabletop", task)))
+                    if frames is not None:
+                        frames.append(obs["rgb_static"])
+                    if done:
+                        break
+                if not ok:
+                    break
+                done_tasks += 1
+            completed.append(done_tasks)
+            if frames:
+                _save_video(frames, Path(videos) / f"chain-{c:03d}-{done_tasks}of{length}.gif")
+            if progress:
+                progress("chain", c)
+    finally:
+        env.close()
+    completed = np.array(completed)
+    return {"average_length": float(completed.mean()), "chains": chains, "length": length,
+            "success_at": {str(k): float((completed >= k).mean()) for k in range(1, length + 1)}}
