@@ -34,7 +34,7 @@ PRESETS = {
                              seed=1, chunk=4, prefix="train", opening_moves=2),
         test=GenerateConfig(engine=("gnugo:1", "pachi:500"), games=4, max_moves=100, scorer="gnugo:1",
                             seed=2, chunk=2, prefix="test", opening_moves=2),
-        testset=TestsetConfig(oracle="pachi:500", skip_opening=10, positions=12, seed=0, chunk=3),
+        testset=TestsetConfig(oracle="katanet", skip_opening=10, positions=12, seed=0, chunk=3),
         note="minutes on 2 cores; used by `make demo`",
     ),
     "small": GoBenchPreset(
@@ -43,7 +43,7 @@ PRESETS = {
                              games=5000, max_moves=160, scorer="gnugo:10", seed=1, chunk=16, prefix="train"),
         test=GenerateConfig(engine=("pachi:2000",), vs=("gnugo:10", "pachi:2000"), games=100, max_moves=160,
                             scorer="gnugo:10", seed=2, chunk=4, prefix="test"),
-        testset=TestsetConfig(oracle="pachi:5000", skip_opening=10, positions=1000, seed=0, chunk=4),
+        testset=TestsetConfig(oracle="katanet", skip_opening=10, positions=1000, seed=0, chunk=4),
         note="hours on one machine",
     ),
     "paper": GoBenchPreset(
