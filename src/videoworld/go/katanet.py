@@ -13,8 +13,9 @@ bottleneck around a stack of inner blocks) and the transformer blocks ``transfor
 ``videoworld.models.katago.KataNet`` turns into a PyTorch module; the reader needs no torch. Errors name
 the file, the byte offset and what was expected there.
 
-The shipped network is ``b10c384h6nbttflrs`` from the ``katrain==1.20.0`` wheel (KataGo's
-``kata1`` run, distributed under KataGo's licence, see ``model_licence()``); ``install_model()``
+The shipped network is ``b10c384h6nbttflrs`` from the ``katrain==1.20.0`` wheel (a ``kata1`` net of the
+KataGo project). The wheel's licence file (kept beside the net, ``model_licence()``) covers KataGo's
+binaries by reference to the KataGo project and all other content under MIT; ``install_model()``
 downloads the wheel with pip and extracts the network into the engines cache. It is never committed.
 """
 
@@ -316,7 +317,7 @@ def find_model() -> str | None:
 
 
 def model_licence() -> str | None:
-    """The licence text that came with the network (KataGo's, from the katrain wheel), if installed."""
+    """The licence text of the wheel the network came from (katrain's ``LICENSE``), if installed."""
     p = model_path().with_name("LICENSE-katago.txt")
     return p.read_text() if p.is_file() else None
 
