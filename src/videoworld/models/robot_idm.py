@@ -1,0 +1,90 @@
+"""The inverse dynamics model for robots (VideoWorld Sec. 5, "CALVIN"): ResNet-18 + a shared MLP per latent code.
+
+Input: the current frame ``x_t``, the predicted frame ``x_{t+H}`` and the H latent codes ``z_1..z_H`` of
+the step (FSQ vectors); output: the H relative 7-D actions that lead from ``x_t`` through the H steps.
+The two frames are stacked on the channel axis (6 channels) and encoded by a ResNet-18 (BasicBlocks
+[2, 2, 2, 2], widths ``w, 2w, 4w, 8w``; ``w = 64`` is the standard ResNet-18); every code ``z_h``, with
+its step index, goes through the same MLP together with the frame feature to give action ``h``. Loss:
+mean squared error over the steps whose action is known (the labelled subset's mask).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from .fsq import DEFAULT_LEVELS
+
+
+@dataclass(frozen=True)
+class RobotIDMConfig:
+    horizon: int = 10  # H codes per step (robots: 10)
+    levels: tuple = DEFAULT_LEVELS  # FSQ levels of the codes (their vector length)
+    width: int = 64  # ResNet-18 base width (64: the standard network)
+    hidden: int = 256
+    action_dim: int = 7
+
+
+class BasicBlock(nn.Module):
+    def __init__(self, c_in: int, c_out: int, stride: int):
+        super().__init__()
+        self.conv1 = nn.Conv2d(c_in, c_out, 3, stride, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(c_out)
+        self.conv2 = nn.Conv2d(c_out, c_out, 3, 1, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(c_out)
+        self.skip = (nn.Sequential(nn.Conv2d(c_in, c_out, 1, stride, bias=False), nn.BatchNorm2d(c_out))
+                     if stride != 1 or c_in != c_out else nn.Identity())
+
+    def forward(self, x):
+        out = F.relu(self.bn1(self.conv1(x)))
+        return F.relu(self.bn2(self.conv2(out)) + self.skip(x))
+
+
+class ResNet18(nn.Module):
+    """ResNet-18 on ``[B, c_in, S, S]`` -> ``[B, 8w]`` (global average pool)."""
+
+    def __init__(self, c_in: int, width: int):
+        super().__init__()
+        self.stem = nn.Sequential(nn.Conv2d(c_in, width, 7, 2, 3, bias=False), nn.BatchNorm2d(width), nn.ReLU(),
+                                  nn.MaxPool2d(3, 2, 1))
+        widths = [width, 2 * width, 4 * width, 8 * width]
+        layers, c = [], width
+        for i, w in enumerate(widths):
+            layers += [BasicBlock(c, w, 1 if i == 0 else 2), BasicBlock(w, w, 1)]
+            c = w
+        self.layers = nn.Sequential(*layers)
+        self.dim = c
+
+    def forward(self, x):
+        return self.layers(self.stem(x)).mean(dim=(2, 3))
+
+
+class RobotIDM(nn.Module):
+    def __init__(self, cfg: RobotIDMConfig = RobotIDMConfig()):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = ResNet18(6, cfg.width)
+        self.step = nn.Embedding(cfg.horizon, cfg.hidden)
+        self.code_in = nn.Linear(len(cfg.levels), cfg.hidden)
+        self.frame_in = nn.Linear(self.encoder.dim, cfg.hidden)
+        self.mlp = nn.Sequential(nn.GELU(), nn.Linear(cfg.hidden, cfg.hidden), nn.GELU(),
+                                 nn.Linear(cfg.hidden, cfg.action_dim))
+
+    def forward(self, frame: torch.Tensor, predicted: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
+        """frame, predicted ``[B, 3, S, S]`` in [-1, 1]; codes ``[B, H, d]`` -> actions ``[B, H, 7]``."""
+        f = self.frame_in(self.encoder(torch.cat([frame, predicted], dim=1)))  # [B, hidden]
+        H = codes.shape[1]
+        h = self.code_in(codes) + self.step.weight[:H][None] + f[:, None, :]  # [B, H, hidden]
+        return self.mlp(h)  # the same MLP for every code
+
+    @staticmethod
+    def loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """MSE over the steps with a known action (``mask [B, H]``); 0 when none is known."""
+        err = ((pred - target) ** 2).mean(-1) * mask
+        return err.sum() / mask.sum().clamp(min=1.0)
+
+
+PRESETS = {"tiny": RobotIDMConfig(width=8, hidden=64), "paper": RobotIDMConfig(width=64, hidden=512)}
