@@ -415,7 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
     x.set_defaults(fn=cmd_elo)
 
     x = sub.add_parser("train", help="train a model with the one trainer (resumable, torchrun-ready)")
-    x.add_argument("task", choices=["tokenizer", "ldm", "transformer", "idm"])
+    x.add_argument("task", choices=["tokenizer", "ldm", "transformer", "idm", "robot_ldm", "robot_idm"])
     x.add_argument("--preset", default="tiny")
     x.add_argument("--data", "--tokens", dest="data", required=True,
                    help="game store folder (tokenizer, ldm) or token folder (transformer: `videoworld tokenize`)")

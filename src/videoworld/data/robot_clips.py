@@ -5,7 +5,8 @@ static camera at t..t+H, replicate padding past the episode's end), ``actions [H
 actions between them), ``action_mask [H]`` (1 where the action is real *and* the episode is in the
 labelled subset: the unlabeled video never shows its actions to training), ``instruction [D]`` (the
 sentence embedding of the language window holding ``t``; zeros where none) and ``task`` (its index in
-``tasks``, -1 where none). Works on our demos and on the real CALVIN release (long episodes with
+``tasks``, -1 where none). ``episodes`` keeps a subset (a held-out split); ``all_actions`` unmasks
+the actions of every episode (for evaluation only). Works on our demos and on the real CALVIN release (long episodes with
 64-step annotated windows).
 """
 
@@ -23,7 +24,8 @@ from .clips import frames_to_tensor
 
 
 class RobotClipDataset(Dataset):
-    def __init__(self, split, horizon: int = 10, size: int = 64, labelled_only: bool = False, cache_episodes: int = 64):
+    def __init__(self, split, horizon: int = 10, size: int = 64, labelled_only: bool = False, cache_episodes: int = 64,
+                 episodes=None, all_actions: bool = False):
         self.split = split if isinstance(split, CalvinSplit) else CalvinSplit(split)
         self.horizon, self.size = horizon, size
         anns = self.split.annotations()
@@ -38,9 +40,11 @@ class RobotClipDataset(Dataset):
             self.step_task[a["start"]:a["end"] + 1] = self.tasks.index(a["task"])
             if dim:
                 self.step_emb[a["start"]:a["end"] + 1] = j
+        self.all_actions = all_actions  # evaluation: every recorded action counts, labelled or not
+        keep = set(range(len(self.split)) if episodes is None else episodes)
         index = []
         for k, (s, e) in enumerate(self.split.ep_ids):
-            if labelled_only and k not in self.split.labelled:
+            if k not in keep or (labelled_only and k not in self.split.labelled):
                 continue
             index += [(k, t) for t in range(int(s), int(e) + 1)]
         self.index = np.array(index, dtype=np.int64).reshape(-1, 2)
@@ -62,7 +66,7 @@ class RobotClipDataset(Dataset):
         acts = np.zeros((H, 7), np.float32)
         n = int(real.sum())
         acts[:n] = ep["rel_actions"][t - start:t - start + n]
-        mask = real.astype(np.float32) * float(k in self.split.labelled)
+        mask = real.astype(np.float32) * float(self.all_actions or k in self.split.labelled)
         emb_row = self.step_emb[t]
         emb = self.embs[emb_row] if emb_row >= 0 else np.zeros(self.dim, np.float32)
         return {"frames": frames, "actions": torch.from_numpy(acts), "action_mask": torch.from_numpy(mask),

@@ -49,6 +49,10 @@ def model_kinds() -> dict:
         kinds["idm"] = (IDMConfig, InverseDynamicsModel)
     except ImportError:
         pass
+    from ..models.robot_idm import RobotIDM, RobotIDMConfig
+
+    kinds["robot_idm"] = (RobotIDMConfig, RobotIDM)
+    kinds["robot_ldm"] = kinds["ldm"]
     return kinds
 
 

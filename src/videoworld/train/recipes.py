@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
 
-from ..models import idm, ldm, tokenizer, transformer
+from ..models import idm, ldm, robot_idm, tokenizer, transformer
 from .tasks import DataConfig
 from .trainer import TrainConfig
 
@@ -66,6 +66,25 @@ RECIPES = {
                         TrainConfig(steps=50_000, batch_size=256, lr=1e-4, warmup=1000, ckpt_every=5000, eval_every=5000),
                         DataConfig(image_size=256, horizon=5, labelled=10_000)),
     },
+    # robots (paper Sec. 5): LDM with H = 10 on the static camera; the IDM on the labelled subset
+    "robot_ldm": {
+        "tiny": Recipe(replace(ldm.PRESETS["tiny"], horizon=10),
+                       TrainConfig(steps=600, batch_size=8, lr=2e-3, warmup=30, ckpt_every=200, eval_every=200),
+                       DataConfig(image_size=32, horizon=10)),
+        "paper": Recipe(replace(ldm.PRESETS["paper"], horizon=10),
+                        TrainConfig(steps=100_000, batch_size=16, lr=5.4e-5, warmup=30_000, betas=(0.5, 0.9),
+                                    weight_decay=0.01, ckpt_every=5000, eval_every=5000),
+                        DataConfig(image_size=256, horizon=10)),
+    },
+    "robot_idm": {
+        "tiny": Recipe(robot_idm.PRESETS["tiny"],
+                       TrainConfig(steps=600, batch_size=16, lr=1e-3, warmup=30, ckpt_every=200, eval_every=200),
+                       DataConfig(image_size=32, horizon=10)),
+        "paper": Recipe(robot_idm.PRESETS["paper"],
+                        TrainConfig(steps=50_000, batch_size=128, lr=1e-4, warmup=1000, ckpt_every=5000,
+                                    eval_every=5000),
+                        DataConfig(image_size=256, horizon=10)),
+    },
 }
 
 
@@ -105,7 +124,7 @@ def run(task: str, recipe: Recipe, data: str, out: str, val_data: str | None = N
     from .tasks import TASKS
     from .trainer import fit
 
-    kw = {"ldm": str(ldm) if ldm else None} if task == "idm" else {}
+    kw = {"ldm": str(ldm) if ldm else None} if task in ("idm", "robot_idm") else {}
     t = TASKS[task](recipe.model, data=str(data), val_data=None if val_data is None else str(val_data),
                     dcfg=recipe.data, **kw)
     meta = {"preset": preset, "data": str(data), "val_data": val_data, "data_config": asdict(recipe.data)}

@@ -259,6 +259,26 @@ class TransformerTask(Task):
         return r
 
 
+class FrozenLDM:
+    """A trained LDM whose codes another model reads: eval mode, no gradients, moved to the batch's device once."""
+
+    def __init__(self, path: str, horizon: int):
+        from .checkpoint import load_model
+
+        self.model = load_model(path, kind="ldm")[0]
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        if self.model.cfg.horizon != horizon:
+            raise ValueError(f"IDM horizon {horizon} != LDM horizon {self.model.cfg.horizon} ({path})")
+        self.device = "cpu"
+
+    def on(self, device):
+        if self.device != device:
+            self.model.to(device)
+            self.device = device
+        return self.model
+
+
 @dataclass
 class IDMTask(Task):
     """Moves from (frame, next frame, LDM codes) on the first ``dcfg.labelled`` games of ``data``."""
@@ -271,14 +291,7 @@ class IDMTask(Task):
         if self.model_config.horizon:
             if self.ldm is None:
                 raise ValueError("the IDM reads latent codes: pass --ldm (or use a config with horizon 0)")
-            from .checkpoint import load_model
-
-            self._ldm = load_model(self.ldm, kind="ldm")[0]  # eval mode, frozen
-            self._ldm_device = "cpu"
-            for p in self._ldm.parameters():
-                p.requires_grad_(False)
-            if self._ldm.cfg.horizon != self.model_config.horizon:
-                raise ValueError(f"IDM horizon {self.model_config.horizon} != LDM horizon {self._ldm.cfg.horizon}")
+            self._ldm = FrozenLDM(self.ldm, self.model_config.horizon)
 
     def datasets(self):
         store = GameStore(self.data)
@@ -296,11 +309,8 @@ class IDMTask(Task):
         clip = batch["frames"].to(device, non_blocking=True)  # (B, H+1, 3, S, S)
         codes = None
         if self._ldm is not None:
-            if self._ldm_device != device:  # move the frozen LDM once, not every batch
-                self._ldm.to(device)
-                self._ldm_device = device
             with torch.no_grad():
-                codes = self._ldm.encode(clip)
+                codes = self._ldm.on(device).encode(clip)
         return model(clip[:, 0], clip[:, 1], codes), batch["moves"][:, 0].to(device)
 
     def loss(self, model, batch, device):
@@ -332,3 +342,12 @@ class IDMTask(Task):
 
 
 TASKS = {"tokenizer": TokenizerTask, "ldm": LDMTask, "transformer": TransformerTask, "idm": IDMTask}
+
+
+def _robot_tasks() -> None:
+    from .robot_tasks import RobotIDMTask, RobotLDMTask
+
+    TASKS.update(robot_ldm=RobotLDMTask, robot_idm=RobotIDMTask)
+
+
+_robot_tasks()

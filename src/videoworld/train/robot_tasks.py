@@ -1,0 +1,133 @@
+"""Training tasks on robot video (CALVIN-format splits): the LDM (H = 10) and the robot IDM.
+
+Both read ``data.robot_clips.RobotClipDataset``; without ``--val-data`` the last episodes (10%, at least
+one) are held out. The IDM trains on the labelled subset only (its actions are masked elsewhere) with
+codes from a frozen robot LDM (``--ldm``), and is validated on every held-out action.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from ..data.robot_clips import RobotClipDataset
+from ..io import write_json_atomic
+from ..robot.calvin import CalvinSplit
+from .tasks import FrozenLDM, Task
+
+
+def _episode_split(split: CalvinSplit, val_fraction: float) -> tuple[list, list]:
+    n = len(split)
+    if n < 2:
+        raise ValueError(f"{split.folder}: need at least 2 episodes to hold some out, found {n}")
+    k = max(1, int(round(n * val_fraction)))
+    return list(range(n - k)), list(range(n - k, n))
+
+
+class _Only(Dataset):
+    def __init__(self, ds, keys):
+        self.ds, self.keys = ds, keys
+
+    def __len__(self):
+        return len(self.ds)
+
+    def __getitem__(self, i):
+        it = self.ds[i]
+        return {k: it[k] for k in self.keys}
+
+
+def _clips(task, horizon: int, labelled_only: bool = False):
+    split = CalvinSplit(task.data)
+    kw = {"horizon": horizon, "size": task.dcfg.image_size}
+    if task.val_data is not None:
+        train = RobotClipDataset(split, labelled_only=labelled_only, **kw)
+        val = RobotClipDataset(task.val_data, all_actions=True, **kw)
+    else:
+        tr, va = _episode_split(split, task.dcfg.val_fraction)
+        train = RobotClipDataset(split, episodes=tr, labelled_only=labelled_only, **kw)
+        val = RobotClipDataset(split, episodes=va, all_actions=True, **kw)
+    return train, val
+
+
+def _batches(val, batches: int, batch_size: int):
+    from ..eval.frames import spaced_subset
+
+    return DataLoader(spaced_subset(val, batches * batch_size), batch_size=batch_size)
+
+
+@dataclass
+class RobotLDMTask(Task):
+    kind: str = "ldm"
+
+    def datasets(self):
+        train, val = _clips(self, self.model_config.horizon)
+        return _Only(train, ("frames",)), _Only(val, ("frames",))
+
+    def loss(self, model, batch, device):
+        _, _, loss = model(batch["frames"].to(device, non_blocking=True))  # clip (B, H+1, 3, S, S)
+        return loss, {}
+
+    @torch.no_grad()
+    def validate(self, model, val, batches, batch_size, device):
+        tot, n, used = 0.0, 0, set()
+        for batch in _batches(val, batches, batch_size):
+            clip = batch["frames"].to(device)
+            _, idx, loss = model(clip)
+            tot += float(loss) * len(clip)
+            n += len(clip)
+            used.update(idx.flatten().tolist())
+        return {"val_loss": tot / max(n, 1), "codes_used": len(used)}
+
+    def finish(self, model, val, out: Path, device):
+        r = self.validate(model, val, 10**9, 16, device)
+        write_json_atomic(Path(out) / "eval_robot_ldm.json", r)
+        return r
+
+
+@dataclass
+class RobotIDMTask(Task):
+    """H actions from (x_t, x_{t+H}, the LDM's H codes), trained on the labelled subset."""
+
+    kind: str = "robot_idm"
+    ldm: str | None = None
+
+    def __post_init__(self):
+        if self.ldm is None:
+            raise ValueError("the robot IDM reads latent codes: pass --ldm RUN (a robot LDM)")
+        self._ldm = FrozenLDM(self.ldm, self.model_config.horizon)
+
+    def datasets(self):
+        keys = ("frames", "actions", "action_mask")
+        train, val = _clips(self, self.model_config.horizon, labelled_only=True)
+        return _Only(train, keys), _Only(val, keys)
+
+    def _predict(self, model, batch, device):
+        clip = batch["frames"].to(device, non_blocking=True)  # (B, H+1, 3, S, S)
+        ldm = self._ldm.on(device)
+        with torch.no_grad():
+            codes = ldm.fsq.indices_to_codes(ldm.encode(clip)).float()  # (B, H, d)
+        return model(clip[:, 0], clip[:, -1], codes)
+
+    def loss(self, model, batch, device):
+        pred = self._predict(model, batch, device)
+        return model.loss(pred.float(), batch["actions"].to(device), batch["action_mask"].to(device)), {}
+
+    @torch.no_grad()
+    def validate(self, model, val, batches, batch_size, device):
+        err, sign, n = 0.0, 0.0, 0.0
+        for batch in _batches(val, batches, batch_size):
+            pred = self._predict(model, batch, device).float()
+            target, mask = batch["actions"].to(device), batch["action_mask"].to(device)
+            err += float((((pred - target) ** 2).mean(-1) * mask).sum())
+            moving = (target[..., :3].abs() > 0.1).float() * mask[..., None]  # axes that really move
+            sign += float(((pred[..., :3].sign() == target[..., :3].sign()).float() * moving).sum()) / 3
+            n += float(mask.sum())
+        return {"val_loss": err / max(n, 1.0), "xyz_direction_accuracy": 3 * sign / max(n, 1.0)}
+
+    def finish(self, model, val, out: Path, device):
+        r = self.validate(model, val, 10**9, 32, device)
+        write_json_atomic(Path(out) / "eval_robot_idm.json", r)
+        return r
