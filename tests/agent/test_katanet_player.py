@@ -118,11 +118,14 @@ def test_player_and_oracle(evaluator):
     assert m == PASS or b.is_legal(m)
     o = make_oracle("katanet")
     an = o.analyze(b, b.to_play)
-    assert an.best == m  # argmax of the same policy
     assert set(an.values) == set(b.legal_moves())
+    top = max(an.values.values())
+    assert an.values[an.best] >= top - 1e-3  # the best-valued move (near-ties broken by the policy)
+    assert make_oracle("katanet:@values=0").analyze(b, b.to_play).best == m  # no values: the policy's argmax
     assert all(0.0 <= v <= 1.0 for v in an.values.values())
     assert abs(sum(an.policy.values()) - 1.0) < 1e-4
     assert describe_oracle("katanet")["search"] == "none"
+    assert describe_oracle("katanet:@values=0")["best"] == "policy argmax"
     sampled = make_player("katanet:@temperature=1.0", seed=3)
     assert sampled.genmove(b, b.to_play) in set(b.legal_moves()) | {PASS}
     with pytest.raises(ValueError, match="unknown katanet option"):

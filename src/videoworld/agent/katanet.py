@@ -5,10 +5,11 @@
 - ``katanet`` player (``Player`` protocol): the raw policy over legal moves, argmax by default or
   sampled (``@temperature=T``); ``@symmetries=8`` averages the policy over the 8 symmetries;
   ``katanet:PATH@...`` uses another KataGo ``.bin.gz``.
-- ``katanet`` oracle (``Oracle`` protocol): the policy's best legal move, the policy, and a win rate for
-  every legal move from one batched evaluation of all child positions (the child's loss probability for
-  its side to move, draws counted half); ``katanet:@values=0`` skips the children (best move and policy
-  only: what ``gobench annotate`` needs, ~30x faster).
+- ``katanet`` oracle (``Oracle`` protocol): a win rate for every legal move from one batched evaluation of
+  all child positions (the child's loss probability for its side to move, draws counted half), the
+  policy, and the best move: the best-valued one (near-ties broken by the policy), so that Video-GoBench's
+  action-value (chosen / best) stays <= 100% as with Pachi. ``katanet:@values=0`` skips the children: the
+  best move is then the policy's argmax (what ``gobench annotate`` needs, ~30x faster).
 
 The shipped network comes from ``videoworld engines --install`` (``go.katanet.install_model``).
 """
@@ -179,7 +180,8 @@ class KataNetPlayer:
 
 
 class KataNetOracle:
-    """Best move = the policy's argmax; values = win rate of every legal move (batched child evaluation)."""
+    """Values = win rate of every legal move (one batched child evaluation); best = the best-valued move
+    (near-ties, within 0.001, broken by the policy), or the policy's argmax with ``values=False``."""
 
     value_kind = "winrate"
 
@@ -202,6 +204,8 @@ class KataNetOracle:
         values = {p: 1.0 - o.win for p, o in zip(moves, outs)}
         policy = {(_move_of(i, n)): float(root.policy[i]) for i in np.flatnonzero(root.policy > 0)}
         best = _move_of(int(np.argmax(root.policy)), n)
+        if values:  # the best move is the best-valued one (so action-value <= 100%); near-ties go to the prior
+            best = max(values, key=lambda p: (round(values[p], 3), policy.get(p, 0.0)))
         return Analysis(best, values, policy=policy, value_kind="winrate")
 
     def close(self) -> None:
@@ -210,7 +214,8 @@ class KataNetOracle:
 
 def describe(path: str | None = None, symmetries: int = 1, values: bool = True) -> dict:
     return {"engine": "katanet", "model": path or "b10c384h6nbttflrs (katrain 1.20.0)", "search": "none",
-            "best": "policy argmax", "value": "winrate" if values else "none", "symmetries": symmetries}
+            "best": "best child value, ties by policy" if values else "policy argmax",
+            "value": "winrate" if values else "none", "symmetries": symmetries}
 
 
 def register() -> None:
