@@ -99,7 +99,7 @@ class KataNetEvaluator:
             n = size * size
             logits = np.zeros((len(idx), n + 1), np.float64)
             value = np.zeros((len(idx), 3), np.float64)
-            misc = np.zeros((len(idx), 2), np.float64)
+            lead = np.zeros(len(idx), np.float64)
             own = np.zeros((len(idx), size, size), np.float64)
             for k in range(self.symmetries):
                 out = self.raw(_sym(sp, k), gl)
@@ -107,7 +107,7 @@ class KataNetEvaluator:
                 logits[:, :n] += _unsym(board_logits, k).reshape(-1, n)
                 logits[:, n] += out["policy"][:, n]
                 value += _softmax(out["value"])
-                misc[:, 0] += out["misc"][:, 2] * self.net.multipliers[2]
+                lead += out["misc"][:, 2] * self.net.multipliers[2]  # misc: score mean, stdev, lead, ...
                 own += _unsym(out["ownership"], k)
             logits /= self.symmetries
             value /= self.symmetries
@@ -117,7 +117,7 @@ class KataNetEvaluator:
                 p = np.exp(z - z.max())
                 p /= p.sum()
                 results[i] = NetOutput(p.astype(np.float32), float(value[j, 0] + 0.5 * value[j, 2]),
-                                       float(misc[j, 0] / self.symmetries), (own[j] / self.symmetries).astype(np.float32))
+                                       float(lead[j] / self.symmetries), (own[j] / self.symmetries).astype(np.float32))
         return results
 
 
