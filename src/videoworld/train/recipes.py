@@ -121,11 +121,11 @@ def run(task: str, recipe: Recipe, data: str, out: str, val_data: str | None = N
         device: str | None = None, progress: bool = True, preset: str = "custom", callback=None,
         ldm: str | None = None) -> dict:
     """Train one task under a recipe: the plain function behind ``videoworld train TASK``."""
-    from .tasks import TASKS
+    from .tasks import all_tasks
     from .trainer import fit
 
     kw = {"ldm": str(ldm) if ldm else None} if task in ("idm", "robot_idm") else {}
-    t = TASKS[task](recipe.model, data=str(data), val_data=None if val_data is None else str(val_data),
+    t = all_tasks()[task](recipe.model, data=str(data), val_data=None if val_data is None else str(val_data),
                     dcfg=recipe.data, **kw)
     meta = {"preset": preset, "data": str(data), "val_data": val_data, "data_config": asdict(recipe.data)}
     return fit(t, recipe.train, out, resume=resume, device=device, meta=meta, progress=progress, callback=callback)

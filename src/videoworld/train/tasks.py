@@ -344,10 +344,8 @@ class IDMTask(Task):
 TASKS = {"tokenizer": TokenizerTask, "ldm": LDMTask, "transformer": TransformerTask, "idm": IDMTask}
 
 
-def _robot_tasks() -> None:
+def all_tasks() -> dict:
+    """The Go tasks above and the robot ones (``train.robot_tasks``, which builds on this module)."""
     from .robot_tasks import RobotIDMTask, RobotLDMTask
 
-    TASKS.update(robot_ldm=RobotLDMTask, robot_idm=RobotIDMTask)
-
-
-_robot_tasks()
+    return {**TASKS, "robot_ldm": RobotLDMTask, "robot_idm": RobotIDMTask}
