@@ -157,9 +157,9 @@ class KataNetPlayer:
         self.eval = KataNetEvaluator(path, device, symmetries)
         self.temperature, self.seed = temperature, seed
         self.rng = np.random.default_rng(seed)
-        opts = "".join(f"@{k}={v}" for k, v in (("temperature", temperature), ("symmetries", symmetries)) if
-                       (k == "temperature" and v) or (k == "symmetries" and v != 1))
-        self.name = f"katanet{':' + (path or '') + opts if path or opts else ''}"
+        opts = (f"@temperature={temperature}" if temperature else "") + (
+            f"@symmetries={symmetries}" if symmetries != 1 else "")
+        self.name = "katanet" + (f":{path or ''}{opts}" if path or opts else "")
         self.last: NetOutput | None = None
 
     def genmove(self, board: Board, colour: int) -> int:

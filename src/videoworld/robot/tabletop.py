@@ -43,6 +43,11 @@ HOME = (0.0, -0.4, 0.0, -2.4, 0.0, 2.0, 0.785)
 COLOURS = {"red": (0.85, 0.1, 0.1, 1), "green": (0.1, 0.7, 0.2, 1), "blue": (0.15, 0.3, 0.9, 1)}
 
 
+def _check_task(task: str) -> None:
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS)})")
+
+
 @dataclass
 class TabletopConfig:
     image_size: int = 96
@@ -141,8 +146,7 @@ class Tabletop:
                                   physicsClientId=self.cid)
 
     def reset(self, task: str, seed: int = 0) -> dict:
-        if task not in TASKS:
-            raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS)})")
+        _check_task(task)
         rng = np.random.default_rng(seed)
         self._build()
         pb, c = self.pb, self.cid
@@ -169,8 +173,7 @@ class Tabletop:
 
     def begin_task(self, task: str) -> None:
         """Start ``task`` from the scene as it is (CALVIN's chains: no reset between instructions)."""
-        if task not in TASKS:
-            raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS)})")
+        _check_task(task)
         self.task, self.steps = task, 0
         self.start = {"block": self.block_pos(), "drawer": self.drawer_state(), "light": self.light}
 
