@@ -415,13 +415,14 @@ def build_parser() -> argparse.ArgumentParser:
     x.set_defaults(fn=cmd_elo)
 
     x = sub.add_parser("train", help="train a model with the one trainer (resumable, torchrun-ready)")
-    x.add_argument("task", choices=["tokenizer", "ldm", "transformer", "idm", "robot_ldm", "robot_idm"])
+    x.add_argument("task", choices=["tokenizer", "ldm", "transformer", "idm", "robot_tokenizer", "robot_ldm",
+                                     "robot_transformer", "robot_idm"])
     x.add_argument("--preset", default="tiny")
     x.add_argument("--data", "--tokens", dest="data", required=True,
                    help="game store folder (tokenizer, ldm) or token folder (transformer: `videoworld tokenize`)")
     x.add_argument("--val-data", "--val-tokens", dest="val_data", default=None,
                    help="held-out games / tokens (default: the last 10%% of --data)")
-    x.add_argument("--layout", choices=["videoworld", "video", "state", "codes-only"], default=None,
+    x.add_argument("--layout", choices=["videoworld", "video", "state", "codes-only", "actions"], default=None,
                    help="transformer sequence layout (default videoworld)")
     x.add_argument("--context", type=int, default=None, help="transformer: steps per window (Go: 6)")
     x.add_argument("--vocab", choices=["compact", "full"], default=None)

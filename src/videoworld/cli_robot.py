@@ -32,34 +32,20 @@ def cmd_experts(args) -> int:
 
 
 def cmd_demos(args) -> int:
-    from .robot.calvin import write_split
-    from .robot.experts import env_tasks, instruction, make_env, rollout
-    from .robot.language import embed
+    from .robot.experts import env_tasks, record_demos
 
-    tasks = _specs(args.tasks) if args.tasks else env_tasks(args.env)
-    env = make_env(args.env, image_size=args.image_size)
-    episodes, failed = [], 0
+    tasks = _specs(args.tasks) if args.tasks else [t for e in _specs(args.env) for t in env_tasks(e)]
     bar, tick = _progress(len(tasks) * args.episodes, f"demos ({args.env})")
     try:
-        for k in range(args.episodes):
-            for t in tasks:
-                ep = rollout(env, t, args.seed + k, record=True)
-                tick(t, k)
-                if not ep["success"]:
-                    failed += 1
-                    continue
-                ep["instruction"] = instruction(args.env, t)
-                episodes.append(ep)
+        meta = record_demos(args.out, tasks, args.episodes, labelled=args.labelled, image_size=args.image_size,
+                            seed=args.seed, progress=tick)
     finally:
         bar.close()
-        env.close()
-    meta = write_split(args.out, episodes, scene=f"videoworld_{args.env}", labelled=args.labelled, embed=embed)
-    meta.update(env=args.env, failed_dropped=failed, out=str(args.out))
     if args.json:
         _print_json(meta)
     else:
         print(f"wrote {meta['episodes']} demonstrations ({meta['steps']} steps, {meta['labelled']} with usable "
-              f"actions, {failed} failed and dropped) to {args.out} in CALVIN's format")
+              f"actions, {meta['failed_dropped']} failed and dropped) to {args.out} in CALVIN's format")
     return 0
 
 
@@ -72,7 +58,7 @@ def cmd_eval(args) -> int:
     try:
         res = {"env": args.env, "policy": args.policy,
                "tasks": evaluate(args.env, args.policy, args.episodes, tasks, seed=args.seed, videos=args.videos,
-                                 image_size=args.image_size, progress=tick)}
+                                 image_size=args.image_size, progress=tick) if args.episodes else {}}
         if args.chains:
             if args.env != "tabletop":
                 raise ValueError("--chains runs on the tabletop only (CALVIN's chains need one persistent scene)")
@@ -92,6 +78,43 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def cmd_tokenize(args) -> int:
+    import torch
+
+    from .data.robot_tokens import tokenize_split
+    from .train.checkpoint import load_model, resolve_checkpoint
+
+    dev = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
+    tok = load_model(args.tokenizer, kind="tokenizer", device=dev)[0]
+    ldm = load_model(args.ldm, kind="ldm", device=dev)[0]
+    sources = {"tokenizer": str(resolve_checkpoint(args.tokenizer)), "ldm": str(resolve_checkpoint(args.ldm))}
+    meta = tokenize_split(tok, ldm, args.data, args.out, sources, batch=args.batch_size, device=dev,
+                          progress=not args.no_progress)
+    if args.json:
+        _print_json(meta)
+    else:
+        print(f"tokenized {meta['episodes']} episodes ({meta['steps']} steps, {meta['tokenized_now']} episodes now) "
+              f"into {args.out}")
+    return 0
+
+
+def cmd_pipeline(args) -> int:
+    from .robot.pipeline import RobotPipelineConfig, run_pipeline
+
+    cfg = RobotPipelineConfig(tasks=_specs(args.tasks), episodes=args.episodes, labelled=args.labelled,
+                              image_size=args.image_size, preset=args.preset, steps=args.steps,
+                              eval_episodes=args.eval_episodes, seed=args.seed, temperature=args.temperature)
+    report = run_pipeline(cfg, args.out, progress=not args.no_progress)
+    if args.json:
+        _print_json(report)
+    else:
+        from .robot.pipeline import results_markdown
+
+        print(results_markdown(report))
+        print(f"results: {args.out}/results.md")
+    return 0
+
+
 def add_parser(sub) -> None:
     r = sub.add_parser("robot", help="robot environments: scripted experts, demonstrations (CALVIN format)")
     rs = r.add_subparsers(dest="robot_command", required=True, metavar="WHAT")
@@ -103,7 +126,7 @@ def add_parser(sub) -> None:
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_experts)
     x = rs.add_parser("demos", help="record expert demonstrations as video, written in CALVIN's on-disk format")
-    x.add_argument("--env", default="tabletop", choices=("tabletop", "metaworld"))
+    x.add_argument("--env", default="tabletop", help="tabletop, metaworld, or both (tabletop,metaworld: joint data)")
     x.add_argument("--episodes", type=int, default=10, help="per task")
     x.add_argument("--tasks", default="")
     x.add_argument("--out", required=True)
@@ -112,10 +135,36 @@ def add_parser(sub) -> None:
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_demos)
+    x = rs.add_parser("tokenize", help="run the frozen tokenizer and robot LDM once over a CALVIN-format split")
+    x.add_argument("--tokenizer", required=True)
+    x.add_argument("--ldm", required=True)
+    x.add_argument("--data", required=True, help="a CALVIN-format split (`videoworld robot demos` or the real data)")
+    x.add_argument("--out", required=True)
+    x.add_argument("--batch-size", type=int, default=64)
+    x.add_argument("--device", default=None)
+    x.add_argument("--no-progress", action="store_true")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_tokenize)
+    x = rs.add_parser("pipeline", help="demos -> tokenizer -> LDM -> transformers -> IDMs -> closed-loop success "
+                                       "of VideoWorld and both baselines (resumable)")
+    x.add_argument("--tasks", default="turn_on_light,turn_off_light",
+                   help="tasks of either environment (both: joint training, evaluated in each)")
+    x.add_argument("--episodes", type=int, default=40, help="demonstrations per task")
+    x.add_argument("--labelled", type=int, default=16, help="episodes whose actions the IDMs train on")
+    x.add_argument("--image-size", type=int, default=64)
+    x.add_argument("--preset", default="tiny")
+    x.add_argument("--steps", type=int, default=None, help="every training stage's steps (default: the recipes')")
+    x.add_argument("--eval-episodes", type=int, default=20, help="closed-loop episodes per task and policy")
+    x.add_argument("--temperature", type=float, default=0.0)
+    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--out", required=True)
+    x.add_argument("--no-progress", action="store_true")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_pipeline)
     x = rs.add_parser("eval", help="closed-loop success rates (95% intervals), CALVIN-style chains, episode videos")
     x.add_argument("--env", default="tabletop", choices=("tabletop", "metaworld"))
     x.add_argument("--policy", default="expert", help="expert | random | a registered learned policy")
-    x.add_argument("--episodes", type=int, default=10, help="per task")
+    x.add_argument("--episodes", type=int, default=10, help="per task (0: chains only)")
     x.add_argument("--tasks", default="")
     x.add_argument("--chains", type=int, default=0, help="also run this many 5-task chains (tabletop)")
     x.add_argument("--videos", default=None, help="folder for GIFs of the first episode of each task")

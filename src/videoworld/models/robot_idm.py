@@ -6,6 +6,9 @@ The two frames are stacked on the channel axis (6 channels) and encoded by a Res
 [2, 2, 2, 2], widths ``w, 2w, 4w, 8w``; ``w = 64`` is the standard ResNet-18); every code ``z_h``, with
 its step index, goes through the same MLP together with the frame feature to give action ``h``. Loss:
 mean squared error over the steps whose action is known (the labelled subset's mask).
+
+``use_codes=False`` is the IDM of the video-only baseline (no LDM): the same network reads the two
+frames and the step index only.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ class RobotIDMConfig:
     width: int = 64  # ResNet-18 base width (64: the standard network)
     hidden: int = 256
     action_dim: int = 7
+    use_codes: bool = True  # False: the video-only baseline's IDM (frames and step index only)
 
 
 class BasicBlock(nn.Module):
@@ -68,16 +72,20 @@ class RobotIDM(nn.Module):
         self.cfg = cfg
         self.encoder = ResNet18(6, cfg.width)
         self.step = nn.Embedding(cfg.horizon, cfg.hidden)
-        self.code_in = nn.Linear(len(cfg.levels), cfg.hidden)
+        self.code_in = nn.Linear(len(cfg.levels), cfg.hidden) if cfg.use_codes else None
         self.frame_in = nn.Linear(self.encoder.dim, cfg.hidden)
         self.mlp = nn.Sequential(nn.GELU(), nn.Linear(cfg.hidden, cfg.hidden), nn.GELU(),
                                  nn.Linear(cfg.hidden, cfg.action_dim))
 
-    def forward(self, frame: torch.Tensor, predicted: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
-        """frame, predicted ``[B, 3, S, S]`` in [-1, 1]; codes ``[B, H, d]`` -> actions ``[B, H, 7]``."""
+    def forward(self, frame: torch.Tensor, predicted: torch.Tensor, codes: torch.Tensor | None) -> torch.Tensor:
+        """frame, predicted ``[B, 3, S, S]`` in [-1, 1]; codes ``[B, H, d]`` (None without codes) -> ``[B, H, 7]``."""
         f = self.frame_in(self.encoder(torch.cat([frame, predicted], dim=1)))  # [B, hidden]
-        H = codes.shape[1]
-        h = self.code_in(codes) + self.step.weight[:H][None] + f[:, None, :]  # [B, H, hidden]
+        H = codes.shape[1] if codes is not None else self.cfg.horizon
+        h = self.step.weight[:H][None] + f[:, None, :]  # [B, H, hidden]
+        if self.cfg.use_codes:
+            if codes is None:
+                raise ValueError("this IDM reads latent codes (use_codes=True); pass the step's H codes")
+            h = h + self.code_in(codes)
         return self.mlp(h)  # the same MLP for every code
 
     @staticmethod

@@ -55,15 +55,21 @@ def left_pad(prompts: list[torch.Tensor], pad: int) -> tuple[torch.Tensor, torch
 @torch.no_grad()
 def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int, temperature: float = 1.0,
              top_k: int = 0, top_p: float = 1.0, use_cache: bool = True,
-             generator: torch.Generator | None = None) -> torch.Tensor:
-    """Continue each prompt by the template; returns the generated tokens ``(B, len(template))``."""
+             generator: torch.Generator | None = None, cond: torch.Tensor | None = None) -> torch.Tensor:
+    """Continue each prompt by the template; returns the generated tokens ``(B, len(template))``.
+
+    ``cond (B, cond_dim)``: the conditioning prefix of a model with ``cond_dim`` (robots' instructions)."""
     dev = model.embed_tokens.weight.device
     toks, valid = left_pad(prompts, pad)
     toks, valid = toks.to(dev), valid.to(dev)
     b = len(prompts)
-    cache = model.new_cache(b, toks.shape[1] + len(template)) if use_cache else None
+    n_cond = model.cfg.cond_tokens if cond is not None else 0
+    if cond is not None:
+        cond = cond.to(dev)
+        valid = torch.cat([torch.ones(b, n_cond, dtype=torch.bool, device=dev), valid], 1)  # the prefix is real
+    cache = model.new_cache(b, n_cond + toks.shape[1] + len(template)) if use_cache else None
     padded = not bool(valid.all())
-    logits = model(toks, cache=cache, key_valid=valid if padded else None)[:, -1]  # (B, V)
+    logits = model(toks, cache=cache, key_valid=valid if padded else None, cond=cond)[:, -1]  # (B, V)
     out = []
     for i, slot in enumerate(template):
         if slot.forced is not None:
@@ -80,5 +86,5 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
             logits = model(nxt[:, None], cache=cache, key_valid=valid if padded else None)[:, -1]
         else:
             toks = torch.cat([toks, nxt[:, None]], 1)
-            logits = model(toks, key_valid=valid if padded else None)[:, -1]
+            logits = model(toks, key_valid=valid if padded else None, cond=cond)[:, -1]
     return torch.stack(out, 1)

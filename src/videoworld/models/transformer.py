@@ -6,6 +6,10 @@ Llama architecture (Touvron et al. 2023): pre-norm RMSNorm, rotary position embe
 optional grouped-query attention (``n_kv_head < n_head``), no biases; attention through PyTorch's
 ``scaled_dot_product_attention``; a KV cache for generation. The parameter layout follows Hugging Face
 ``LlamaForCausalLM`` one-to-one, so weights convert by renaming (``hf_state_dict`` / tests).
+
+Robots (Sec. 5) condition on the language instruction: with ``cond_dim > 0`` a linear map turns the
+instruction's sentence embedding into ``cond_tokens`` prefix embeddings that sit before the tokens
+(positions ``0..cond_tokens-1``); logits are returned for the tokens only.
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ class TransformerConfig:
     rope_theta: float = 10000.0
     norm_eps: float = 1e-5
     tie_embeddings: bool = False
+    cond_dim: int = 0  # > 0: a conditioning vector (robots: the instruction's sentence embedding) ...
+    cond_tokens: int = 1  # ... projected to this many prefix embeddings before the tokens
 
     @property
     def kv_heads(self) -> int:
@@ -177,6 +183,7 @@ class Transformer(nn.Module):
         self.layers = nn.ModuleList(Block(cfg, i) for i in range(cfg.n_layer))
         self.norm = RMSNorm(cfg.dim, cfg.norm_eps)
         self.lm_head = nn.Linear(cfg.dim, cfg.vocab_size, bias=False)
+        self.cond_proj = nn.Linear(cfg.cond_dim, cfg.cond_tokens * cfg.dim) if cfg.cond_dim else None
         if cfg.tie_embeddings:
             self.lm_head.weight = self.embed_tokens.weight
         cos, sin = rope_tables(cfg)
@@ -190,27 +197,40 @@ class Transformer(nn.Module):
         elif isinstance(m, nn.Embedding):
             nn.init.normal_(m.weight, std=0.02)
 
-    def forward(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None):
+    def forward(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
+                cond: torch.Tensor | None = None):
         """Tokens ``(B, T)`` -> logits ``(B, T, vocab)``; with a cache, ``idx`` continues its positions.
 
         ``key_valid (B, T_total)`` (bool) marks real tokens when prompts are left-padded: rotary
         embeddings are relative, so a left-padded row gives the same logits as the unpadded one.
+        ``cond (B, cond_dim)`` (models with ``cond_dim``): the prefix, given with the first tokens only
+        (with a cache: at position 0); ``key_valid`` then counts the prefix positions too.
         """
+        x = self.embed_tokens(idx)  # (B, T, dim)
         b, t = idx.shape
+        n_cond = 0
+        if cond is not None:
+            if self.cond_proj is None:
+                raise ValueError("this transformer has no conditioning input (cond_dim = 0)")
+            if cache is not None and cache.pos:
+                raise ValueError("the conditioning prefix goes first: pass cond with the prompt, not later")
+            n_cond = self.cfg.cond_tokens
+            prefix = self.cond_proj(cond.to(x.dtype)).view(b, n_cond, self.cfg.dim)  # (B, n_cond, dim)
+            x = torch.cat([prefix, x], dim=1)  # (B, n_cond + T, dim)
+            t += n_cond
         start = cache.pos if cache is not None else 0
         if start + t > self.cfg.block_size:
-            raise ValueError(f"sequence of {start + t} tokens exceeds block_size {self.cfg.block_size}")
+            raise ValueError(f"sequence of {start + t} positions exceeds block_size {self.cfg.block_size}")
         cos, sin = self.rope_cos[start : start + t], self.rope_sin[start : start + t]  # (T, hd)
-        x = self.embed_tokens(idx)  # (B, T, dim)
         for block in self.layers:
             x = block(x, cos, sin, cache, key_valid)
         if cache is not None:
             cache.pos += t
-        return self.lm_head(self.norm(x))  # (B, T, vocab)
+        return self.lm_head(self.norm(x[:, n_cond:]))  # (B, T, vocab)
 
-    def loss(self, idx: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    def loss(self, idx: torch.Tensor, targets: torch.Tensor, cond: torch.Tensor | None = None) -> torch.Tensor:
         """Next-token cross-entropy; ``targets (B, T)`` hold -100 where no loss is taken."""
-        logits = self(idx)
+        logits = self(idx, cond=cond)
         return F.cross_entropy(logits.flatten(0, 1).float(), targets.flatten(), ignore_index=-100)
 
     def new_cache(self, batch: int, max_len: int | None = None) -> KVCache:

@@ -4,7 +4,8 @@ Every policy implements CALVIN's interface, ``reset()`` and ``step(obs, goal) ->
 (``obs``: ``rgb_static``, ``robot_obs``, ``scene_obs``; ``goal``: the language instruction), so a policy
 written for this module runs in CALVIN's official evaluation too, and the other way round. Specs:
 ``expert`` (the scripted expert, privileged scene state: the upper bound) and ``random`` (uniform
-actions: the floor). Learned policies register with ``register_policy``.
+actions: the floor); the learned ``videoworld:RUN@idm=IDM``, ``video:RUN@idm=IDM`` and ``actions:RUN``
+(``robot.policy``). Other policies register with ``register_policy``.
 
 Chains (tabletop): five instructions in a row without resetting the scene, each drawn among the tasks
 feasible in the current state (a closed drawer can only be opened, a lit lamp only turned off, ...);
@@ -61,6 +62,7 @@ class RandomPolicy:
 
 
 _POLICIES: dict[str, Callable] = {}
+_LAZY = {k: "videoworld.robot.policy" for k in ("videoworld", "video", "actions")}  # register when first asked for
 
 
 def register_policy(kind: str, factory: Callable) -> None:
@@ -74,6 +76,10 @@ def make_policy(spec: str, env, env_name: str, seed: int = 0) -> Policy:
         return ExpertPolicy(env, env_name)
     if kind == "random":
         return RandomPolicy(seed)
+    if kind not in _POLICIES and kind in _LAZY:
+        import importlib
+
+        importlib.import_module(_LAZY[kind]).register()
     if kind in _POLICIES:
         return _POLICIES[kind](arg or None, env, env_name, seed)
     raise ValueError(f"unknown policy {spec!r} (known: expert, random, {', '.join(sorted(_POLICIES)) or 'no others'})")
@@ -104,9 +110,10 @@ def run_episode(env, policy: Policy, task: str, goal: str, seed: int, frames: li
 
 
 def evaluate(env_name: str, policy_spec: str, episodes: int, tasks=None, seed: int = 1000, videos: str | None = None,
-             n_videos: int = 1, image_size: int = 64, progress=None) -> dict:
-    """Success rate per task (seeds ``seed .. seed+episodes-1``, disjoint from demo seeds 0..) with intervals."""
-    env = make_env(env_name, image_size=image_size)
+             n_videos: int = 1, image_size: int = 64, progress=None, max_steps: int | None = None) -> dict:
+    """Success rate per task (seeds ``seed .. seed+episodes-1``, disjoint from demo seeds 0..) with intervals;
+    ``max_steps`` overrides the environment's episode limit."""
+    env = make_env(env_name, image_size=image_size, max_steps=max_steps)
     tasks = tasks or env_tasks(env_name)
     policy = make_policy(policy_spec, env, env_name, seed)
     out = {}

@@ -6,6 +6,8 @@ for the small labelled subset that trains the IDM.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .tabletop import INSTRUCTIONS, POS_SCALE, TASKS, Tabletop, TabletopConfig
@@ -13,15 +15,17 @@ from .tabletop import INSTRUCTIONS, POS_SCALE, TASKS, Tabletop, TabletopConfig
 ENVS = ("tabletop", "metaworld")
 
 
-def make_env(name: str, image_size: int = 96):
+def make_env(name: str, image_size: int = 96, max_steps: int | None = None):
+    """The environment ``name``; ``max_steps`` overrides its episode limit (tabletop 150, Meta-World 200)."""
     if name == "tabletop":
-        return Tabletop(TabletopConfig(image_size=image_size))
+        cfg = TabletopConfig(image_size=image_size)
+        return Tabletop(cfg if max_steps is None else replace(cfg, max_steps=max_steps))
     if name == "metaworld":
         from .metaworld_env import MetaWorld, available
 
         if not available():
             raise RuntimeError("Meta-World is not installed: pip install metaworld packaging mujoco==3.3.0")
-        return MetaWorld(image_size=image_size)
+        return MetaWorld(image_size=image_size, **({} if max_steps is None else {"max_steps": max_steps}))
     raise ValueError(f"unknown environment {name!r} (known: {', '.join(ENVS)})")
 
 
@@ -145,3 +149,46 @@ def expert_success(episodes: int, env_name: str = "tabletop", tasks=None, seed: 
         return rates
     finally:
         env.close()
+
+
+def env_of(task: str) -> str:
+    """The environment a task belongs to (task names are distinct across environments)."""
+    for name in ENVS:
+        if task in env_tasks(name):
+            return name
+    raise ValueError(f"unknown robot task {task!r} (tabletop: {', '.join(TASKS)}; metaworld: "
+                     f"{', '.join(env_tasks('metaworld'))})")
+
+
+def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int = 64, seed: int = 0,
+                 progress=None) -> dict:
+    """Expert demonstrations of ``tasks`` (of one or both environments), ``episodes`` per task, written as one
+    CALVIN split; episodes interleave tasks and environments, so the labelled subset (the first
+    ``labelled`` episodes) covers every task. Failed rollouts are dropped (counted in ``failed_dropped``)."""
+    from .calvin import write_split
+    from .language import embed
+
+    by_env: dict[str, list] = {}
+    for t in tasks:
+        by_env.setdefault(env_of(t), []).append(t)
+    envs = {name: make_env(name, image_size=image_size) for name in by_env}
+    episodes_out, failed = [], 0
+    try:
+        for k in range(episodes):
+            for name, ts in by_env.items():
+                for t in ts:
+                    ep = rollout(envs[name], t, seed + k, record=True)
+                    if progress:
+                        progress(t, k)
+                    if not ep["success"]:
+                        failed += 1
+                        continue
+                    ep["instruction"] = instruction(name, t)
+                    episodes_out.append(ep)
+    finally:
+        for e in envs.values():
+            e.close()
+    scene = "videoworld_" + "+".join(by_env)
+    meta = write_split(out, episodes_out, scene=scene, labelled=labelled, embed=embed)
+    meta.update(envs=list(by_env), failed_dropped=failed, out=str(out))
+    return meta

@@ -66,7 +66,27 @@ RECIPES = {
                         TrainConfig(steps=50_000, batch_size=256, lr=1e-4, warmup=1000, ckpt_every=5000, eval_every=5000),
                         DataConfig(image_size=256, horizon=5, labelled=10_000)),
     },
-    # robots (paper Sec. 5): LDM with H = 10 on the static camera; the IDM on the labelled subset
+    # robots (paper Sec. 5): tokenizer and LDM (H = 10) on the static camera, the transformer conditioned on
+    # the instruction (steps H apart, context 3 steps), the IDM on the labelled subset
+    "robot_tokenizer": {
+        "tiny": Recipe(tokenizer.PRESETS["tiny"],
+                       TrainConfig(steps=1500, batch_size=32, lr=2e-3, warmup=50, ckpt_every=500, eval_every=500),
+                       DataConfig(image_size=32, horizon=0)),
+        "paper": Recipe(tokenizer.PRESETS["paper"],
+                        TrainConfig(steps=100_000, batch_size=64, lr=1e-4, warmup=5000, betas=(0.5, 0.9),
+                                    weight_decay=0.01, ckpt_every=5000, eval_every=5000),
+                        DataConfig(image_size=256, horizon=0)),
+    },
+    "robot_transformer": {
+        "tiny": Recipe(transformer.PRESETS["tiny"],
+                       TrainConfig(steps=1500, batch_size=16, lr=1e-3, warmup=50, betas=(0.9, 0.98), ckpt_every=500,
+                                   eval_every=500),
+                       DataConfig(context=3, layout="videoworld")),
+        **{name: Recipe(transformer.PRESETS[name],
+                        TrainConfig(steps=200_000, batch_size=128, lr=3e-4, warmup=5000, betas=(0.9, 0.98),
+                                    ckpt_every=10_000, eval_every=5000),
+                        DataConfig(context=3, layout="videoworld", vocab="full")) for name in ("50m", "300m")},
+    },
     "robot_ldm": {
         "tiny": Recipe(replace(ldm.PRESETS["tiny"], horizon=10),
                        TrainConfig(steps=600, batch_size=8, lr=2e-3, warmup=30, ckpt_every=200, eval_every=200),
@@ -86,6 +106,11 @@ RECIPES = {
                         DataConfig(image_size=256, horizon=10)),
     },
 }
+RECIPES["robot_transformer"]["paper"] = RECIPES["robot_transformer"]["300m"]  # the pipeline's "paper" preset
+# the video-only baseline's IDM: the same recipes without latent codes
+for _name in ("tiny", "paper"):
+    _r = RECIPES["robot_idm"][_name]
+    RECIPES["robot_idm"][f"{_name}-video"] = replace(_r, model=replace(_r.model, use_codes=False))
 
 
 def get_recipe(task: str, preset: str, data: dict | None = None, **overrides) -> Recipe:
@@ -108,7 +133,7 @@ def describe_presets() -> list[str]:
     lines = []
     for task, presets in RECIPES.items():
         for name, r in presets.items():
-            if task == "transformer":
+            if task in ("transformer", "robot_transformer"):
                 n, what = transformer.non_embedding_params(r.model), "non-embedding"
             else:
                 n, what = sum(p.numel() for p in model_kinds()[task][1](r.model).parameters()), f"{r.data.image_size} px"

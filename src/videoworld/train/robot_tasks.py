@@ -1,8 +1,10 @@
-"""Training tasks on robot video (CALVIN-format splits): the LDM (H = 10) and the robot IDM.
+"""Training tasks on robot video (CALVIN-format splits): tokenizer, LDM (H = 10), transformer, IDM.
 
-Both read ``data.robot_clips.RobotClipDataset``; without ``--val-data`` the last episodes (10%, at least
-one) are held out. The IDM trains on the labelled subset only (its actions are masked elsewhere) with
-codes from a frozen robot LDM (``--ldm``), and is validated on every held-out action.
+The frame models read ``data.robot_clips.RobotClipDataset``; without ``--val-data`` the last episodes
+(10%, at least one) are held out. The IDM trains on the labelled subset only (its actions are masked
+elsewhere) with codes from a frozen robot LDM (``--ldm``), and is validated on every held-out action.
+The transformer reads a robot token folder (``videoworld robot tokenize``), conditioned on the
+instruction's sentence embedding (its prefix), in one of the layouts of ``data.robot_sequences``.
 """
 
 from __future__ import annotations
@@ -10,13 +12,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
 from ..data.robot_clips import RobotClipDataset
 from ..io import write_json_atomic
 from ..robot.calvin import CalvinSplit
-from .tasks import FrozenLDM, Task
+from .tasks import FrozenLDM, Task, TransformerTask
 
 
 def _episode_split(split: CalvinSplit, val_fraction: float) -> tuple[list, list]:
@@ -59,6 +62,40 @@ def _batches(val, batches: int, batch_size: int):
 
 
 @dataclass
+class RobotTokenizerTask(Task):
+    """The frame tokenizer on robot frames (16 tokens per frame); reports reconstruction error and code usage."""
+
+    kind: str = "tokenizer"
+
+    def datasets(self):
+        train, val = _clips(self, 0)
+        return _Only(train, ("frames",)), _Only(val, ("frames",))
+
+    def loss(self, model, batch, device):
+        _, _, loss = model(batch["frames"][:, 0].to(device, non_blocking=True))  # (B, 3, S, S)
+        return loss, {}
+
+    @torch.no_grad()
+    def validate(self, model, val, batches, batch_size, device):
+        from ..eval.frames import usage_stats
+
+        se, n, toks = 0.0, 0, []
+        for batch in _batches(val, batches, batch_size):
+            x = batch["frames"][:, 0].to(device)
+            recon, tokens, _ = model(x)
+            se += float(((recon.float() - x) ** 2).mean(dim=(1, 2, 3)).sum())
+            n += len(x)
+            toks.append(tokens.cpu().numpy())
+        usage = usage_stats(np.concatenate(toks), model.vocab_size) if toks else {}
+        return {"val_loss": se / max(n, 1), **{k: usage[k] for k in ("code_usage", "perplexity") if k in usage}}
+
+    def finish(self, model, val, out: Path, device):
+        r = self.validate(model, val, 10**9, 32, device)
+        write_json_atomic(Path(out) / "eval_robot_tokenizer.json", r)
+        return r
+
+
+@dataclass
 class RobotLDMTask(Task):
     kind: str = "ldm"
 
@@ -95,9 +132,11 @@ class RobotIDMTask(Task):
     ldm: str | None = None
 
     def __post_init__(self):
-        if self.ldm is None:
-            raise ValueError("the robot IDM reads latent codes: pass --ldm RUN (a robot LDM)")
-        self._ldm = FrozenLDM(self.ldm, self.model_config.horizon)
+        self._ldm = None
+        if self.model_config.use_codes:
+            if self.ldm is None:
+                raise ValueError("the robot IDM reads latent codes: pass --ldm RUN (a robot LDM), or use_codes=False")
+            self._ldm = FrozenLDM(self.ldm, self.model_config.horizon)
 
     def datasets(self):
         keys = ("frames", "actions", "action_mask")
@@ -106,9 +145,11 @@ class RobotIDMTask(Task):
 
     def _predict(self, model, batch, device):
         clip = batch["frames"].to(device, non_blocking=True)  # (B, H+1, 3, S, S)
-        ldm = self._ldm.on(device)
-        with torch.no_grad():
-            codes = ldm.fsq.indices_to_codes(ldm.encode(clip)).float()  # (B, H, d)
+        codes = None
+        if self._ldm is not None:
+            ldm = self._ldm.on(device)
+            with torch.no_grad():
+                codes = ldm.fsq.indices_to_codes(ldm.encode(clip)).float()  # (B, H, d)
         return model(clip[:, 0], clip[:, -1], codes)
 
     def loss(self, model, batch, device):
@@ -131,3 +172,63 @@ class RobotIDMTask(Task):
         r = self.validate(model, val, 10**9, 32, device)
         write_json_atomic(Path(out) / "eval_robot_idm.json", r)
         return r
+
+
+@dataclass
+class RobotTransformerTask(TransformerTask):
+    """The Llama over robot token windows, conditioned on the instruction (``dcfg.layout``: videoworld |
+    video | actions; ``dcfg.context`` steps H apart). ``data`` is a robot token folder."""
+
+    kind: str = "transformer"
+
+    def __post_init__(self):
+        from dataclasses import replace
+
+        from ..data.robot_sequences import ROBOT_LAYOUTS, RobotSequenceDataset, robot_vocab
+        from ..data.robot_tokens import RobotTokens
+
+        lay = self.dcfg.layout
+        if lay not in ROBOT_LAYOUTS:
+            raise ValueError(f"unknown robot layout {lay!r}; choose from {ROBOT_LAYOUTS}")
+        store = RobotTokens(self.data)
+        if self.val_data is not None:
+            val_store, train_eps, val_eps = RobotTokens(self.val_data), range(len(store)), None
+        else:
+            n = len(store)
+            if n < 2:
+                raise ValueError(f"{self.data}: need at least 2 episodes to hold some out, found {n}")
+            k = max(1, int(round(n * self.dcfg.val_fraction)))
+            val_store, train_eps, val_eps = store, range(n - k), range(n - k, n)
+        self._store = store
+        if self.dcfg.vocab not in ("compact", "full"):
+            raise ValueError(f"unknown vocab {self.dcfg.vocab!r} (compact or full)")
+        self.vocab = robot_vocab(store, lay, train_eps, self.bins, full=self.dcfg.vocab == "full")
+        self._train = RobotSequenceDataset(store, lay, self.vocab, self.dcfg.context, train_eps, self.bins)
+        self._val_ds = RobotSequenceDataset(val_store, lay, self.vocab, self.dcfg.context, val_eps, self.bins)
+        cond = self._train.cond_dim
+        self.model_config = replace(self.model_config, vocab_size=self.vocab.size, cond_dim=cond,
+                                    block_size=self._train.max_len + (self.model_config.cond_tokens if cond else 0))
+
+    @property
+    def bins(self):
+        from ..data.robot_tokens import ActionBins
+
+        return ActionBins()
+
+    def collate(self, items):
+        from ..data.robot_sequences import collate_robot
+
+        return collate_robot(items, self.vocab.special("<pad>"))
+
+    def checkpoint_extra(self) -> dict:
+        return {"vocab": self.vocab.to_dict(), "layout": self.dcfg.layout, "context": self.dcfg.context,
+                "robot_tokens": self._store.meta, "action_bins": self.bins.n}
+
+    def finish(self, model, val, out: Path, device):
+        r = self.validate(model, val, 10**9, 32, device)
+        write_json_atomic(Path(out) / "eval_robot_transformer.json", r)
+        return r
+
+
+ROBOT_TASKS = {"robot_tokenizer": RobotTokenizerTask, "robot_ldm": RobotLDMTask, "robot_transformer": RobotTransformerTask,
+               "robot_idm": RobotIDMTask}

@@ -167,7 +167,8 @@ def _sequence_losses(model, batch, device):
     import torch.nn.functional as F
 
     toks, tgt, kind = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "kind"))
-    logits = model(toks)  # (B, T, V)
+    cond = batch["cond"].to(device, non_blocking=True) if "cond" in batch else None  # robots: the instruction
+    logits = model(toks, cond=cond) if cond is not None else model(toks)  # (B, T, V)
     ce = F.cross_entropy(logits.flatten(0, 1).float(), tgt.flatten(), ignore_index=-100, reduction="none")
     on = tgt.flatten() != -100
     loss = ce.sum() / on.sum().clamp(min=1)
@@ -346,6 +347,6 @@ TASKS = {"tokenizer": TokenizerTask, "ldm": LDMTask, "transformer": TransformerT
 
 def all_tasks() -> dict:
     """The Go tasks above and the robot ones (``train.robot_tasks``, which builds on this module)."""
-    from .robot_tasks import RobotIDMTask, RobotLDMTask
+    from .robot_tasks import ROBOT_TASKS
 
-    return {**TASKS, "robot_ldm": RobotLDMTask, "robot_idm": RobotIDMTask}
+    return {**TASKS, **ROBOT_TASKS}

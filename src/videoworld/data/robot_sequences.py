@@ -1,0 +1,97 @@
+"""Token sequences of robot episodes (VideoWorld Sec. 5): the Go vocabulary and windows, with steps H apart.
+
+A step of a robot window spans ``H`` control steps (H = 10): its frame is ``x_t``, its codes describe
+``x_t -> x_{t+H}``, and the next step's frame is ``x_{t+H}``. A window starts at every control step ``t``
+and holds ``K`` steps (frames ``x_t, x_{t+H}, ..., x_{t+KH}``, clipped at the episode's last frame).
+Each item carries ``cond``, the sentence embedding of the instruction, which the transformer takes as
+its prefix. Layouts (the tokens are ``sequences.encode_window``'s, so the Go code reads them too):
+
+- ``videoworld``: frames and the step's H LDM codes, loss on codes and later frames;
+- ``video``: frames only (the video-only baseline);
+- ``actions``: the action-oracle baseline: the ``videoworld`` sequence with the step's ground-truth
+  actions (H x 7 ``ActionBins`` tokens, in the code range) in place of the latent codes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from .robot_tokens import ActionBins, RobotTokens
+from .sequences import Vocab, collate_sequences, encode_window
+
+ROBOT_LAYOUTS = ("videoworld", "video", "actions")
+
+
+def robot_vocab(tokens: RobotTokens, layout: str, episodes, bins: ActionBins, full: bool = False) -> Vocab:
+    """Compact frame and LDM codes of the training episodes (``full``: both codebooks whole); action bins whole."""
+    if full:
+        return Vocab.build(int(tokens.meta["frame_codebook"]),
+                           bins.n if layout == "actions" else int(tokens.meta["code_codebook"]))
+    rows = np.concatenate([np.arange(s, e + 1) for s, e in tokens.ep_ids[list(episodes)]]) if len(episodes) else []
+    frames = np.asarray(tokens.frame_tokens[rows])
+    if layout == "actions":
+        return Vocab.build(int(tokens.meta["frame_codebook"]), bins.n, frames=frames, codes=None)
+    return Vocab.build(int(tokens.meta["frame_codebook"]), int(tokens.meta["code_codebook"]), frames=frames,
+                       codes=np.asarray(tokens.codes[rows]))
+
+
+def step_actions(tokens: RobotTokens, t: int, end: int, horizon: int) -> np.ndarray:
+    """The H actions from row ``t`` (``(H, 7)``); past the episode's end: no motion, the last gripper state."""
+    a = np.zeros((horizon, 7), np.float32)
+    n = max(0, min(horizon, end - t + 1))
+    a[:n] = tokens.actions[t : t + n]
+    last = tokens.actions[min(t + n - 1, end) if n else end]
+    a[n:, 6] = last[6]
+    return a
+
+
+class RobotSequenceDataset(Dataset):
+    def __init__(self, tokens: RobotTokens | str, layout: str, vocab: Vocab, context: int = 3, episodes=None,
+                 bins: ActionBins | None = None):
+        if layout not in ROBOT_LAYOUTS:
+            raise ValueError(f"unknown robot layout {layout!r}; choose from {ROBOT_LAYOUTS}")
+        self.tokens = tokens if isinstance(tokens, RobotTokens) else RobotTokens(tokens)
+        self.layout, self.vocab, self.context, self.bins = layout, vocab, context, bins or ActionBins()
+        self.H = self.tokens.horizon
+        episodes = range(len(self.tokens)) if episodes is None else episodes
+        index = [(t, int(e)) for s, e in self.tokens.ep_ids[list(episodes)] for t in range(int(s), int(e) + 1)]
+        self.index = np.array(index, np.int64).reshape(-1, 2)  # (row t, last row of its episode)
+        g = int(self.tokens.meta["grid_tokens"])
+        self.frame_len = g + 2
+        self.code_len = {"videoworld": self.H + 2, "video": 0, "actions": 7 * self.H + 2}[layout]
+        self.max_len = (context + 1) * self.frame_len + context * self.code_len
+        dim = int(self.tokens.meta.get("instruction_dim", 0))
+        self.cond_dim = dim
+
+    def step_codes(self, t: int, end: int) -> np.ndarray:
+        """The code values of the step at row ``t``: LDM codes ``(H,)`` or action bins ``(7H,)``."""
+        if self.layout == "actions":
+            return self.bins.encode(step_actions(self.tokens, t, end, self.H)).reshape(-1)
+        return np.asarray(self.tokens.codes[min(t, end)], np.int64)
+
+    def instruction(self, t: int) -> np.ndarray:
+        j = int(self.tokens.step_emb[t])
+        if j < 0 or self.cond_dim == 0:
+            return np.zeros(self.cond_dim, np.float32)
+        return np.asarray(self.tokens.instructions[j], np.float32)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict:
+        t, end = (int(x) for x in self.index[i])
+        rows = np.minimum(t + self.H * np.arange(self.context + 1), end)  # (K+1,) frames H apart
+        frames = np.asarray(self.tokens.frame_tokens[rows], np.int64)  # (K+1, G)
+        codes = np.stack([self.step_codes(int(r), end) for r in t + self.H * np.arange(self.context)])  # (K, C)
+        toks, kind = encode_window(self.vocab, "video" if self.layout == "video" else "videoworld", frames, codes)
+        targets = np.where(np.isin(kind[1:], (1, 2)), toks[1:], -100)
+        return {"tokens": torch.from_numpy(toks[:-1]), "targets": torch.from_numpy(targets),
+                "kind": torch.from_numpy(kind[1:].astype(np.int64)), "cond": torch.from_numpy(np.array(self.instruction(t), np.float32))}
+
+
+def collate_robot(items: list[dict], pad: int) -> dict:
+    out = collate_sequences([{k: it[k] for k in ("tokens", "targets", "kind")} for it in items], pad)
+    out["cond"] = torch.stack([it["cond"] for it in items])  # (B, D)
+    return out

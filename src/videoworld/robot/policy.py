@@ -1,0 +1,164 @@
+"""Learned robot policies (VideoWorld Sec. 5): the transformer imagines the next H steps, then acts.
+
+Every H control steps (H = 10) the policy tokenizes the current camera frame, prompts the transformer
+with the last steps (frames H apart and, per layout, their codes) after the instruction's prefix, and
+generates the next step:
+
+- ``videoworld:RUN@idm=IDM``: H latent codes and the frame ``x_{t+H}``; the IDM maps (``x_t``, the
+  decoded frame, the codes) to H actions. The codes of executed steps are re-encoded by the LDM from
+  the frames actually seen, as in training;
+- ``video:RUN@idm=IDM``: the frame ``x_{t+H}`` only; the codes-free IDM (``robot_idm`` preset
+  ``*-video``) reads the two frames;
+- ``actions:RUN``: the action-oracle baseline, H x 7 action tokens, executed directly.
+
+The H actions run one by one in closed loop (the scene's response is observed at every control step;
+the plan is remade every H steps). Options: ``@temperature=T`` (0: greedy, the default), ``@device=D``.
+The policies implement CALVIN's ``reset()`` / ``step(obs, goal)`` (``robot.evaluate``).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import torch
+
+from ..data.robot_tokens import ActionBins, preprocess
+from ..data.sequences import Vocab, encode_window
+from ..models.sampling import Slot, generate
+
+KINDS = ("videoworld", "video", "actions")
+
+
+def parse_options(arg: str | None) -> tuple[str, dict]:
+    """``PATH[@idm=IDM][@temperature=T][@device=D]`` -> (path, options)."""
+    if not arg:
+        raise ValueError("a learned robot policy needs a transformer run: KIND:RUN[@idm=IDM][@temperature=T]")
+    path, *opts = arg.split("@")
+    kw = {}
+    for o in opts:
+        k, _, v = o.partition("=")
+        if k == "temperature":
+            kw[k] = float(v)
+        elif k in ("idm", "device"):
+            kw[k] = v
+        else:
+            raise ValueError(f"unknown robot policy option {k!r} (known: idm, temperature, device)")
+    return path, kw
+
+
+class TransformerPolicy:
+    def __init__(self, transformer: str, layout: str, idm: str | None = None, temperature: float = 0.0,
+                 device: str = "cpu", seed: int = 0):
+        from ..train.checkpoint import load_model
+
+        self.model, meta = load_model(transformer, kind="transformer", device=device)
+        got = json.loads(meta["layout"])
+        if got != layout:
+            raise ValueError(f"{transformer}: a transformer of layout {got!r}, not {layout!r}")
+        self.layout, self.device, self.temperature = layout, device, temperature
+        self.vocab = Vocab.from_dict(json.loads(meta["vocab"]))
+        self.context = int(json.loads(meta["context"]))
+        tmeta = json.loads(meta["robot_tokens"])
+        self.H, self.G = int(tmeta["horizon"]), int(tmeta["grid_tokens"])
+        self.bins = ActionBins(int(json.loads(meta["action_bins"])))
+        self.tokenizer = load_model(tmeta["tokenizer"], kind="tokenizer", device=device)[0]
+        self.size = self.tokenizer.cfg.image_size
+        self.ldm = load_model(tmeta["ldm"], kind="ldm", device=device)[0] if layout == "videoworld" else None
+        self.idm = None
+        if layout != "actions":
+            if idm is None:
+                raise ValueError(f"the {layout} policy turns imagined frames into actions: pass @idm=RUN (robot_idm)")
+            self.idm = load_model(idm, kind="robot_idm", device=device)[0]
+            if self.idm.cfg.use_codes != (layout == "videoworld"):
+                raise ValueError(f"{idm}: an IDM {'with' if self.idm.cfg.use_codes else 'without'} latent codes "
+                                 f"does not fit the {layout} policy")
+        self.cond = self.model.cfg.cond_dim > 0
+        self.gen = torch.Generator(device=device).manual_seed(seed)
+        self._goals: dict[str, torch.Tensor] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self.history: list[tuple[np.ndarray, np.ndarray]] = []  # executed steps: (frame values, code values)
+        self.pending = None  # the step being executed: (frame values, frames seen since, actions)
+        self.queue: list[np.ndarray] = []
+
+    def _goal(self, goal: str) -> torch.Tensor | None:
+        if not self.cond:
+            return None
+        if goal not in self._goals:
+            from .language import embed
+
+            self._goals[goal] = torch.from_numpy(embed([goal])[0]).to(self.device)[None]  # (1, D)
+        return self._goals[goal]
+
+    @torch.no_grad()
+    def _close_step(self, x: torch.Tensor) -> None:
+        """The step that just ended joins the history, with codes of what really happened."""
+        fvals, seen, acts = self.pending
+        if self.layout == "videoworld":
+            clip = torch.stack(seen + [x])  # (k+1, 3, S, S), k <= H frames seen
+            rows = torch.minimum(torch.arange(self.H + 1), torch.tensor(len(clip) - 1))
+            codes = self.ldm.encode(clip[rows][None].to(self.device))[0].cpu().numpy()  # (H,)
+        elif self.layout == "actions":
+            a = np.zeros((self.H, 7), np.float32)
+            a[: len(acts)] = acts
+            a[len(acts):, 6] = acts[-1][6] if len(acts) else 0.0
+            codes = self.bins.encode(a).reshape(-1)  # (7H,)
+        else:
+            codes = np.zeros(0, np.int64)
+        self.history = (self.history + [(fvals, codes)])[-(self.context - 1) :] if self.context > 1 else []
+
+    def _template(self) -> list[Slot]:
+        v = self.vocab
+        c_lo, c_hi = v.code_range[0], v.code_range[1] - 1  # never the unknown token
+        f_lo, f_hi = v.frame_range[0], v.frame_range[1] - 1
+        frame = [Slot(v.special("<im>"))] + [Slot(None, f_lo, f_hi)] * self.G
+        n_codes = 7 * self.H if self.layout == "actions" else self.H
+        act = [Slot(v.special("<act>"))] + [Slot(None, c_lo, c_hi)] * n_codes + [Slot(v.special("</act>"))]
+        return {"videoworld": act + frame, "video": frame, "actions": act[:-1]}[self.layout]
+
+    @torch.no_grad()
+    def _plan(self, x: torch.Tensor, goal: str) -> list[np.ndarray]:
+        fvals = self.tokenizer.encode(x[None].to(self.device))[1][0].cpu().numpy().reshape(-1)  # (G,)
+        frames = np.stack([h[0] for h in self.history] + [fvals])  # (k+1, G)
+        codes = np.stack([h[1] for h in self.history]) if self.history and self.layout != "video" else np.zeros((0, 1))
+        lay = "video" if self.layout == "video" else "videoworld"
+        prompt, _ = encode_window(self.vocab, lay, frames, codes)
+        out = generate(self.model, [torch.from_numpy(prompt)], self._template(), self.vocab.special("<pad>"),
+                       self.temperature, generator=self.gen, cond=self._goal(goal))[0].cpu().numpy()
+        self.pending = (fvals, [x], [])
+        if self.layout == "actions":
+            return list(self.bins.decode(self.vocab.tokens_to_codes(out[1:]).reshape(self.H, 7)))
+        f_tok = out[-self.G :]
+        pred = self.tokenizer.decode(torch.from_numpy(self.vocab.tokens_to_frames(f_tok))[None].to(self.device))
+        pred = pred.clamp(-1, 1).float()  # (1, 3, S, S)
+        z = None
+        if self.layout == "videoworld":
+            idx = torch.from_numpy(self.vocab.tokens_to_codes(out[1 : 1 + self.H]))[None].to(self.device)  # (1, H)
+            z = self.ldm.fsq.indices_to_codes(idx).float()  # (1, H, d)
+        acts = self.idm(x[None].to(self.device), pred, z)[0].float().cpu().numpy()  # (H, 7)
+        return list(np.clip(acts, -1.0, 1.0))
+
+    def step(self, obs: dict, goal: str) -> np.ndarray:
+        x = preprocess(np.asarray(obs["rgb_static"])[None], self.size)[0]  # (3, S, S)
+        if not self.queue:
+            if self.pending is not None:
+                self._close_step(x)
+            self.queue = self._plan(x, goal)
+        else:
+            self.pending[1].append(x)
+        a = np.asarray(self.queue.pop(0), np.float32)
+        self.pending[2].append(a)
+        return a
+
+
+def register() -> None:
+    from .evaluate import register_policy
+
+    for kind in KINDS:
+        def make(arg, env, env_name, seed, kind=kind):
+            path, kw = parse_options(arg)
+            return TransformerPolicy(path, kind, seed=seed, **kw)
+
+        register_policy(kind, make)
