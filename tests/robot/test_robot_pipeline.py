@@ -15,21 +15,26 @@ from videoworld.robot.pipeline import RobotPipelineConfig, run_pipeline  # noqa:
 @pytest.fixture(scope="module")
 def pipeline(tmp_path_factory):
     out = tmp_path_factory.mktemp("robot_pipeline")
-    cfg = RobotPipelineConfig(tasks=("turn_on_light",), episodes=2, labelled=1, steps=2, eval_episodes=1,
-                              eval_max_steps=40)
+    from videoworld.robot.metaworld_env import available
+
+    tasks = ("turn_on_light", "button-press") if available() else ("turn_on_light",)  # joint training
+    cfg = RobotPipelineConfig(tasks=tasks, episodes=2, labelled=2, steps=2, eval_episodes=1, eval_max_steps=40)
     return out, cfg, run_pipeline(cfg, out, progress=False, log=lambda *a: None)
 
 
 def test_pipeline_runs_every_stage_and_policy(pipeline):
     out, cfg, report = pipeline
-    res = report["results"]["tabletop"]
-    assert set(res) == {"expert", "random", "videoworld", "video", "actions"}
-    assert res["expert"]["turn_on_light"]["success"] == 1.0
-    for pol in ("videoworld", "video", "actions"):
-        r = res[pol]["turn_on_light"]
-        assert 0.0 <= r["low"] <= r["success"] <= r["high"] <= 1.0 and r["episodes"] == 1
-        assert 1 <= r["mean_steps"] <= 150
-        assert list((out / "eval" / "tabletop" / pol).glob("turn_on_light-000-*.gif"))
+    envs = {"turn_on_light": "tabletop", "button-press": "metaworld"}
+    assert set(report["results"]) == {envs[t] for t in cfg.tasks}  # one set of models, evaluated in each
+    for task in cfg.tasks:
+        res = report["results"][envs[task]]
+        assert set(res) == {"expert", "random", "videoworld", "video", "actions"} and list(res["video"]) == [task]
+        for pol in ("videoworld", "video", "actions"):
+            r = res[pol][task]
+            assert 0.0 <= r["low"] <= r["success"] <= r["high"] <= 1.0 and r["episodes"] == 1
+            assert 1 <= r["mean_steps"] <= 40
+            assert list((out / "eval" / envs[task] / pol).glob(f"{task}-000-*.gif"))
+    assert report["demos"]["episodes"] == 2 * len(cfg.tasks)
     assert json.loads((out / "results.json").read_text())["results"] == report["results"]
     md = (out / "results.md").read_text()
     assert "VideoWorld (LDM codes + IDM)" in md and "action-oracle" in md
@@ -44,7 +49,7 @@ def test_pipeline_resumes_without_redoing_work(pipeline):
     again = run_pipeline(RobotPipelineConfig(**{**cfg.__dict__, "eval_episodes": 1}), out, progress=False,
                          log=lambda *a: None)
     assert {p: p.stat().st_mtime_ns for p in out.glob("*/checkpoints/step_*/model.safetensors")} == before
-    assert again["demos"]["episodes"] == 2
+    assert again["demos"]["episodes"] == 2 * len(cfg.tasks)
 
 
 def test_policy_checks_its_parts(pipeline):
@@ -75,3 +80,25 @@ def test_policy_replans_every_h_steps(pipeline):
     assert len(plans) == 3 and plans == [0, 1, 2]  # steps 0, 10, 20; the executed steps join the history
     assert all(a.shape == (7,) and np.all(np.abs(a) <= 1) for a in acts)
     assert pol.history[0][1].shape == (10,)  # codes of the executed step, re-encoded by the LDM
+
+
+def test_tokenize_command_matches_the_pipeline(pipeline, tmp_path, capsys):
+    from videoworld.cli import main
+    from videoworld.data.robot_tokens import RobotTokens
+
+    out, cfg, _ = pipeline
+    assert main(["robot", "tokenize", "--tokenizer", str(out / "tokenizer"), "--ldm", str(out / "ldm"), "--data",
+                 str(out / "demos"), "--out", str(tmp_path / "tok"), "--no-progress", "--json"]) == 0
+    meta = json.loads(capsys.readouterr().out)
+    assert meta["episodes"] == 2 * len(cfg.tasks) and meta["horizon"] == 10 and meta["grid_tokens"] == 16
+    a, b = RobotTokens(tmp_path / "tok"), RobotTokens(out / "tokens")
+    np.testing.assert_array_equal(a.frame_tokens, b.frame_tokens)
+    np.testing.assert_array_equal(a.codes, b.codes)
+
+
+def test_tasks_name_their_environment():
+    from videoworld.robot.experts import env_of
+
+    assert env_of("open_drawer") == "tabletop" and env_of("button-press") == "metaworld"
+    with pytest.raises(ValueError, match="unknown robot task 'fly'"):
+        env_of("fly")

@@ -148,8 +148,8 @@ def results_markdown(report: dict) -> str:
         lines += [f"## {env_name}", "", "| policy | " + " | ".join(tasks) + " | mean |",
                   "|---" * (len(tasks) + 2) + "|"]
         for pol, res in pols.items():
-            cells = [f"{100 * res[t]['success']:.0f}% [{100 * res[t]['low']:.0f}, {100 * res[t]['high']:.0f}]"
-                     for t in tasks]
+            cells = [f"{100 * res[t]['success']:.0f}% [{max(0.0, 100 * res[t]['low']):.0f}, "
+                     f"{min(100.0, 100 * res[t]['high']):.0f}]" for t in tasks]
             mean = sum(res[t]["success"] for t in tasks) / len(tasks)
             lines.append(f"| {LABELS.get(pol, pol)} | " + " | ".join(cells) + f" | {100 * mean:.0f}% |")
         lines.append("")

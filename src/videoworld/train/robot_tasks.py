@@ -158,15 +158,16 @@ class RobotIDMTask(Task):
 
     @torch.no_grad()
     def validate(self, model, val, batches, batch_size, device):
-        err, sign, n = 0.0, 0.0, 0.0
+        err, sign, n, n_moving = 0.0, 0.0, 0.0, 0.0
         for batch in _batches(val, batches, batch_size):
             pred = self._predict(model, batch, device).float()
             target, mask = batch["actions"].to(device), batch["action_mask"].to(device)
             err += float((((pred - target) ** 2).mean(-1) * mask).sum())
             moving = (target[..., :3].abs() > 0.1).float() * mask[..., None]  # axes that really move
-            sign += float(((pred[..., :3].sign() == target[..., :3].sign()).float() * moving).sum()) / 3
-            n += float(mask.sum())
-        return {"val_loss": err / max(n, 1.0), "xyz_direction_accuracy": 3 * sign / max(n, 1.0)}
+            sign += float(((pred[..., :3].sign() == target[..., :3].sign()).float() * moving).sum())
+            n, n_moving = n + float(mask.sum()), n_moving + float(moving.sum())
+        # direction accuracy: the share of moving (step, axis) pairs whose predicted sign is right
+        return {"val_loss": err / max(n, 1.0), "xyz_direction_accuracy": sign / max(n_moving, 1.0)}
 
     def finish(self, model, val, out: Path, device):
         r = self.validate(model, val, 10**9, 32, device)
