@@ -131,21 +131,11 @@ def _move_of(index: int, n: int) -> int:
 
 
 def parse_options(arg: str | None) -> tuple[str | None, dict]:
-    """``[PATH][@temperature=T][@symmetries=1|8][@device=D]`` -> (path or None, options)."""
-    path, *opts = (arg or "").split("@")
-    kw = {}
-    for o in opts:
-        k, _, v = o.partition("=")
-        if k == "temperature":
-            kw[k] = float(v)
-        elif k == "symmetries":
-            kw[k] = int(v)
-        elif k == "device":
-            kw[k] = v
-        elif k == "values":
-            kw[k] = v not in ("0", "false", "no", "none")
-        else:
-            raise ValueError(f"unknown katanet option {k!r} (known: temperature, symmetries, device, values)")
+    """``[PATH][@temperature=T][@symmetries=1|8][@device=D][@values=0|1]`` -> (path or None, options)."""
+    from ..specs import parse_options as parse
+
+    path, kw = parse(arg, {"temperature": float, "symmetries": int, "device": str,
+                           "values": lambda v: v not in ("0", "false", "no", "none")}, "katanet")
     return path or None, kw
 
 

@@ -163,22 +163,12 @@ class NeuralPlayer:
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
+    from ..specs import parse_options as parse
+
     if not arg:
         raise ValueError("a neural player needs a checkpoint: KIND:PATH[@key=value...]")
-    path, *opts = arg.split("@")
-    kw = {}
-    for o in opts:
-        k, _, v = o.partition("=")
-        if k in ("temperature",):
-            kw[k] = float(v)
-        elif k in ("retries",):
-            kw[k] = int(v)
-        elif k in ("reader", "device", "ldm", "idm", "intervene"):
-            kw[k] = v
-        else:
-            raise ValueError(f"unknown neural player option {k!r} (temperature, reader, retries, device, ldm, idm, "
-                             "intervene)")
-    return path, kw
+    return parse(arg, {"temperature": float, "retries": int, "reader": str, "device": str, "ldm": str, "idm": str,
+                       "intervene": str}, "neural player")
 
 
 def _factory(kind: str):

@@ -32,19 +32,11 @@ KINDS = ("videoworld", "video", "actions")
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
     """``PATH[@idm=IDM][@temperature=T][@device=D]`` -> (path, options)."""
+    from ..specs import parse_options as parse
+
     if not arg:
         raise ValueError("a learned robot policy needs a transformer run: KIND:RUN[@idm=IDM][@temperature=T]")
-    path, *opts = arg.split("@")
-    kw = {}
-    for o in opts:
-        k, _, v = o.partition("=")
-        if k == "temperature":
-            kw[k] = float(v)
-        elif k in ("idm", "device"):
-            kw[k] = v
-        else:
-            raise ValueError(f"unknown robot policy option {k!r} (known: idm, temperature, device)")
-    return path, kw
+    return parse(arg, {"idm": str, "temperature": float, "device": str}, "robot policy")
 
 
 class TransformerPolicy:

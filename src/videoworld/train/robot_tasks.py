@@ -55,6 +55,13 @@ def _clips(task, horizon: int, labelled_only: bool = False):
     return train, val
 
 
+def _finish(task, model, val, out: Path, device, name: str, batch_size: int) -> dict:
+    """The periodic validation over the whole held-out split, written to ``out/name``."""
+    r = task.validate(model, val, 10**9, batch_size, device)
+    write_json_atomic(Path(out) / name, r)
+    return r
+
+
 def _batches(val, batches: int, batch_size: int):
     from ..eval.frames import spaced_subset
 
@@ -90,9 +97,7 @@ class RobotTokenizerTask(Task):
         return {"val_loss": se / max(n, 1), **{k: usage[k] for k in ("code_usage", "perplexity") if k in usage}}
 
     def finish(self, model, val, out: Path, device):
-        r = self.validate(model, val, 10**9, 32, device)
-        write_json_atomic(Path(out) / "eval_robot_tokenizer.json", r)
-        return r
+        return _finish(self, model, val, out, device, "eval_robot_tokenizer.json", 32)
 
 
 @dataclass
@@ -119,9 +124,7 @@ class RobotLDMTask(Task):
         return {"val_loss": tot / max(n, 1), "codes_used": len(used)}
 
     def finish(self, model, val, out: Path, device):
-        r = self.validate(model, val, 10**9, 16, device)
-        write_json_atomic(Path(out) / "eval_robot_ldm.json", r)
-        return r
+        return _finish(self, model, val, out, device, "eval_robot_ldm.json", 16)
 
 
 @dataclass
@@ -170,9 +173,7 @@ class RobotIDMTask(Task):
         return {"val_loss": err / max(n, 1.0), "xyz_direction_accuracy": sign / max(n_moving, 1.0)}
 
     def finish(self, model, val, out: Path, device):
-        r = self.validate(model, val, 10**9, 32, device)
-        write_json_atomic(Path(out) / "eval_robot_idm.json", r)
-        return r
+        return _finish(self, model, val, out, device, "eval_robot_idm.json", 32)
 
 
 @dataclass
@@ -226,9 +227,7 @@ class RobotTransformerTask(TransformerTask):
                 "robot_tokens": self._store.meta, "action_bins": self.bins.n}
 
     def finish(self, model, val, out: Path, device):
-        r = self.validate(model, val, 10**9, 32, device)
-        write_json_atomic(Path(out) / "eval_robot_transformer.json", r)
-        return r
+        return _finish(self, model, val, out, device, "eval_robot_transformer.json", 32)
 
 
 ROBOT_TASKS = {"robot_tokenizer": RobotTokenizerTask, "robot_ldm": RobotLDMTask, "robot_transformer": RobotTransformerTask,
