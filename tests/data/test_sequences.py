@@ -38,7 +38,22 @@ def test_windows_of_each_layout():
     toks, kind = encode_window(v, "video", frames, codes)
     assert len(toks) == 18 and act not in toks.tolist()
     sv = state_vocab(81)
-    assert sv.frame_size == 3 and sv.code_size == 82
+    assert sv.frame_size == 3 * 81 and sv.code_size == 82
+
+
+def test_state_cell_tokens_say_where_and_what():
+    v = state_vocab(4)
+    boards = np.array([[0, 1, 2, 0], [2, 2, 1, 1]])
+    t = v.frames_to_tokens(boards)
+    assert t.tolist() == [[0, 4, 8, 9], [2, 5, 7, 10]]  # point * 3 + value
+    assert (v.tokens_to_frames(t) == boards).all()
+    assert v.frames_to_tokens(np.array([0, 3, 0, 0]))[1] == v.frame_size  # not a cell value: unknown
+    assert [v.frame_slot_range(i) for i in range(4)] == [(0, 3), (3, 6), (6, 9), (9, 12)]
+    with pytest.raises(ValueError, match="another cell"):
+        v.tokens_to_frames(np.array([3, 4, 8, 9]))  # point 1's token in slot 0
+    assert Vocab.from_dict(v.to_dict()) == v
+    old = {k: x for k, x in Vocab((), (), 3, 82).to_dict().items() if k != "cell_values"}  # older checkpoints
+    assert Vocab.from_dict(old).cell_values == 0 and Vocab.from_dict(old).tokens_to_frames([2, 1]).tolist() == [2, 1]
 
 
 @pytest.fixture

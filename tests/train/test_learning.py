@@ -1,11 +1,13 @@
 """A tiny transformer trained a few hundred steps generates Go-like next boards.
 
 Measured on the project's 2-core CPU (see RESULTS.md, "What a few hundred steps learn"): the `state`
-layout on 5x5 random games, context 3, 300 steps at lr 3e-3 places exactly one new stone in 45% of 64
-samples (twice); with context 6 it was 42% (lr 1e-3), 47% (lr 3e-3) and 44% (600 steps), where the
-untrained model does so in 1.6% and a pure copy of the board in 0%. It has learnt to copy the board
-(frame loss 0.20 nats per cell) but only partly to put the stone where its own move token says. The
-thresholds sit well under the measured rate (P(< 16 of 64 | p = 0.42) = 0.15%); the run is seeded.
+layout on 5x5 random games, context 3, lr 3e-3, batch 16, places exactly one new stone in 86%, 86% and
+81% of 64 samples after 1,000 steps (training seeds 0, 1, 2; 90 s each), 72% after 800, where the
+untrained model does so in 1.6% and a pure copy of the board in 0%. The new stone sits on the point of
+the move token the model sampled in 52 of 53 such samples. Before the cell tokens said which point they
+are (one token per point and value), the same run gave 53% at 1,000 steps and 45% at 300: the model
+copied the board but could not tell which cell its move token named. The threshold (60%) sits well
+under the measured rate (P(< 39 of 64 | p = 0.81) < 0.1%); the run is seeded.
 """
 
 import numpy as np
@@ -20,7 +22,7 @@ from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
 from videoworld.train.recipes import get_recipe, run
 
 
-def test_tiny_state_model_places_one_new_stone_after_300_steps(tmp_path):
+def test_tiny_state_model_places_one_new_stone_in_most_samples(tmp_path):
     from videoworld.agent.generator import Generator
     from videoworld.eval.generation import next_step_stats, spaced_positions
     from videoworld.models.transformer import Transformer
@@ -30,13 +32,13 @@ def test_tiny_state_model_places_one_new_stone_after_300_steps(tmp_path):
     torch.manual_seed(0)
     tok = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2)))
     tokenize(tok, None, tmp_path / "games", tmp_path / "tokens", progress=False)  # the state layout reads boards
-    r = get_recipe("transformer", "tiny", data={"layout": "state", "context": 3}, steps=300, batch_size=16,
-                   lr=3e-3, eval_every=150)
+    r = get_recipe("transformer", "tiny", data={"layout": "state", "context": 3}, steps=1000, batch_size=16,
+                   lr=3e-3, eval_every=250)
     summary = run("transformer", r, tmp_path / "tokens", tmp_path / "run", progress=False)
     evals = [line.split(",") for line in (tmp_path / "run" / "eval.csv").read_text().splitlines()[1:]]
     assert float(evals[-1][1]) < float(evals[0][1])  # validation loss falls
-    assert summary["val_frame_loss"] < 0.5  # the board is copied (uniform over 3 cell values: 1.10)
-    assert summary["samples"] == 64 and summary["one_new_stone"] >= 0.25
+    assert summary["val_frame_loss"] < 0.3  # the board is copied (uniform over a cell's 3 values: 1.10)
+    assert summary["samples"] == 64 and summary["one_new_stone"] >= 0.6  # most samples
 
     # the same positions from an untrained model of the same shape rarely give one new stone
     store = TokenStore(tmp_path / "tokens")
@@ -49,4 +51,4 @@ def test_tiny_state_model_places_one_new_stone_after_300_steps(tmp_path):
     gen = Generator(blank, vocab, "state", 3, store.meta)
     games = sorted({int(g) for g in np.linspace(0, len(store) - 1, 6).round()})
     base = next_step_stats(gen, store, spaced_positions(store, games, 64))
-    assert base["one_new_stone"] < summary["one_new_stone"] - 0.15
+    assert base["one_new_stone"] < summary["one_new_stone"] - 0.4

@@ -53,7 +53,7 @@ class Generator:
     def template(self, board_points: int, forced_codes: dict | None = None) -> list[Slot]:
         """Slots of one generated step; ``forced_codes`` {h: token} fixes code h (an intervention)."""
         v = self.vocab
-        frame = [Slot(lo=v.frame_range[0], hi=v.frame_range[1] - 1)] * self.frame_len(board_points)  # no unknown
+        frame = [Slot(lo=lo, hi=hi) for lo, hi in map(v.frame_slot_range, range(self.frame_len(board_points)))]
         end = [Slot(forced=v.special("</im>"))]
         if self.layout == "video":
             return frame + end

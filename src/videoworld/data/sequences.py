@@ -9,8 +9,8 @@ Layouts, per step ``j`` of a window of ``K`` steps (Go: K = 6):
 - ``videoworld``: ``<im> [frame tokens of x_j] </im> <act> [H LDM codes of step j] </act>``, then
   ``<im> [x_K] </im>``; loss on everything after the first frame (codes and next frames);
 - ``video``: the same without the ``<act>`` blocks (the video-only baseline);
-- ``state``: the board as N*N cell tokens (empty / black / white) for the frame and the move as one
-  token for the codes (the state-sequence baseline);
+- ``state``: the board as N*N cell tokens (one per point and value: empty / black / white) for the
+  frame and the move as one token for the codes (the state-sequence baseline);
 - ``codes-only``: the ``videoworld`` sequence with loss on the codes only (ablation).
 
 Targets: ``played`` windows start at every move and run ``K`` steps of the game as played, loss on every
@@ -43,6 +43,7 @@ class Vocab:
     code_codes: tuple
     frame_size: int = 0
     code_size: int = 0
+    cell_values: int = 0  # > 0: frame token = slot * cell_values + value (the state layout's cell tokens)
 
     @classmethod
     def build(cls, frame_codebook: int, code_codebook: int, frames=None, codes=None) -> Vocab:
@@ -82,24 +83,40 @@ class Vocab:
         return np.asarray(table, np.int64)[k] if table else k
 
     def frames_to_tokens(self, codes) -> np.ndarray:
+        if self.cell_values:  # (..., G) values -> one token per (slot, value)
+            codes = np.asarray(codes, np.int64)
+            slots = np.arange(codes.shape[-1])
+            return np.where((codes >= 0) & (codes < self.cell_values), slots * self.cell_values + codes, self.frame_size)
         return self._to_tokens(codes, self.frame_codes, self.frame_size, 0)
 
     def codes_to_tokens(self, codes) -> np.ndarray:
         return self._to_tokens(codes, self.code_codes, self.code_size, self.code_range[0])
 
     def tokens_to_frames(self, tokens) -> np.ndarray:
-        return self._from_tokens(tokens, self.frame_codes, self.frame_size, 0)
+        k = self._from_tokens(tokens, self.frame_codes, self.frame_size, 0)
+        if self.cell_values:
+            if np.any(k // self.cell_values != np.arange(k.shape[-1])):
+                raise ValueError("a cell token in another cell's slot")
+            return k % self.cell_values
+        return k
+
+    def frame_slot_range(self, slot: int) -> tuple[int, int]:
+        """Tokens a frame's ``slot`` may take (without the unknown token)."""
+        if self.cell_values:
+            return slot * self.cell_values, (slot + 1) * self.cell_values
+        return self.frame_range[0], self.frame_range[1] - 1
 
     def tokens_to_codes(self, tokens) -> np.ndarray:
         return self._from_tokens(tokens, self.code_codes, self.code_size, self.code_range[0])
 
     def to_dict(self) -> dict:
         return {"frame_codes": list(self.frame_codes), "code_codes": list(self.code_codes),
-                "frame_size": self.frame_size, "code_size": self.code_size}
+                "frame_size": self.frame_size, "code_size": self.code_size, "cell_values": self.cell_values}
 
     @classmethod
     def from_dict(cls, d: dict) -> Vocab:
-        return cls(tuple(d["frame_codes"]), tuple(d["code_codes"]), d["frame_size"], d["code_size"])
+        return cls(tuple(d["frame_codes"]), tuple(d["code_codes"]), d["frame_size"], d["code_size"],
+                   d.get("cell_values", 0))
 
 
 def step_values(layout: str, game: dict, prefix: str = "") -> tuple[np.ndarray, np.ndarray]:
@@ -111,8 +128,9 @@ def step_values(layout: str, game: dict, prefix: str = "") -> tuple[np.ndarray, 
 
 
 def state_vocab(board_points: int) -> Vocab:
-    """The state layout's vocabulary: 3 cell values, N*N + 1 moves (pass last)."""
-    return Vocab((), (), 3, board_points + 1)
+    """The state layout's vocabulary: a token per (point, value) with 3 values (empty / black / white),
+    so a cell token says where it is as well as what it holds; N*N + 1 moves (pass last)."""
+    return Vocab((), (), 3 * board_points, board_points + 1, cell_values=3)
 
 
 def encode_window(vocab: Vocab, layout: str, frames: np.ndarray, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
