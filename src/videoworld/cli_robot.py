@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .cli_gobench import _print_json, _specs
+from .cli_gobench import _print_json, _shard, _specs
 
 
 def _progress(total: int, desc: str):
@@ -32,20 +32,37 @@ def cmd_experts(args) -> int:
 
 
 def cmd_demos(args) -> int:
-    from .robot.experts import env_tasks, record_demos
+    from .robot.demos import record_demos
+    from .robot.experts import env_tasks
 
     tasks = _specs(args.tasks) if args.tasks else [t for e in _specs(args.env) for t in env_tasks(e)]
-    bar, tick = _progress(len(tasks) * args.episodes, f"demos ({args.env})")
+    i, n = args.shard
+    mine = len(range(i, args.episodes, n))
+    bar, tick = _progress(len(tasks) * mine, f"demos ({args.env}, shard {i}/{n})")
     try:
         meta = record_demos(args.out, tasks, args.episodes, labelled=args.labelled, image_size=args.image_size,
-                            seed=args.seed, progress=tick)
+                            seed=args.seed, progress=tick, shard=args.shard, workers=args.workers or None)
     finally:
         bar.close()
     if args.json:
         _print_json(meta)
+    elif not meta["recorded_now"]:
+        print(f"{args.out}: already holds these {meta['episodes']} demonstrations; nothing to do")
     else:
         print(f"wrote {meta['episodes']} demonstrations ({meta['steps']} steps, {meta['labelled']} with usable "
               f"actions, {meta['failed_dropped']} failed and dropped) to {args.out} in CALVIN's format")
+    return 0
+
+
+def cmd_merge_demos(args) -> int:
+    from .robot.demos import merge_demos
+
+    meta = merge_demos(args.out, args.shards)
+    if args.json:
+        _print_json(meta)
+    else:
+        print(f"merged {len(args.shards)} shards: {meta['episodes']} demonstrations ({meta['steps']} steps, "
+              f"{meta['labelled']} labelled) in {args.out}")
     return 0
 
 
@@ -133,8 +150,15 @@ def add_parser(sub) -> None:
     x.add_argument("--labelled", type=int, default=0, help="episodes whose actions may be used (IDM training)")
     x.add_argument("--image-size", type=int, default=64)
     x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--shard", type=_shard, default=(0, 1), help="i/n: record episodes k with k %% n == i")
+    x.add_argument("--workers", type=int, default=0, help="processes (0: every core)")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_demos)
+    x = rs.add_parser("merge-demos", help="merge the folders of `robot demos --shard i/n` (i = 0..n-1) into one split")
+    x.add_argument("shards", nargs="+")
+    x.add_argument("--out", required=True)
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_merge_demos)
     x = rs.add_parser("tokenize", help="run the frozen tokenizer and robot LDM once over a CALVIN-format split")
     x.add_argument("--tokenizer", required=True)
     x.add_argument("--ldm", required=True)

@@ -31,7 +31,7 @@ def _save_npy(path: Path, obj, pickle: bool = False) -> None:
     os.replace(tmp, path)
 
 
-def _save_step(path: Path, step: dict) -> None:
+def save_step(path: Path, step: dict) -> None:
     tmp = path.with_name(path.name + ".tmp.npz")
     np.savez_compressed(tmp, **step)
     os.replace(tmp, path)
@@ -41,28 +41,34 @@ def write_split(folder, episodes: list[dict], scene: str = "videoworld_tabletop"
                 embed=None) -> dict:
     """Write rollouts (``experts.rollout(..., record=True)`` dicts with ``instruction``) as a CALVIN split."""
     folder = Path(folder)
-    (folder / "lang_annotations").mkdir(parents=True, exist_ok=True)
-    ids, idx, anns, tasks = [], 0, [], []
+    folder.mkdir(parents=True, exist_ok=True)
+    ids, idx = [], 0
     for ep in episodes:
-        T = len(ep["actions"])
         start = idx
-        for t in range(T):
-            robot = ep["robot_obs"][t]
+        for t in range(len(ep["actions"])):
             absolute = np.concatenate([ep["robot_obs"][t + 1][:6], ep["actions"][t][6:7]]).astype(np.float32)
-            _save_step(folder / f"episode_{idx:07d}.npz", {
+            save_step(folder / f"episode_{idx:07d}.npz", {
                 "rgb_static": ep["frames"][t], "actions": absolute, "rel_actions": ep["actions"][t].astype(np.float32),
-                "robot_obs": robot.astype(np.float32), "scene_obs": ep["scene_obs"][t].astype(np.float32)})
+                "robot_obs": ep["robot_obs"][t].astype(np.float32), "scene_obs": ep["scene_obs"][t].astype(np.float32)})
             idx += 1
         ids.append((start, idx - 1))
-        anns.append(ep["instruction"])
-        tasks.append(ep["task"])
+    anns = [ep["instruction"] for ep in episodes]
     emb = np.asarray(embed(anns), dtype=np.float32)[:, None, :] if embed else np.zeros((len(anns), 1, 0), np.float32)
+    return write_index(folder, ids, anns, [ep["task"] for ep in episodes], emb, {scene: [0, idx - 1]}, labelled)
+
+
+def write_index(folder, ids: list, anns: list, tasks: list, emb: np.ndarray, scene_info: dict, labelled: int) -> dict:
+    """The split's index files for step files already in ``folder``: one instruction per episode;
+    ``ep_start_end_ids.npy`` last (a split without it is incomplete)."""
+    folder = Path(folder)
+    (folder / "lang_annotations").mkdir(parents=True, exist_ok=True)
     _save_npy(folder / "lang_annotations" / "auto_lang_ann.npy",
-              {"language": {"ann": anns, "task": tasks, "emb": emb}, "info": {"episodes": [], "indx": ids}}, pickle=True)
-    _save_npy(folder / "scene_info.npy", {scene: [0, idx - 1]}, pickle=True)
+              {"language": {"ann": list(anns), "task": list(tasks), "emb": emb}, "info": {"episodes": [], "indx": ids}},
+              pickle=True)
+    _save_npy(folder / "scene_info.npy", scene_info, pickle=True)
     _save_npy(folder / "labelled_ids.npy", np.arange(min(labelled, len(ids)), dtype=np.int64))
     _save_npy(folder / "ep_start_end_ids.npy", np.array(ids, dtype=np.int64).reshape(-1, 2))
-    return {"episodes": len(ids), "steps": idx, "labelled": min(labelled, len(ids))}
+    return {"episodes": len(ids), "steps": int(ids[-1][1]) + 1 if ids else 0, "labelled": min(labelled, len(ids))}
 
 
 class CalvinSplit:

@@ -158,37 +158,3 @@ def env_of(task: str) -> str:
             return name
     raise ValueError(f"unknown robot task {task!r} (tabletop: {', '.join(TASKS)}; metaworld: "
                      f"{', '.join(env_tasks('metaworld'))})")
-
-
-def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int = 64, seed: int = 0,
-                 progress=None) -> dict:
-    """Expert demonstrations of ``tasks`` (of one or both environments), ``episodes`` per task, written as one
-    CALVIN split; episodes interleave tasks and environments, so the labelled subset (the first
-    ``labelled`` episodes) covers every task. Failed rollouts are dropped (counted in ``failed_dropped``)."""
-    from .calvin import write_split
-    from .language import embed
-
-    by_env: dict[str, list] = {}
-    for t in tasks:
-        by_env.setdefault(env_of(t), []).append(t)
-    envs = {name: make_env(name, image_size=image_size) for name in by_env}
-    episodes_out, failed = [], 0
-    try:
-        for k in range(episodes):
-            for name, ts in by_env.items():
-                for t in ts:
-                    ep = rollout(envs[name], t, seed + k, record=True)
-                    if progress:
-                        progress(t, k)
-                    if not ep["success"]:
-                        failed += 1
-                        continue
-                    ep["instruction"] = instruction(name, t)
-                    episodes_out.append(ep)
-    finally:
-        for e in envs.values():
-            e.close()
-    scene = "videoworld_" + "+".join(by_env)
-    meta = write_split(out, episodes_out, scene=scene, labelled=labelled, embed=embed)
-    meta.update(envs=list(by_env), failed_dropped=failed, out=str(out))
-    return meta

@@ -58,7 +58,8 @@ def run_pipeline(cfg: RobotPipelineConfig, out, progress: bool = True, log=print
     from ..data.robot_tokens import tokenize_split
     from ..train.checkpoint import load_model, resolve_checkpoint
     from .evaluate import evaluate
-    from .experts import env_of, record_demos
+    from .demos import record_demos
+    from .experts import env_of
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -73,17 +74,8 @@ def run_pipeline(cfg: RobotPipelineConfig, out, progress: bool = True, log=print
 
     demos = out / "demos"
     stage("demos")
-    if not (demos / "demos.json").exists():  # recorded under a temporary name, renamed when complete
-        import os
-        import shutil
-
-        tmp = out / f".demos.{os.getpid()}.tmp"
-        shutil.rmtree(tmp, ignore_errors=True)
-        meta = record_demos(tmp, cfg.tasks, cfg.episodes, labelled=cfg.labelled, image_size=cfg.image_size,
-                            seed=cfg.seed)
-        write_json_atomic(tmp / "demos.json", {**meta, "out": str(demos)})
-        shutil.rmtree(demos, ignore_errors=True)
-        os.replace(tmp, demos)
+    record_demos(demos, cfg.tasks, cfg.episodes, labelled=cfg.labelled, image_size=cfg.image_size, seed=cfg.seed,
+                 workers=None)  # a no-op when done; written under a temporary name, renamed when complete
     demo_meta = json.loads((demos / "demos.json").read_text())
     done("demos")
     log(f"[robot] {demo_meta['episodes']} demonstrations, {demo_meta['steps']} steps, {demo_meta['labelled']} labelled")
