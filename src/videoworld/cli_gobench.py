@@ -13,6 +13,15 @@ def _print_json(obj) -> None:
     print(json.dumps(obj, indent=1, sort_keys=True))
 
 
+def _report(args, obj, text: str) -> int:
+    """A command's result: ``obj`` as JSON with ``--json``, else the one-line summary ``text``."""
+    if args.json:
+        _print_json(obj)
+    else:
+        print(text)
+    return 0
+
+
 def _shard(s: str) -> tuple[int, int]:
     try:
         i, n = (int(x) for x in s.split("/"))
@@ -138,12 +147,8 @@ def cmd_testset(args) -> int:
     cfg = TestsetConfig(oracle=args.oracle, skip_opening=args.skip_opening, positions=args.positions,
                         seed=args.seed, chunk=args.chunk)
     meta = build_testset(args.games, args.out, cfg, workers=args.workers, progress=not args.json)
-    if args.json:
-        _print_json(meta)
-    else:
-        print(f"test set {args.out}: {meta['positions']} positions labelled by {meta['oracle']} "
-              f"({meta['seconds_per_position']:.2f} s/position per worker)")
-    return 0
+    return _report(args, meta, f"test set {args.out}: {meta['positions']} positions labelled by {meta['oracle']} "
+                               f"({meta['seconds_per_position']:.2f} s/position per worker)")
 
 
 def cmd_build(args) -> int:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .cli_gobench import _print_json, _shard, _specs
+from .cli_gobench import _print_json, _report, _shard, _specs
 
 
 def _progress(total: int, desc: str):
@@ -44,26 +44,19 @@ def cmd_demos(args) -> int:
                             seed=args.seed, progress=tick, shard=args.shard, workers=args.workers or None)
     finally:
         bar.close()
-    if args.json:
-        _print_json(meta)
-    elif not meta["recorded_now"]:
-        print(f"{args.out}: already holds these {meta['episodes']} demonstrations; nothing to do")
-    else:
-        print(f"wrote {meta['episodes']} demonstrations ({meta['steps']} steps, {meta['labelled']} with usable "
-              f"actions, {meta['failed_dropped']} failed and dropped) to {args.out} in CALVIN's format")
-    return 0
+    if not meta["recorded_now"]:
+        return _report(args, meta, f"{args.out}: already holds these {meta['episodes']} demonstrations; nothing to do")
+    return _report(args, meta, f"wrote {meta['episodes']} demonstrations ({meta['steps']} steps, {meta['labelled']} "
+                               f"with usable actions, {meta['failed_dropped']} failed and dropped) to {args.out} "
+                               "in CALVIN's format")
 
 
 def cmd_merge_demos(args) -> int:
     from .robot.demos import merge_demos
 
     meta = merge_demos(args.out, args.shards)
-    if args.json:
-        _print_json(meta)
-    else:
-        print(f"merged {len(args.shards)} shards: {meta['episodes']} demonstrations ({meta['steps']} steps, "
-              f"{meta['labelled']} labelled) in {args.out}")
-    return 0
+    return _report(args, meta, f"merged {len(args.shards)} shards: {meta['episodes']} demonstrations "
+                               f"({meta['steps']} steps, {meta['labelled']} labelled) in {args.out}")
 
 
 def cmd_eval(args) -> int:
@@ -107,12 +100,8 @@ def cmd_tokenize(args) -> int:
     sources = {"tokenizer": str(resolve_checkpoint(args.tokenizer)), "ldm": str(resolve_checkpoint(args.ldm))}
     meta = tokenize_split(tok, ldm, args.data, args.out, sources, batch=args.batch_size, device=dev,
                           progress=not args.no_progress)
-    if args.json:
-        _print_json(meta)
-    else:
-        print(f"tokenized {meta['episodes']} episodes ({meta['steps']} steps, {meta['tokenized_now']} episodes now) "
-              f"into {args.out}")
-    return 0
+    return _report(args, meta, f"tokenized {meta['episodes']} episodes ({meta['steps']} steps, "
+                               f"{meta['tokenized_now']} episodes now) into {args.out}")
 
 
 def cmd_pipeline(args) -> int:
