@@ -26,8 +26,10 @@ from .experts import env_of, instruction, make_env, rollout
 
 
 
-def record_chunk(tasks: list[str], ks: list[int], seed: int, image_size: int) -> list[tuple[int, list[dict], int]]:
-    """Episodes ``ks``: for each ``k``, the successful rollouts of every task (in order) and the failures."""
+def record_chunk(tasks: list[str], ks: list[int], seed: int, image_size: int,
+                 progress=None) -> list[tuple[int, list[dict], int]]:
+    """Episodes ``ks``: for each ``k``, the successful rollouts of every task (in order) and the failures;
+    ``progress(task, k)`` after each rollout."""
     by_env: dict[str, list] = {}
     for t in tasks:
         by_env.setdefault(env_of(t), []).append(t)
@@ -39,6 +41,8 @@ def record_chunk(tasks: list[str], ks: list[int], seed: int, image_size: int) ->
             for name, ts in by_env.items():
                 for t in ts:
                     ep = rollout(envs[name], t, seed + k, record=True)
+                    if progress:
+                        progress(t, k)
                     if ep["success"]:
                         eps.append({**ep, "instruction": instruction(name, t)})
                     else:
@@ -68,6 +72,13 @@ def _existing(out: Path, want: dict) -> dict | None:
     return meta
 
 
+def _publish(tmp: Path, out: Path, meta: dict) -> None:
+    """``demos.json`` into the finished temporary folder, then the folder renamed to ``out``."""
+    write_json_atomic(tmp / "demos.json", meta)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    os.replace(tmp, out)
+
+
 def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int = 64, seed: int = 0,
                  progress=None, shard: tuple[int, int] = (0, 1), workers: int | None = 1) -> dict:
     """Expert demonstrations of ``tasks`` (of one or both environments), ``episodes`` per task (this
@@ -87,15 +98,11 @@ def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int =
         return {**done, "recorded_now": 0}
     ks = [k for k in range(episodes) if k % n == i]
     workers = max(1, min(workers or os.cpu_count() or 1, len(ks) or 1))
-    results = []
     if workers == 1:
-        for k in ks:
-            results += record_chunk(tasks, [k], seed, image_size)
-            if progress:
-                for t in tasks:
-                    progress(t, k)
+        results = record_chunk(tasks, ks, seed, image_size, progress)
     else:  # contiguous chunks, a few per worker (one environment start per chunk); spawn: no forked GL state
         chunks = [c.tolist() for c in np.array_split(np.array(ks), min(len(ks), 4 * workers)) if len(c)]
+        results = []
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
             pending = {ex.submit(record_chunk, tasks, c, seed, image_size) for c in chunks}
             while pending:
@@ -114,9 +121,7 @@ def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int =
     meta = write_split(tmp, episodes_out, scene="videoworld_" + "+".join(envs), labelled=labelled, embed=embed)
     meta.update(settings=want, envs=envs, failed_dropped=sum(f for _, _, f in results),
                 keys=[k for k, eps, _ in results for _ in eps], out=str(out))
-    write_json_atomic(tmp / "demos.json", meta)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    os.replace(tmp, out)
+    _publish(tmp, out, meta)
     return {**meta, "recorded_now": len(episodes_out)}
 
 
@@ -178,7 +183,5 @@ def merge_demos(out, shards) -> dict:
     meta = write_index(tmp, ids, anns, tasks, emb, scene, first["labelled"])
     meta.update(settings=want, envs=metas[0][1]["envs"], failed_dropped=sum(m["failed_dropped"] for _, m in metas),
                 keys=[r[0] for r in rows], merged_from=[str(d) for d, _ in metas], out=str(out))
-    write_json_atomic(tmp / "demos.json", meta)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    os.replace(tmp, out)
+    _publish(tmp, out, meta)
     return meta
