@@ -1,6 +1,6 @@
 """Frame rendering speed at 256 px: ours (numpy table look-up) vs matplotlib drawing the same boards
 in the same style (Agg, no antialiasing), measured in this run on one core; the ratio is printed.
-    python benchmarks/render.py [--frames 200]
+    python benchmarks/render.py [--frames 200] [--big 2000]
 """
 
 import argparse
@@ -49,6 +49,7 @@ def matplotlib_frames(boards, size=256):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=200)
+    ap.add_argument("--big", type=int, default=2000, help="frames in the one large call")
     args = ap.parse_args()
     boards = random_boards(args.frames)
     render_boards(boards[:2])  # warm the layout cache
@@ -56,6 +57,15 @@ def main():
     for i in range(0, len(boards), 32):
         render_boards(boards[i : i + 32], 256)
     ours = len(boards) / (time.perf_counter() - t)
+    big = random_boards(args.big)  # one call of many frames (a whole store's games): the same speed is the goal
+    render_boards(big[:2])
+    t = time.perf_counter()
+    render_boards(big, 256)
+    ours_big = len(big) / (time.perf_counter() - t)
+    buf = np.zeros((len(big), 256, 256, 3), np.uint8)  # pages already touched
+    t = time.perf_counter()
+    render_boards(big, 256, out=buf)
+    ours_buf = len(big) / (time.perf_counter() - t)
     k = min(len(boards), 40)
     t = time.perf_counter()
     matplotlib_frames(boards[:k])
@@ -63,7 +73,10 @@ def main():
     print(f"machine: {platform.machine()}, python {platform.python_version()}, 1 core")
     print(f"ours (numpy, batches of 32): {ours:,.0f} frames/s at 256 px")
     print(f"matplotlib (same style): {ref:,.1f} frames/s at 256 px")
-    print(f"ratio ours/matplotlib: {ours / ref:.0f}x")
+    print(f"ours (numpy, one call of {len(big):,}): {ours_big:,.0f} frames/s at 256 px "
+          f"({ours_big / ours:.2f}x the batches of 32); into a reused buffer: {ours_buf:,.0f} frames/s "
+          f"({ours_buf / ours:.2f}x)")
+    print(f"ratio ours/matplotlib: {ours / ref:.0f}x (batches of 32), {ours_big / ref:.0f}x (one call of {len(big):,})")
     try:
         import torch
 

@@ -5,7 +5,10 @@ engine processes kept in sync by our rules engine), against the named reference 
 run: the *same engine alone*, one process answering ``genmove b`` / ``genmove w`` in turn for the same
 number of moves (no synchronisation, no rules checks). The ratio is our harness's overhead.
 Then oracle seconds per position for ``pachi:N`` (pachi-evaluate) and ``gnugo:L`` (top_moves).
-    python benchmarks/selfplay.py [--games 3] [--max-moves 80]
+First, katanet self-play: batched (``gobench generate``: whole chunks advance together, one forward per
+move for all their boards, a worker per core) against batch-1 katanet self-play through the match harness,
+in games/hour and positions/s.
+    python benchmarks/selfplay.py [--games 3] [--max-moves 80] [--katanet-games 100] [--katanet-compile]
 """
 
 import argparse
@@ -57,8 +60,13 @@ def main():
     ap.add_argument("--settings", default="gnugo:1,gnugo:10,pachi:1000")
     ap.add_argument("--oracles", default="gnugo:10,pachi:1000")
     ap.add_argument("--positions", type=int, default=3)
+    ap.add_argument("--katanet-games", type=int, default=100, help="batched katanet self-play games (0: skip)")
+    ap.add_argument("--katanet-ref-games", type=int, default=4, help="batch-1 katanet games (the reference)")
+    ap.add_argument("--katanet-compile", action="store_true", help="also time the compiled network (~1 min to build)")
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, python {platform.python_version()}, one core per game")
+    if args.katanet_games:
+        katanet_rows(args.katanet_games, args.katanet_ref_games, 160, args.katanet_compile)
     for spec in args.settings.split(","):
         s, m = harness(spec, args.games, args.max_moves)
         rs, rm = reference(spec, args.games, args.max_moves)
@@ -80,6 +88,37 @@ def main():
         dt = (time.perf_counter() - t) / args.positions
         o.close()
         print(f"oracle {spec:12s} {dt:6.2f} s/position (moves 20-{20 + 5 * (args.positions - 1)})")
+
+
+def katanet_rows(games: int, ref_games: int, max_moves: int, compile_: bool) -> None:
+    """Batched katanet self-play (``gobench generate``, every core) against batch-1 katanet self-play through
+    the match harness (one process, all threads, the same sampling and move cap), same run."""
+    import tempfile
+
+    from videoworld.agent.katanet import KataNetPlayer
+    from videoworld.data.store import GameStore
+    from videoworld.go.selfplay import GenerateConfig, generate
+
+    spec = "katanet:@temperature=0.8@temperature_moves=12"
+    moves, t = 0, time.perf_counter()
+    for k in range(ref_games):
+        a = KataNetPlayer(temperature=0.8, seed=10 + k)
+        rec = play_game(a, a, max_moves=max_moves, scorer=a)
+        moves += len(rec.moves)
+    ref_s = time.perf_counter() - t
+    ref = (ref_games / ref_s, moves / ref_s)
+    print(f"katanet batch-1 (match harness, 1 process): {3600 * ref[0]:8.0f} games/h {ref[1]:7.1f} positions/s")
+    for label, opts in [("batched, bf16", "")] + ([("batched, bf16, compiled", "@compile=1")] if compile_ else []):
+        with tempfile.TemporaryDirectory() as d:
+            cfg = GenerateConfig(engine=(spec + opts,), games=games, max_moves=max_moves, scorer="katanet",
+                                 chunk=max(1, games // 2), prefix="bench")
+            t = time.perf_counter()
+            generate(cfg, d, progress=False)
+            s = time.perf_counter() - t
+            pos = sum(len(r.moves) for r in GameStore(d))
+        print(f"katanet {label} ({games} games, chunks of {cfg.chunk}, start-up included): {3600 * games / s:8.0f} "
+              f"games/h {pos / s:7.1f} positions/s | ratio batched/batch-1: {games / s / ref[0]:.1f}x games/h, "
+              f"{pos / s / ref[1]:.1f}x positions/s")
 
 
 if __name__ == "__main__":

@@ -200,7 +200,8 @@ def add_parser(sub) -> None:
     x.add_argument("--workers", type=int, default=None)
     x.add_argument("--max-moves", type=int, default=160)
     x.add_argument("--opening-moves", type=int, default=0)
-    x.add_argument("--scorer", default="gnugo:10", help="engine listing dead stones, or 'none'")
+    x.add_argument("--scorer", default="auto", help="dead stones for area scoring: an engine (gnugo:10), katanet "
+                   "(the ownership head), none, or auto (katanet for katanet self-play, else gnugo:10)")
     x.add_argument("--komi", type=float, default=7.5)
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--chunk", type=int, default=8, help="games per output shard")

@@ -6,18 +6,32 @@ from tests_support import SerialExecutor
 
 from videoworld.cli import main
 from videoworld.data.stats import state_key
-from videoworld.data.testset import Testset, TestsetConfig, build_testset, select_positions
+from videoworld.data.testset import Testset, TestsetConfig, build_testset, game_states, select_positions
 from videoworld.data.store import GameStore
 
 
 def test_selection_is_unique_past_the_opening_and_reproducible(tiny_store):
     store = GameStore(tiny_store)
     cfg = TestsetConfig(skip_opening=5, positions=20, seed=1)
-    a, b = select_positions(store, cfg), select_positions(store, cfg)
-    assert a == b and len(a) == 20
+    (a, removed), (b, _) = select_positions(store, cfg), select_positions(store, cfg)
+    assert a == b and len(a) == 20 and removed == 0
     assert all(t >= 5 for _, t in a)
     keys = {(state_key(store[g].replay()[t]), store[g].moves[t][0]) for g, t in a}
     assert len(keys) == 20
+
+
+def test_selection_leaves_out_every_state_of_the_excluded_games(tiny_store):
+    """Test positions whose (stones, side to move) occur in the training games are removed and counted."""
+    store = GameStore(tiny_store)
+    cfg = TestsetConfig(skip_opening=5, positions=10_000, seed=1)
+    every, _ = select_positions(store, cfg)
+    train = game_states(GameStore(tiny_store))  # the same games as "training": every candidate is excluded
+    none, removed = select_positions(store, cfg, train)
+    assert none == [] and removed == len(every) > 0
+    half = {(state_key(store[g].replay()[t]), store[g].moves[t][0]) for g, t in every[::2]}
+    kept, removed = select_positions(store, cfg, half)
+    assert removed == len(half) and len(kept) == len(every) - len(half)
+    assert not {(state_key(store[g].replay()[t]), store[g].moves[t][0]) for g, t in kept} & half
 
 
 @pytest.mark.engines

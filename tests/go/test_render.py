@@ -91,3 +91,18 @@ def test_pixel_reader_finds_the_new_stone(size):
         f0, f1 = render_boards(board[None], size)[0], render_boards(after[None], size)[0]
         assert move_from_pixels(f0, f1) == p
         assert move_from_pixels(f0, f0) is None
+
+
+def test_large_calls_and_a_given_buffer_give_the_same_pixels_as_small_calls():
+    """render_boards paints in chunks: one call of many boards (not a multiple of the chunk) equals one
+    call per board, and ``out=`` fills the caller's buffer with the same pixels."""
+    from videoworld.go.render import RENDER_CHUNK
+
+    rng = np.random.default_rng(0)
+    boards = rng.integers(0, 3, size=(2 * RENDER_CHUNK + 5, 9, 9)).astype(np.int8)
+    one = np.stack([render_boards(b, 64) for b in boards])
+    assert np.array_equal(render_boards(boards, 64), one)
+    buf = np.zeros((len(boards), 64, 64, 3), np.uint8)
+    assert render_boards(boards, 64, out=buf) is buf and np.array_equal(buf, one)
+    with pytest.raises(ValueError, match="C-contiguous uint8"):
+        render_boards(boards, 64, out=np.zeros((len(boards), 64, 64, 3), np.float32))

@@ -28,6 +28,7 @@ from ..go.oracle import Analysis
 from ..models.katago import KataNet
 
 _NETS: dict = {}
+DEAD_THRESHOLD = 0.5  # a chain whose mean ownership from its own side is below -0.5 is dead
 
 
 def _default_device() -> str:
@@ -44,6 +45,16 @@ def load_katanet(path: str | None = None, device: str | None = None) -> KataNet:
     key = (str(path), device)
     if key not in _NETS:
         _NETS[key] = KataNet(read_model(path)).eval().to(device)
+    return _NETS[key]
+
+
+def compiled_katanet(path: str | None = None, device: str | None = None):
+    """``torch.compile`` of that network (dynamic batch size), built once per process: ~1 min to compile
+    on a CPU, then ~1.6x faster per position (``benchmarks/katanet.py``); worth it for data-scale runs."""
+    net = load_katanet(path, device)
+    key = ("compiled", id(net))
+    if key not in _NETS:
+        _NETS[key] = torch.compile(net, dynamic=True)
     return _NETS[key]
 
 
@@ -68,11 +79,18 @@ class NetOutput:
 
 
 class KataNetEvaluator:
-    def __init__(self, path: str | None = None, device: str | None = None, symmetries: int = 1):
+    """Batched evaluation. ``bf16``: bfloat16 autocast (always on CUDA; on a CPU with AMX/AVX-512 bf16
+    ~1.6x faster, same policy argmax on 64 test positions, win rates within 0.015); ``compile``:
+    ``torch.compile`` (see ``compiled_katanet``)."""
+
+    def __init__(self, path: str | None = None, device: str | None = None, symmetries: int = 1,
+                 bf16: bool | None = None, compile: bool = False):
         if symmetries not in (1, 8):
             raise ValueError(f"symmetries must be 1 or 8, got {symmetries}")
         self.device = device or _default_device()
         self.net = load_katanet(path, self.device)
+        self.forward = compiled_katanet(path, self.device) if compile else self.net
+        self.bf16 = self.device.startswith("cuda") if bf16 is None else bf16
         self.symmetries = symmetries
         self.evaluations = 0
 
@@ -81,8 +99,8 @@ class KataNetEvaluator:
         """Forward a batch ``[B, 22, S, S]``, ``[B, 19]`` -> numpy outputs (policy logits over ``S*S+1``)."""
         x = torch.from_numpy(np.ascontiguousarray(spatial)).to(self.device)
         g = torch.from_numpy(np.ascontiguousarray(global_)).to(self.device)
-        with torch.autocast("cuda", dtype=torch.bfloat16, enabled=self.device.startswith("cuda")):
-            out = self.net(x, g)
+        with torch.autocast(self.device.split(":")[0], dtype=torch.bfloat16, enabled=self.bf16):
+            out = self.forward(x, g)
         self.evaluations += len(x)
         return {k: v.float().cpu().numpy() for k, v in out.items()}
 
@@ -121,6 +139,25 @@ class KataNetEvaluator:
         return results
 
 
+def dead_stones(board: Board, ownership: np.ndarray, threshold: float = DEAD_THRESHOLD) -> list[int]:
+    """Stones of every chain that the network gives to the other colour, for area scoring.
+
+    ``ownership`` ``[N, N]`` is from the side to move's view (+1: the side to move's). A chain is dead
+    when its mean ownership, seen from its own colour, is below ``-threshold``; seki stones sit near 0
+    and stay on the board."""
+    own = np.asarray(ownership, np.float64).reshape(-1)
+    dead, seen = [], set()
+    for p, c in enumerate(board.stones):
+        g = board._group[p]
+        if c == 0 or id(g) in seen:
+            continue
+        seen.add(id(g))
+        sign = 1.0 if c == board.to_play else -1.0
+        if sign * float(np.mean([own[q] for q in g.stones])) < -threshold:
+            dead.extend(g.stones)
+    return sorted(dead)
+
+
 def _softmax(z: np.ndarray) -> np.ndarray:
     e = np.exp(z - z.max(axis=-1, keepdims=True))
     return e / e.sum(axis=-1, keepdims=True)
@@ -145,7 +182,7 @@ class KataNetPlayer:
     def __init__(self, path: str | None = None, temperature: float = 0.0, symmetries: int = 1,
                  device: str | None = None, seed: int | None = None):
         self.eval = KataNetEvaluator(path, device, symmetries)
-        self.temperature, self.seed = temperature, seed
+        self.path, self.temperature, self.seed = path, temperature, seed
         self.rng = np.random.default_rng(seed)
         opts = (f"@temperature={temperature}" if temperature else "") + (
             f"@symmetries={symmetries}" if symmetries != 1 else "")
@@ -161,6 +198,11 @@ class KataNetPlayer:
             q = np.where(p > 0, p ** (1.0 / self.temperature), 0.0)
             return _move_of(int(self.rng.choice(len(q), p=q / q.sum())), n)
         return _move_of(int(np.argmax(p)), n)
+
+    def dead_stones(self, board: Board) -> list[int]:
+        """Dead stones by the ownership head averaged over the 8 symmetries (``--scorer katanet``)."""
+        scorer = KataNetEvaluator(self.path, self.eval.device, symmetries=8)
+        return dead_stones(board, scorer.evaluate([board])[0].ownership)
 
     def reset(self) -> None:
         self.rng = np.random.default_rng(self.seed)

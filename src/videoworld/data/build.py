@@ -8,6 +8,8 @@ a cluster); run once more without ``--shard`` to make the test set and statistic
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -46,6 +48,17 @@ PRESETS = {
         testset=TestsetConfig(oracle="katanet", skip_opening=10, positions=1000, seed=0, chunk=4),
         note="hours on one machine",
     ),
+    "cpu": GoBenchPreset(
+        "cpu",
+        train=GenerateConfig(engine=("katanet:@temperature=0.8@temperature_moves=12@resign=0.02@resign_moves=3"
+                                     "@compile=1",), games=4000, max_moves=160, scorer="katanet", seed=1, chunk=50,
+                             prefix="train"),
+        test=GenerateConfig(engine=("katanet:@temperature=0.8@temperature_moves=12@compile=1",), games=200,
+                            max_moves=160, scorer="katanet", seed=2, chunk=50, prefix="test"),
+        testset=TestsetConfig(oracle="katanet", skip_opening=10, positions=600, seed=0, chunk=20),
+        note="batched katanet self-play (strong, raw policy), about 45 min on 2 cores; committed as "
+             "data/gobench-cpu",
+    ),
     "paper": GoBenchPreset(
         "paper",
         train=GenerateConfig(engine=("katago",), games=10_000_000, max_moves=160, scorer="gnugo:10", seed=1,
@@ -74,7 +87,8 @@ def build(preset: GoBenchPreset, out: str | Path, shard: tuple[int, int] = (0, 1
     ts = preset.testset
     log(f"[build {preset.name}] 3/4 test set: {ts.positions} positions past move {ts.skip_opening}, "
         f"oracle {ts.oracle} -> {out / 'testset'}")
-    summary["steps"]["testset"] = build_testset(out / "test_games", out / "testset", ts, workers=workers)
+    summary["steps"]["testset"] = build_testset(out / "test_games", out / "testset", ts, workers=workers,
+                                                exclude_games=out / "train")
     log(f"[build {preset.name}] 4/4 statistics")
     st = dataset_stats(out / "train")
     st_test = dataset_stats(out / "test_games", against=out / "train")
@@ -82,8 +96,46 @@ def build(preset: GoBenchPreset, out: str | Path, shard: tuple[int, int] = (0, 1
     summary["stats"] = {"train": st, "test": st_test}
     summary["seconds"] = time.time() - t0
     summary["config"] = asdict(preset)
+    summary["command"] = f"videoworld gobench build --preset {preset.name} --out {out.name}"
+    summary["versions"] = versions()
+    summary["files"] = file_hashes(out)
     write_json_atomic(out / "build.json", summary)
+    removed = summary["steps"]["testset"].get("removed_in_exclude_games", 0)
     log(f"[build {preset.name}] train: {st['games']} games, {st['positions']} positions, {st['unique_states']} "
-        f"unique states; test set: {summary['steps']['testset']['positions']} positions; "
+        f"unique states; test set: {summary['steps']['testset']['positions']} positions "
+        f"({removed} candidates removed: their state occurs in the training games); "
         f"test states seen in train: {100 * st_test['repetition_rate']:.1f}%; {summary['seconds']:.0f} s")
     return summary
+
+
+def versions() -> dict:
+    """The versions a build ran with (Python, this package, the numeric libraries)."""
+    import platform
+    from importlib import metadata
+
+    out = {"python": platform.python_version(), "machine": platform.machine()}
+    for pkg in ("videoworld", "numpy", "torch"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def file_hashes(folder: str | Path) -> dict:
+    """sha256 of every data file under ``folder`` (``.npz`` and ``.json``, not ``build.json``), by relative path."""
+    folder = Path(folder)
+    files = sorted(p for p in folder.rglob("*") if p.is_file() and p.suffix in (".npz", ".json")
+                   and p.name != "build.json" and not p.name.startswith("."))
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() for p in files}
+
+
+def verify(folder: str | Path) -> list[str]:
+    """Differences between a built benchmark and the hashes its ``build.json`` recorded (empty: intact)."""
+    folder = Path(folder)
+    recorded = json.loads((folder / "build.json").read_text())["files"]
+    found = file_hashes(folder)
+    bad = [f"{name}: missing" for name in sorted(set(recorded) - set(found))]
+    bad += [f"{name}: not in build.json" for name in sorted(set(found) - set(recorded))]
+    bad += [f"{name}: sha256 differs" for name in sorted(set(recorded) & set(found)) if recorded[name] != found[name]]
+    return bad

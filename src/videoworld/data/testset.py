@@ -45,9 +45,23 @@ class TestsetConfig:
     chunk: int = 4
 
 
-def select_positions(store: GameStore, cfg: TestsetConfig) -> list[tuple[int, int]]:
-    """Unique (state, side to move) positions past the opening, sampled reproducibly: (game, t) pairs."""
-    seen, cands = set(), []
+def game_states(store: GameStore) -> set:
+    """Every (state, side to move) of a store's games: the position before each move and the final one."""
+    out = set()
+    for rec in store:
+        states = rec.replay()
+        for t, (colour, _) in enumerate(rec.moves):
+            out.add((state_key(states[t]), colour))
+        if rec.moves:
+            out.add((state_key(states[-1]), 3 - rec.moves[-1][0]))
+    return out
+
+
+def select_positions(store: GameStore, cfg: TestsetConfig, exclude: set | None = None) -> tuple[list, int]:
+    """Unique (state, side to move) positions past the opening, sampled reproducibly: (game, t) pairs, and
+    how many unique candidates were left out because ``exclude`` (e.g. the training games' states) has them."""
+    seen, cands, removed = set(), [], 0
+    exclude = exclude or set()
     for g in range(len(store)):
         rec = store[g]
         states = rec.replay()
@@ -55,9 +69,12 @@ def select_positions(store: GameStore, cfg: TestsetConfig) -> list[tuple[int, in
             key = (state_key(states[t]), rec.moves[t][0])
             if key not in seen:
                 seen.add(key)
-                cands.append((g, t))
+                if key in exclude:
+                    removed += 1
+                else:
+                    cands.append((g, t))
     random.Random(cfg.seed).shuffle(cands)
-    return sorted(cands[: cfg.positions])
+    return sorted(cands[: cfg.positions]), removed
 
 
 def analyze_positions(games_path: str, positions: list[tuple[int, int]], oracle_spec: str):
@@ -118,15 +135,18 @@ def _npz_bytes(arrays: dict) -> bytes:
 
 
 def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, workers: int | None = None,
-                  progress: bool = True) -> dict:
+                  progress: bool = True, exclude_games: str | Path | None = None) -> dict:
+    """Label ``cfg.positions`` positions of ``games_dir``; with ``exclude_games`` (the training games) no
+    test position's (stones, side to move) occurs anywhere in those games."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if (out / "testset.npz").exists() and (out / "testset.json").exists():
         meta = json.loads((out / "testset.json").read_text())
-        if meta.get("config") == asdict(cfg):
+        if meta.get("config") == asdict(cfg) and meta.get("exclude_games") == _str(exclude_games):
             return meta  # already built with these settings
     store = GameStore(games_dir)
-    picked = select_positions(store, cfg)
+    exclude = game_states(GameStore(exclude_games)) if exclude_games else None
+    picked, removed = select_positions(store, cfg, exclude)
     used = sorted({g for g, _ in picked})
     remap = {g: i for i, g in enumerate(used)}
     games_file = out / "games.games.npz"
@@ -156,6 +176,8 @@ def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, wo
         "config": asdict(cfg),
         "source_games": str(games_dir),
         "source_game_count": len(store),
+        "exclude_games": _str(exclude_games),
+        "removed_in_exclude_games": removed,  # unique candidate positions dropped: their state is in those games
         "positions": int(len(arrays["best"])),
         "board_size": int(arrays["boards"].shape[1]) if len(arrays["best"]) else None,
         "annotate_seconds_total": oracle_seconds,
@@ -164,6 +186,10 @@ def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, wo
     write_json_atomic(out / "testset.json", meta)
     shutil.rmtree(parts, ignore_errors=True)
     return meta
+
+
+def _str(path) -> str | None:
+    return None if path is None else str(path)
 
 
 class Testset:

@@ -132,13 +132,20 @@ class Board:
         return 0 if g is None else len(g.libs)
 
     def copy(self) -> Board:
-        """An independent copy (groups re-derived, history and hashes kept)."""
+        """An independent copy (groups cloned, history and hashes kept)."""
         b = Board(self.size, self.komi, self.superko, self.to_play)
         b.ko, b.passes, b.captures = self.ko, self.passes, list(self.captures)
         b.history = list(self.history)
         b.setup_stones = list(self.setup_stones)
         b._seen = set(self._seen)
-        b._set_stones(self.stones)
+        b.stones = list(self.stones)
+        clones: dict[int, _Group] = {}
+        for p, g in enumerate(self._group):
+            if g is not None:
+                c = clones.get(id(g))
+                if c is None:
+                    c = clones[id(g)] = _Group(g.colour, set(g.stones), set(g.libs))
+                b._group[p] = c
         b.hash = self.hash
         return b
 

@@ -58,20 +58,39 @@ def _disk_pixels(n: int, size: int) -> tuple[np.ndarray, np.ndarray]:
     return order[: offsets[-1]], offsets
 
 
-def render_boards(boards, size: int = 256) -> np.ndarray:
-    """Render boards ``[B, N, N]`` (or one ``[N, N]``; 0 empty, 1 black, 2 white) to ``[B, size, size, 3]`` uint8."""
+RENDER_CHUNK = 32  # boards painted at a time: the index arrays of a chunk stay in the CPU caches
+
+
+def render_boards(boards, size: int = 256, out: np.ndarray | None = None) -> np.ndarray:
+    """Render boards ``[B, N, N]`` (or one ``[N, N]``; 0 empty, 1 black, 2 white) to ``[B, size, size, 3]`` uint8.
+
+    Any ``B`` runs at the speed of small calls: the output is allocated once and painted ``RENDER_CHUNK``
+    boards at a time (one call of 2,000 boards in one piece ran 2.6x slower per frame). ``out``: a
+    C-contiguous uint8 ``[B, size, size, 3]`` buffer to paint into (a caller rendering many batches reuses
+    one and saves the first-touch cost of fresh pages)."""
     boards = np.asarray(boards)
     single = boards.ndim == 2
     if single:
         boards = boards[None]
     if boards.ndim != 3 or boards.shape[1] != boards.shape[2]:
         raise ValueError(f"boards must be [B, N, N], got shape {boards.shape}")
-    b, n = boards.shape[0], boards.shape[1]
+    shape = (boards.shape[0], size, size, 3)
+    if out is None:
+        out = np.empty(shape, dtype=np.uint8)
+    elif out.shape != shape or out.dtype != np.uint8 or not out.flags.c_contiguous:
+        raise ValueError(f"out must be a C-contiguous uint8 array of shape {shape}, got {out.dtype} {out.shape}")
+    for lo in range(0, len(boards), RENDER_CHUNK):
+        _paint(boards[lo : lo + RENDER_CHUNK], out[lo : lo + RENDER_CHUNK])
+    return out[0] if single else out
+
+
+def _paint(boards: np.ndarray, out: np.ndarray) -> None:
+    """Background, then the disk pixels of every stone: ``boards`` ``[b, N, N]`` into ``out`` ``[b, S, S, 3]``."""
+    b, n, size = boards.shape[0], boards.shape[1], out.shape[1]
     _, _, bg = layout(n, size)
     pix, offsets = _disk_pixels(n, size)
-    out = np.empty((b, size, size, 3), dtype=np.uint8)
     out[:] = bg
-    flat_out = out.reshape(b * size * size, 3)  # (B*S*S, 3), a view
+    flat_out = out.reshape(b * size * size, 3)  # (b*S*S, 3), a view of the contiguous chunk
     flat_boards = boards.reshape(b, n * n)
     for colour, rgb in STONE_RGB.items():
         bi, pi = np.nonzero(flat_boards == colour)
@@ -81,7 +100,6 @@ def render_boards(boards, size: int = 256) -> np.ndarray:
         starts = np.repeat(offsets[pi] - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths)
         idx = pix[np.arange(lengths.sum()) + starts] + np.repeat(bi * size * size, lengths)
         flat_out[idx] = rgb
-    return out[0] if single else out
 
 
 def render_boards_torch(boards, size: int = 256):

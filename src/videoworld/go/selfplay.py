@@ -4,16 +4,23 @@ The ``games`` wanted are cut into chunks of ``chunk`` games; chunk ``k`` belongs
 Each finished chunk is one game-store shard written atomically, so a killed run loses at most the
 chunks in flight and a rerun of the same command only plays what is missing. Game ``j``'s engines,
 settings and seeds come from ``seed`` and ``j`` alone, so reruns reproduce the same games.
+
+Self-play of one engine kind that has a batched runner (``katanet``: ``agent.katanet_selfplay``) plays
+a whole chunk together in one process (one network forward per move for all its boards); worker
+processes then split the machine's cores between them.
 """
 
 from __future__ import annotations
 
+import importlib
+import multiprocessing
 import os
 import random
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Callable
 
 from ..data.store import GameStore, write_shard
 from .match import play_game
@@ -34,6 +41,33 @@ class GenerateConfig:
     seed: int = 0
     chunk: int = 8
     prefix: str = "selfplay"
+
+
+_BATCHED: dict[str, Callable] = {}
+_LAZY_BATCHED = {"katanet": "videoworld.agent.katanet_selfplay"}
+
+
+def register_batched(kind: str, fn: Callable) -> None:
+    """Register ``fn(cfg, js) -> (records, repeats replayed)`` that plays self-play games ``js`` together."""
+    _BATCHED[kind] = fn
+
+
+def batched_runner(cfg: GenerateConfig) -> Callable | None:
+    """The batched runner for ``cfg``'s self-play, if its one engine kind has one."""
+    kinds = {e.partition(":")[0] for e in cfg.engine}
+    if cfg.vs or len(kinds) != 1:
+        return None
+    kind = kinds.pop()
+    if kind not in _BATCHED and kind in _LAZY_BATCHED:
+        importlib.import_module(_LAZY_BATCHED[kind]).register()
+    return _BATCHED.get(kind)
+
+
+def resolve_scorer(cfg: GenerateConfig) -> GenerateConfig:
+    """``scorer="auto"``: the network for batched self-play, ``gnugo:10`` otherwise."""
+    if cfg.scorer != "auto":
+        return cfg
+    return replace(cfg, scorer="katanet" if batched_runner(cfg) else "gnugo:10")
 
 
 def _game_plan(cfg: GenerateConfig, j: int, attempt: int = 0) -> dict:
@@ -72,6 +106,11 @@ def run_chunk(cfg: GenerateConfig, out: str, k: int) -> tuple[int, int]:
     """Play chunk ``k`` and write it; returns (games written, duplicates replaced)."""
     out = Path(out)
     lo, hi = k * cfg.chunk, min((k + 1) * cfg.chunk, cfg.games)
+    batched = batched_runner(cfg)
+    if batched is not None:
+        games, dups = batched(cfg, list(range(lo, hi)))
+        write_shard(chunk_path(out, cfg, k), games)
+        return len(games), dups
     games, seen, dups = [], set(), 0
     for j in range(lo, hi):
         for attempt in range(4):
@@ -107,6 +146,7 @@ def generate(cfg: GenerateConfig, out: str | Path, shard: tuple[int, int] = (0, 
              progress: bool = True) -> GenerateReport:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    cfg = resolve_scorer(cfg)
     i, n = shard
     if not 0 <= i < n:
         raise ValueError(f"shard {i}/{n}: need 0 <= i < n")
@@ -122,7 +162,9 @@ def generate(cfg: GenerateConfig, out: str | Path, shard: tuple[int, int] = (0, 
         total_games = sum(min((k + 1) * cfg.chunk, cfg.games) - k * cfg.chunk for k in todo)
         bar = tqdm(total=total_games, unit="game", desc=f"generate {i}/{n}", dynamic_ncols=True)
     t0 = time.time()
-    with ProcessPoolExecutor(workers) as ex:
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker,
+                             initargs=(threads,)) as ex:
         pending = {ex.submit(run_chunk, cfg, str(out), k) for k in todo}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -139,6 +181,12 @@ def generate(cfg: GenerateConfig, out: str | Path, shard: tuple[int, int] = (0, 
     report.cross_chunk_duplicates = drop_duplicates(out)
     report.store_games = len(GameStore(out))
     return report
+
+
+def _init_worker(threads: int) -> None:
+    """A fresh (spawned) worker: its numeric libraries use its share of the cores."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(threads)
 
 
 def drop_duplicates(folder: str | Path) -> int:
