@@ -124,13 +124,13 @@ def test_kill_tournament(gnugo, tmp_path):
 
 
 def test_truncated_token_part_and_checkpoint_are_clear_errors(tmp_path):
-    from videoworld.data.tokens import TokenStore
+    from videoworld.data.tokens import TOKENS_VERSION, TokenStore
     from videoworld.train.checkpoint import CheckpointError, load_model
 
     part = tmp_path / "tokens" / "p0"
     part.mkdir(parents=True)
-    (tmp_path / "tokens" / "tokens.json").write_text(json.dumps({"version": 1, "horizon": 0}))
-    for k in ("frame_tokens", "codes", "boards", "moves", "colours", "state_offsets"):
+    (tmp_path / "tokens" / "tokens.json").write_text(json.dumps({"version": TOKENS_VERSION, "horizon": 0}))
+    for k in ("frame_tokens", "codes", "context_codes", "boards", "moves", "colours", "state_offsets"):
         np.save(part / f"{k}.npy", np.zeros((4, 2), np.int32))
     (part / "done").write_text("ok\n")
     (part / "boards.npy").write_bytes((part / "boards.npy").read_bytes()[:40])  # truncated after the fact

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import torch
 
-from ..data.sequences import Vocab, encode_window
+from ..data.sequences import Vocab, encode_prompt
 from ..eval.frames import boards_from_frames
 from ..models.sampling import Slot, generate
 from ..train.checkpoint import load_model
@@ -44,11 +44,7 @@ class Generator:
     def prompt(self, frames: np.ndarray, codes: np.ndarray) -> torch.Tensor:
         """Context: the last frames (values ``(k+1, G)``) and the codes between them ``(k, H)``, at most
         ``context`` frames, so that the prompt plus the generated step is one training window."""
-        k = min(self.context - 1, len(frames) - 1)
-        frames, codes = frames[len(frames) - 1 - k :], codes[len(codes) - k :] if k else codes[:0]
-        toks, _ = encode_window(self.vocab, self.layout, frames, codes)
-        nxt = "<im>" if self.layout == "video" else "<act>"
-        return torch.from_numpy(np.append(toks, self.vocab.special(nxt)))
+        return torch.from_numpy(encode_prompt(self.vocab, self.layout, self.context, frames, codes))
 
     def template(self, board_points: int, forced_codes: dict | None = None) -> list[Slot]:
         """Slots of one generated step; ``forced_codes`` {h: token} fixes code h (an intervention)."""

@@ -39,6 +39,30 @@ def history_states(board: Board) -> np.ndarray:
     return np.stack(states)
 
 
+@torch.no_grad()
+def play_context(layout: str, context: int, tokenizer, ldm, states: np.ndarray, moves: list[int], n2: int,
+                 device="cpu") -> tuple[np.ndarray, np.ndarray]:
+    """What a player has observed, as the model reads it: the frame values of the last ``context`` states
+    ``(k, G)`` and the codes of the steps between them ``(k-1, H)``, each encoded by the LDM from the frames
+    seen so far (a clip that reaches past the current frame repeats it). Training windows are built the
+    same way (``data.sequences.play_codes``); a test checks that the two agree token for token."""
+    k = min(context, len(states))
+    recent = states[len(states) - k :]  # (k, N, N)
+    if layout == "state":
+        mv = np.array([n2 if p == PASS else p for p in moves[len(moves) - (k - 1) :]] if k > 1 else [], np.int64)
+        return recent.reshape(k, -1).astype(np.int64), mv.reshape(-1, 1)
+    x = frames_to_tensor(render_boards(recent, tokenizer.cfg.image_size)).to(device)
+    frames = tokenizer.encode(x)[1].cpu().numpy()  # (k, G)
+    if ldm is None:
+        return frames, np.zeros((k - 1, 0), np.int64)
+    h = ldm.cfg.horizon
+    if k == 1:
+        return frames, np.zeros((0, h), np.int64)
+    fr = frames_to_tensor(render_boards(recent, ldm.cfg.image_size)).to(device)  # (k, 3, S, S)
+    steps = np.minimum(np.arange(k - 1)[:, None] + np.arange(h + 1)[None], k - 1)  # the future: the current frame
+    return frames, ldm.encode(fr[torch.from_numpy(steps).to(device)]).cpu().numpy()
+
+
 class NeuralPlayer:
     def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "pixels", retries: int = 10,
                  seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None,
@@ -79,23 +103,9 @@ class NeuralPlayer:
     def close(self) -> None:
         pass
 
-    @torch.no_grad()
     def _context(self, states: np.ndarray, moves: list[int], n2: int) -> tuple[np.ndarray, np.ndarray]:
-        k = min(self.gen.context, len(states))
-        recent = states[len(states) - k :]  # (k, N, N)
-        if self.gen.layout == "state":
-            mv = np.array([n2 if p == PASS else p for p in moves[len(moves) - (k - 1) :]] if k > 1 else [], np.int64)
-            return recent.reshape(k, -1).astype(np.int64), mv.reshape(-1, 1)
-        tok = self.gen.tokenizer
-        x = frames_to_tensor(render_boards(recent, tok.cfg.image_size)).to(self.device)
-        frames = tok.encode(x)[1].cpu().numpy()  # (k, G)
-        if self.ldm is None:
-            return frames, np.zeros((k - 1, 0), np.int64)
-        h = self.ldm.cfg.horizon
-        fr = frames_to_tensor(render_boards(recent, self.ldm.cfg.image_size)).to(self.device)  # (k, 3, S, S)
-        steps = np.minimum(np.arange(k - 1)[:, None] + np.arange(h + 1)[None], k - 1)  # replicate-pad the future
-        codes = self.ldm.encode(fr[torch.from_numpy(steps).to(self.device)]).cpu().numpy() if k > 1 else np.zeros((0, h), np.int64)
-        return frames, codes
+        return play_context(self.gen.layout, self.gen.context, self.gen.tokenizer, self.ldm, states, moves, n2,
+                            self.device)
 
     def genmove(self, board: Board, colour: int) -> int:
         n2 = board.size * board.size

@@ -13,8 +13,13 @@ Layouts, per step ``j`` of a window of ``K`` steps (Go: K = 6):
   frame and the move as one token for the codes (the state-sequence baseline);
 - ``codes-only``: the ``videoworld`` sequence with loss on the codes only (ablation).
 
-Targets: ``played`` windows start at every move and run ``K`` steps of the game as played, loss on every
-step. ``oracle`` (tokens made with ``--target oracle``, the paper's re-annotated data) windows *end* at
+Train as you play: a window's context holds only what a player at its last observed frame can compute.
+With latent codes (``videoworld``, ``codes-only``), ``played`` windows therefore *end* at every move ``t``:
+the last ``K`` frames, the codes between them as a player computes them (a step whose clip reaches past
+``x_t`` is encoded with ``x_t`` repeated: ``play_codes``), then step ``t`` (its codes from the true
+future and ``x_{t+1}``) with the loss on that step only. Without codes (``video``, ``state``) nothing in a
+window looks ahead, so ``played`` windows start at every move and run ``K`` steps, loss on every step.
+``oracle`` (tokens made with ``--target oracle``, the paper's re-annotated data) windows *end* at
 every move ``t``: the last ``K`` played frames (with their codes) as context, then the oracle's step
 (its codes and the board after its best move) with the loss on that step only, so the played moves
 are never targets. ``dedup`` keeps one window per (board, side to move, target move) of its predicted
@@ -153,6 +158,26 @@ def encode_window(vocab: Vocab, layout: str, frames: np.ndarray, codes: np.ndarr
     return np.asarray(toks, np.int64), np.asarray(kind, np.int8)
 
 
+def play_codes(game: dict, s: int, t: int) -> np.ndarray:
+    """Codes ``(t - s, H)`` of steps ``s .. t-1`` as a player at move ``t`` computes them from the frames it
+    has seen: a step whose clip reaches past ``x_t`` is encoded with ``x_t`` repeated (``context_codes``);
+    older steps have fully observed clips (the stored ``codes``)."""
+    codes = np.array(game["codes"][s:t], np.int64)
+    h = codes.shape[1] if codes.ndim == 2 else 0
+    for j in range(max(s, t - h + 1), t):
+        codes[j - s] = game["context_codes"][t, t - j - 1]
+    return codes
+
+
+def encode_prompt(vocab: Vocab, layout: str, context: int, frames: np.ndarray, codes: np.ndarray) -> np.ndarray:
+    """The prompt of a window of ``context`` steps ending at the last of ``frames`` ``(k+1, G)`` (values),
+    with the codes between them ``(k, H)``: the last ``context`` frames, then the opening of the next step."""
+    k = min(context - 1, len(frames) - 1)
+    frames, codes = frames[len(frames) - 1 - k :], codes[len(codes) - k :] if k else codes[:0]
+    toks, _ = encode_window(vocab, layout, frames, codes)
+    return np.append(toks, vocab.special("<im>" if layout == "video" else "<act>"))
+
+
 def loss_kinds(layout: str) -> tuple[int, ...]:
     return (1,) if layout == "codes-only" else (1, 2)
 
@@ -199,13 +224,16 @@ class SequenceDataset(Dataset):
         g, s = (int(x) for x in self.index[i])
         game = self.store.game(g)
         frames, codes = step_values(self.layout, game)
-        if self.target == "oracle":  # played context ending at move t = s, then the oracle's step
+        if self.target == "oracle" or self.layout in ("videoworld", "codes-only"):
+            # a play prompt: the context ending at move t = s (codes as a player computes them), then the
+            # step at t (the oracle's, or the played one with its true codes), the loss on that step only
             t, s = s, max(0, s - self.context + 1)
-            of, oc = step_values(self.layout, game, "oracle_")
-            toks, kind = encode_window(self.vocab, self.layout, np.concatenate([frames[s : t + 1], of[t : t + 1]]),
-                                       np.concatenate([codes[s:t], oc[t : t + 1]]))
-            kind[: len(kind) - self.frame_len - self.code_len] = 0  # loss on the oracle's step only
-        else:
+            nf, nc = step_values(self.layout, game, "oracle_") if self.target == "oracle" else (frames[1:], codes)
+            past = play_codes(game, s, t) if self.layout in ("videoworld", "codes-only") else codes[s:t]
+            toks, kind = encode_window(self.vocab, self.layout, np.concatenate([frames[s : t + 1], nf[t : t + 1]]),
+                                       np.concatenate([past, nc[t : t + 1]]))
+            kind[: len(kind) - self.frame_len - self.code_len] = 0
+        else:  # no latent codes: a window of the game from move s on, the loss on every step
             e = min(s + self.context, len(codes))
             toks, kind = encode_window(self.vocab, self.layout, frames[s : e + 1], codes[s:e])
         targets = np.where(np.isin(kind[1:], loss_kinds(self.layout)), toks[1:], -100)

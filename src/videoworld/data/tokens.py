@@ -6,6 +6,8 @@ skips finished parts, so a killed run resumes)::
     tokens/tokens.json                     what made the tokens (checkpoints, grid, horizon, code counts)
     tokens/<shard>/frame_tokens.npy        int32 (states, g*g): tokenizer codes of every board frame
     tokens/<shard>/codes.npy               int32 (positions, H): LDM codes of the clip at each move
+    tokens/<shard>/context_codes.npy       int32 (positions, H-1, H): at move t, the codes of steps
+                                           t-1 .. t-H+1 as a player computes them (clip cut at x_t)
     tokens/<shard>/boards.npy              int8  (states, N*N): the board under each frame
     tokens/<shard>/moves.npy               int16 (positions,): flat point, N*N = pass
     tokens/<shard>/colours.npy             int8  (positions,): side to move
@@ -37,7 +39,7 @@ from ..io import remove_stale_temporaries, write_json_atomic
 from .clips import check_target, frames_to_tensor
 from .store import SHARD_SUFFIX, GameStore
 
-TOKENS_VERSION = 1
+TOKENS_VERSION = 2  # 2: context_codes (the codes a player can compute), so windows train as play prompts
 ORACLE_ARRAYS = ("oracle_frame_tokens", "oracle_codes", "oracle_boards", "oracle_moves")
 
 
@@ -66,6 +68,28 @@ def _ldm_codes(ldm, boards: np.ndarray, batch: int, device, branch: np.ndarray |
         clip = frames[torch.from_numpy(steps[i : i + batch]).to(device)]  # (b, H+1, 3, S, S)
         out.append(ldm.encode(clip).cpu().numpy())
     return np.concatenate(out).astype(np.int32) if out else np.zeros((0, h), np.int32)
+
+
+@torch.no_grad()
+def _context_codes(ldm, boards: np.ndarray, batch: int, device) -> np.ndarray:
+    """The codes a player at move ``t`` can compute for the steps just before it: ``(n, H-1, H)``, entry
+    ``(t, d-1)`` encodes the clip from ``x_{t-d}`` with every frame after ``x_t`` replaced by ``x_t``
+    (what is not yet played looks like "nothing changes"); -1 where ``t - d < 0``. Steps ``d >= H``
+    back have fully observed clips: their codes are the stored ``codes``."""
+    n, h = len(boards) - 1, ldm.cfg.horizon
+    out = np.full((n, max(h - 1, 0), h), -1, np.int32)
+    t = np.arange(n)[:, None, None]
+    j = t - np.arange(1, h)[None, :, None]  # (n, H-1, 1) first step of each clip
+    steps = np.minimum(j + np.arange(h + 1)[None, None, :], t)  # (n, H-1, H+1)
+    valid = j[..., 0] >= 0
+    rows = steps[valid]  # (m, H+1)
+    if len(rows) == 0:
+        return out
+    frames = frames_to_tensor(render_boards(boards, ldm.cfg.image_size)).to(device)
+    codes = [ldm.encode(frames[torch.from_numpy(rows[i : i + batch]).to(device)]).cpu().numpy()
+             for i in range(0, len(rows), batch)]
+    out[valid] = np.concatenate(codes)
+    return out
 
 
 def _write_part(final: Path, arrays: dict) -> None:
@@ -107,7 +131,7 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
         if (part / "done").exists():
             bar.update(len(shard))
             continue
-        cols = {"frame_tokens": [], "codes": [], "boards": [], "moves": [], "colours": []}
+        cols = {"frame_tokens": [], "codes": [], "context_codes": [], "boards": [], "moves": [], "colours": []}
         if target == "oracle":
             cols.update({k: [] for k in ORACLE_ARRAYS})
         offsets = [0]
@@ -118,7 +142,10 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
             cols["boards"].append(boards.reshape(len(boards), -1).astype(np.int8))
             cols["frame_tokens"].append(_frame_tokens(tokenizer, boards, batch_size, device))
             h = ldm.cfg.horizon if ldm else 0
-            cols["codes"].append(_ldm_codes(ldm, boards, batch_size, device) if ldm else np.zeros((len(boards) - 1, h), np.int32))
+            n = len(boards) - 1
+            cols["codes"].append(_ldm_codes(ldm, boards, batch_size, device) if ldm else np.zeros((n, h), np.int32))
+            cols["context_codes"].append(_context_codes(ldm, boards, batch_size, device) if ldm
+                                         else np.zeros((n, 0, 0), np.int32))
             cols["moves"].append(np.array([n2 if p == PASS else p for _, p in rec.moves], np.int16))
             cols["colours"].append(np.array([c for c, _ in rec.moves], np.int8))
             if target == "oracle":
@@ -149,9 +176,10 @@ class TokenStore:
         except (OSError, json.JSONDecodeError) as e:
             raise FileNotFoundError(f"{self.folder}: not a token folder (tokens.json unreadable: {e})") from None
         if self.meta.get("version") != TOKENS_VERSION:
-            raise ValueError(f"{self.folder}: token format {self.meta.get('version')}, expected {TOKENS_VERSION}")
+            raise ValueError(f"{self.folder}: token format {self.meta.get('version')}, expected {TOKENS_VERSION}"
+                             " (format 1 had no context codes: run `videoworld tokenize` again)")
         self.parts = []
-        names = ["frame_tokens", "codes", "boards", "moves", "colours", "state_offsets"]
+        names = ["frame_tokens", "codes", "context_codes", "boards", "moves", "colours", "state_offsets"]
         if self.target == "oracle":
             names += list(ORACLE_ARRAYS)
         for p in sorted(d for d in self.folder.iterdir() if d.is_dir() and (d / "done").exists()):
@@ -187,7 +215,8 @@ class TokenStore:
         s0, s1 = int(a["state_offsets"][i]), int(a["state_offsets"][i + 1])
         p0, p1 = s0 - i, s1 - i - 1
         out = {"frame_tokens": np.asarray(a["frame_tokens"][s0:s1]), "boards": np.asarray(a["boards"][s0:s1]),
-               "codes": np.asarray(a["codes"][p0:p1]), "moves": np.asarray(a["moves"][p0:p1]),
+               "codes": np.asarray(a["codes"][p0:p1]), "context_codes": np.asarray(a["context_codes"][p0:p1]),
+               "moves": np.asarray(a["moves"][p0:p1]),
                "colours": np.asarray(a["colours"][p0:p1])}
         if "oracle_moves" in a:
             out.update({k: np.asarray(a[k][p0:p1]) for k in ORACLE_ARRAYS})

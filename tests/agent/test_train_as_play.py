@@ -1,0 +1,101 @@
+"""Train as you play: a training window's prompt is, token for token, the prompt a player builds at the
+same position from the frames it has seen (no code in the context may describe a frame not yet played)."""
+
+import numpy as np
+import pytest
+import torch
+
+from videoworld.agent.players import history_states, play_context
+from videoworld.data.sequences import SequenceDataset, Vocab, encode_prompt
+from videoworld.data.store import GameStore
+from videoworld.data.tokens import TokenStore, tokenize
+from videoworld.models.ldm import LDMConfig
+from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
+
+
+class _FrameSums(torch.nn.Module):
+    """An LDM stand-in whose code h is the pixel sum of the clip's frame h + 1: codes show which frames a clip holds."""
+
+    def __init__(self, horizon=3, image_size=16):
+        super().__init__()
+        self.cfg = LDMConfig(image_size=image_size, horizon=horizon)
+
+    codebook_size = 997
+
+    def encode(self, clip):  # (B, H+1, 3, S, S) -> (B, H)
+        return (clip[:, 1:].float().sum((2, 3, 4)) * 1000).round().long() % self.codebook_size
+
+
+@pytest.fixture(scope="module")
+def tokens(tmp_path_factory):
+    from tests_support import random_store
+
+    tmp = tmp_path_factory.mktemp("play")
+    store = random_store(tmp / "games")
+    torch.manual_seed(0)
+    tok = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2))).eval()
+    ldm = _FrameSums()  # codes that tell frames apart, so a code that saw the future shows
+    tokenize(tok, ldm, store, tmp / "tokens", batch_size=16, progress=False)
+    return TokenStore(tmp / "tokens"), GameStore(store), tok, ldm
+
+
+@pytest.mark.parametrize("layout", ["videoworld", "codes-only", "video", "state"])
+@pytest.mark.parametrize("context", [1, 3, 6])
+def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
+    ts, store, tok, ldm = tokens
+    vocab = Vocab.build(tok.vocab_size, ldm.codebook_size) if layout != "state" else None
+    if layout == "state":
+        from videoworld.data.sequences import state_vocab
+
+        vocab = state_vocab(81)
+    ds = SequenceDataset(ts, layout, vocab, context=context)
+    checked = differ = 0
+    for i in range(0, len(ds), 7):
+        g, t = (int(x) for x in ds.index[i])
+        if layout in ("video", "state") and t + context > ts.num_moves(g):
+            continue  # forward windows of these layouts: the prompt is the window's first step
+        item = ds[i]
+        window = torch.cat([item["tokens"], item["targets"][-1:]]).numpy()
+        rec = store[g]
+        if layout in ("video", "state"):
+            board = rec.board_at(t)  # forward windows start at move t: their prompt is x_t alone
+            states = history_states(board)[-1:]
+            moves = []
+        else:
+            board = rec.board_at(t)
+            states = history_states(board)
+            moves = [p for _, p in board.history]
+        frames, codes = play_context(layout, context, tok, None if layout in ("video", "state") else ldm,
+                                     states, moves, 81)
+        prompt = encode_prompt(vocab, layout, context, frames, codes)
+        assert np.array_equal(window[: len(prompt)], prompt), (layout, context, g, t)
+        checked += 1
+        if layout == "videoworld" and context > 1 and t > 0:  # the old windows: codes from the true future
+            s = max(0, t - context + 1)
+            a = ts.game(g)
+            leaky = encode_prompt(vocab, layout, context, a["frame_tokens"][s : t + 1], a["codes"][s:t])
+            differ += not np.array_equal(leaky, prompt)
+    assert checked >= 10
+    if layout == "videoworld" and context > 1:
+        assert differ >= checked // 2  # this test would catch codes that saw frames not yet played
+
+
+def test_context_codes_never_see_past_the_current_frame(tmp_path):
+    from tests_support import random_store
+
+    from videoworld.data.clips import frames_to_tensor
+    from videoworld.data.tokens import _context_codes
+    from videoworld.go.render import render_boards
+
+    rec = GameStore(random_store(tmp_path / "g"))[0]
+    boards = rec.replay()
+    ldm = _FrameSums()
+    cc = _context_codes(ldm, boards, 8, "cpu")  # (n, H-1, H)
+    sums = (frames_to_tensor(render_boards(boards, 16)).float().sum((1, 2, 3)) * 1000).round().long() % 997
+    for t in range(len(boards) - 1):
+        for d in range(1, 3):
+            if t - d < 0:
+                assert (cc[t, d - 1] == -1).all()
+                continue
+            want = [sums[min(t - d + h + 1, t)] for h in range(3)]  # frames after x_t: x_t again
+            assert cc[t, d - 1].tolist() == [int(w) for w in want], (t, d)
