@@ -243,7 +243,7 @@ def cmd_train(args) -> int:
     from .train.recipes import get_recipe, run
 
     data = {"layout": args.layout, "context": args.context, "vocab": args.vocab, "labelled": args.labelled,
-            "target": args.target, "dedup": args.dedup or None}
+            "target": args.target, "dedup": args.dedup or None, "context_codes": args.context_codes}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every)
@@ -431,6 +431,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--target", choices=["played", "oracle"], default=None,
                    help="next frame: the move played, or the oracle's best (labelled store / oracle tokens)")
     x.add_argument("--dedup", action="store_true", help="transformer: one window per (board, side, target move)")
+    x.add_argument("--context-codes", choices=["play", "future"], default=None,
+                   help="transformer: context codes as a player computes them (default), or from the true future "
+                        "(the leaky ablation)")
     x.add_argument("--out", required=True, help="run folder")
     x.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     x.add_argument("--steps", type=int)

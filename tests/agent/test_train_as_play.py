@@ -99,3 +99,21 @@ def test_context_codes_never_see_past_the_current_frame(tmp_path):
                 continue
             want = [sums[min(t - d + h + 1, t)] for h in range(3)]  # frames after x_t: x_t again
             assert cc[t, d - 1].tolist() == [int(w) for w in want], (t, d)
+
+
+def test_the_leaky_ablation_is_the_forward_window(tokens):
+    """``context_codes="future"`` (an ablation only) is the earlier window: the game from move t on, with
+    the stored codes (clips of the true future) between the frames and the loss on every step."""
+    ts, _, tok, ldm = tokens
+    vocab = Vocab.build(tok.vocab_size, ldm.codebook_size)
+    ds = SequenceDataset(ts, "videoworld", vocab, context=3, context_codes="future")
+    g, t = (int(x) for x in ds.index[4])
+    a = ts.game(g)
+    from videoworld.data.sequences import encode_window
+
+    want, _ = encode_window(vocab, "videoworld", a["frame_tokens"][t : t + 4], a["codes"][t : t + 3])
+    item = ds[4]
+    assert np.array_equal(torch.cat([item["tokens"], item["targets"][-1:]]).numpy(), want)
+    assert (item["targets"] != -100).sum() > 2 * (16 + 2 + 3 + 2)  # several steps carry the loss
+    with pytest.raises(ValueError, match="play or future"):
+        SequenceDataset(ts, "videoworld", vocab, context=3, context_codes="past")

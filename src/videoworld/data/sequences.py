@@ -17,7 +17,8 @@ Train as you play: a window's context holds only what a player at its last obser
 With latent codes (``videoworld``, ``codes-only``), ``played`` windows therefore *end* at every move ``t``:
 the last ``K`` frames, the codes between them as a player computes them (a step whose clip reaches past
 ``x_t`` is encoded with ``x_t`` repeated: ``play_codes``), then step ``t`` (its codes from the true
-future and ``x_{t+1}``) with the loss on that step only. Without codes (``video``, ``state``) nothing in a
+future and ``x_{t+1}``) with the loss on that step only (``context_codes="future"`` restores the
+earlier windows, whose context codes saw frames not yet played: an ablation only). Without codes (``video``, ``state``) nothing in a
 window looks ahead, so ``played`` windows start at every move and run ``K`` steps, loss on every step.
 ``oracle`` (tokens made with ``--target oracle``, the paper's re-annotated data) windows *end* at
 every move ``t``: the last ``K`` played frames (with their codes) as context, then the oracle's step
@@ -186,7 +187,7 @@ class SequenceDataset(Dataset):
     """Windows of up to ``context`` steps at every move of every game; targets -100 off-loss."""
 
     def __init__(self, tokens: TokenStore | str, layout: str, vocab: Vocab, context: int = 6, games=None,
-                 target: str = "played", dedup: bool = False):
+                 target: str = "played", dedup: bool = False, context_codes: str = "play"):
         if layout not in LAYOUTS:
             raise ValueError(f"unknown layout {layout!r}; choose from {LAYOUTS}")
         self.store = tokens if isinstance(tokens, TokenStore) else TokenStore(tokens)
@@ -196,7 +197,10 @@ class SequenceDataset(Dataset):
             raise ValueError(f"unknown target {target!r} (played or oracle)")
         if target == "oracle" and self.store.target != "oracle":
             raise ValueError(f"{self.store.folder}: tokens have no oracle steps (tokenize with --target oracle)")
+        if context_codes not in ("play", "future"):
+            raise ValueError(f"context_codes must be play or future (the leaky ablation), got {context_codes!r}")
         self.layout, self.vocab, self.context, self.target = layout, vocab, context, target
+        self.play_codes = context_codes == "play" and layout in ("videoworld", "codes-only")
         games = range(len(self.store)) if games is None else games
         index, seen, self.duplicates = [], set(), 0
         for g in games:
@@ -224,16 +228,16 @@ class SequenceDataset(Dataset):
         g, s = (int(x) for x in self.index[i])
         game = self.store.game(g)
         frames, codes = step_values(self.layout, game)
-        if self.target == "oracle" or self.layout in ("videoworld", "codes-only"):
+        if self.target == "oracle" or self.play_codes:
             # a play prompt: the context ending at move t = s (codes as a player computes them), then the
             # step at t (the oracle's, or the played one with its true codes), the loss on that step only
             t, s = s, max(0, s - self.context + 1)
             nf, nc = step_values(self.layout, game, "oracle_") if self.target == "oracle" else (frames[1:], codes)
-            past = play_codes(game, s, t) if self.layout in ("videoworld", "codes-only") else codes[s:t]
+            past = play_codes(game, s, t) if self.play_codes else codes[s:t]
             toks, kind = encode_window(self.vocab, self.layout, np.concatenate([frames[s : t + 1], nf[t : t + 1]]),
                                        np.concatenate([past, nc[t : t + 1]]))
             kind[: len(kind) - self.frame_len - self.code_len] = 0
-        else:  # no latent codes: a window of the game from move s on, the loss on every step
+        else:  # no latent codes (or the "future" ablation): the game from move s on, loss on every step
             e = min(s + self.context, len(codes))
             toks, kind = encode_window(self.vocab, self.layout, frames[s : e + 1], codes[s:e])
         targets = np.where(np.isin(kind[1:], loss_kinds(self.layout)), toks[1:], -100)

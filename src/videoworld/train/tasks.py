@@ -32,6 +32,7 @@ class DataConfig:
     labelled: int = 10**9  # idm: games with move labels (the paper's small labelled subset)
     target: str = "played"  # played | oracle: the next frame is the oracle's best move (gobench annotate)
     dedup: bool = False  # transformer: one window per (board, side, target move)
+    context_codes: str = "play"  # transformer: play (what a player computes) | future (leaky ablation)
 
 
 def split_games(store: GameStore, val_fraction: float) -> tuple[range, range]:
@@ -210,10 +211,11 @@ class TransformerTask(Task):
             pre = ("", "oracle_") if self.dcfg.target == "oracle" else ("",)
             self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"],
                                      np.concatenate([g[p + "frame_tokens"].ravel() for g in games for p in pre]),
-                                     np.concatenate([g[p + "codes"].ravel() for g in games for p in pre]))
+                                     np.concatenate([g[p + "codes"].ravel() for g in games for p in pre]
+                                                    + [g["context_codes"][g["context_codes"] >= 0] for g in games]))
         else:
             raise ValueError(f"unknown vocab {self.dcfg.vocab!r} (compact or full)")
-        kw = {"target": self.dcfg.target, "dedup": self.dcfg.dedup}
+        kw = {"target": self.dcfg.target, "dedup": self.dcfg.dedup, "context_codes": self.dcfg.context_codes}
         self._train = SequenceDataset(store, lay, self.vocab, self.dcfg.context, self._train_games, **kw)
         self._val_ds = SequenceDataset(self._val, lay, self.vocab, self.dcfg.context, val_games, **kw)
         self.model_config = replace(self.model_config, vocab_size=self.vocab.size, block_size=self._train.max_len)
