@@ -4,8 +4,9 @@
   first sample, before resampling);
 - best-action accuracy: share where the move equals the oracle's best move;
 - action-value: value of the chosen move / value of the oracle's best move (the oracle's per-move
-  values, e.g. Pachi win rates), over positions where the oracle valued the chosen move; ``value_coverage``
-  says how many those were. Each with a 95% interval (Wilson for shares, normal for the mean), and by
+  values, e.g. katanet or Pachi win rates); an illegal, unreadable or give-up move scores 0 (a player
+  cannot gain by failing); legal moves the oracle did not value are left out, ``value_coverage`` says
+  how many positions count. Each with a 95% interval (Wilson for shares, normal for the mean), and by
   move-number bucket.
 """
 
@@ -63,7 +64,9 @@ def evaluate_player(player, testset: Testset | str, limit: int | None = None, bu
         vals = a["values"][i]
         best = int(a["best"][i])
         value = None
-        if legal and 0 <= k <= n2 and not np.isnan(vals[k]) and not np.isnan(vals[best]) and vals[best] > 0:
+        if not legal:
+            value = 0.0
+        elif 0 <= k <= n2 and not np.isnan(vals[k]) and not np.isnan(vals[best]) and vals[best] > 0:
             value = float(vals[k] / vals[best])
         rows.append({"legal": bool(legal), "best": k == best, "value": value, "move_number": int(a["move_number"][i])})
     res = _summary(rows)
@@ -75,6 +78,7 @@ def evaluate_player(player, testset: Testset | str, limit: int | None = None, bu
     stats = getattr(player, "stats", None)
     if stats and stats.get("moves"):
         res["legal_rate_first_sample"] = stats["first_legal"] / stats["moves"]
+        res["legal_rate_first_sample_ci"] = wilson(stats["first_legal"], stats["moves"])
         res["resamples_per_move"] = stats["resamples"] / stats["moves"]
         res["unreadable_after_resampling"] = stats["failures"] / stats["moves"]
     res["player"] = player.name
