@@ -63,6 +63,17 @@ def test_kill_generate(gnugo, tmp_path):
     # once, so generate does not sweep others' temporaries)
 
 
+def test_kill_batched_katanet_selfplay(katanet_model, tmp_path):
+    """Batched self-play killed mid-run: the rerun plays only the missing chunks, the store equals a clean run's."""
+    def argv(out):
+        return CLI + ["gobench", "generate", "--engine", "katanet:@temperature=1@temperature_moves=6", "--games", "6",
+                      "--chunk", "2", "--max-moves", "16", "--seed", "5", "--workers", "2", "--out", str(out)]
+
+    t = _timed(argv(tmp_path / "ref"))
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=2, seed=2) >= 1
+    assert _files(tmp_path / "run", "*.games.npz") == _files(tmp_path / "ref", "*.games.npz")
+
+
 def test_kill_tokenize(tmp_path):
     from tests_support import random_store
 
