@@ -156,3 +156,16 @@ def test_features_are_equivariant(k):
     sp_t, gl_t = features(t)
     np.testing.assert_array_equal(sp_t, _sym(sp, k))
     np.testing.assert_array_equal(gl_t, gl)
+
+
+def test_ladder_search_is_bounded_in_depth(monkeypatch):
+    """Captures of attacker stones can make a ladder cycle (double kos); the search stops at LADDER_DEPTH
+    defender moves and counts the ladder as not working instead of recursing without end."""
+    import videoworld.go.katafeatures as kf
+
+    b = board_from_ascii(LADDER)
+    b.play(rc(5, 2), BLACK)
+    w = rc(6, 2)
+    assert kf.ladder_captured(b, w)  # the chase to the edge takes a few defender moves
+    monkeypatch.setattr(kf, "LADDER_DEPTH", 2)
+    assert not kf.ladder_captured(b, w)  # cut off before the edge: treated like a ladder that fails

@@ -26,8 +26,8 @@ Globals: 0-4 which of the last five moves were passes; 5 komi from pla's side / 
 passed); 15-16 playout-doubling advantage (0); 17 button (0); 18 komi parity wave (area scoring).
 
 Nothing is approximated in the version-7 definition for area scoring without encore; the ladder
-search is our own (depth-first, both colours' chains, node budget ``LADDER_NODES`` after which a
-ladder counts as not working) and matches KataGo's move rules (the defender extends or captures an
+search is our own (depth-first, both colours' chains, node budget ``LADDER_NODES`` and depth
+``LADDER_DEPTH`` after which a ladder counts as not working) and matches KataGo's move rules (the defender extends or captures an
 adjacent chain in atari; the attacker plays either liberty).
 """
 
@@ -41,6 +41,7 @@ from .board import BLACK, EMPTY, PASS, WHITE, Board, IllegalMove
 
 N_SPATIAL, N_GLOBAL = 22, 19
 LADDER_NODES = 2000
+LADDER_DEPTH = 100  # defender moves; a real 9x9 ladder has under 20, a 19x19 one under 60
 
 
 # ---------------------------------------------------------------------------------------- ladders
@@ -58,15 +59,27 @@ def _play(board: Board, point: int, colour: int) -> Board | None:
 
 
 class _Budget:
+    """Nodes left for one ladder search, and how deep it is (captures of attacker stones can make a
+    ladder cycle through double kos; past ``LADDER_DEPTH`` defender moves it counts as not working)."""
+
     def __init__(self, n: int):
         self.n = n
+        self.depth = 0
 
 
 def _defender_to_move(board: Board, p: int, budget: _Budget) -> bool:
     """True if the chain at ``p`` (1 liberty, its owner to move) is captured whatever it does."""
     budget.n -= 1
-    if budget.n < 0:
+    if budget.n < 0 or budget.depth >= LADDER_DEPTH:
         return False
+    budget.depth += 1
+    try:
+        return _defender_escapes_none(board, p, budget)
+    finally:
+        budget.depth -= 1
+
+
+def _defender_escapes_none(board: Board, p: int, budget: _Budget) -> bool:
     g = _chain(board, p)
     d = g.colour
     moves = list(g.libs)
