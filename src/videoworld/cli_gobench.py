@@ -146,9 +146,12 @@ def cmd_testset(args) -> int:
 
     cfg = TestsetConfig(oracle=args.oracle, skip_opening=args.skip_opening, positions=args.positions,
                         seed=args.seed, chunk=args.chunk)
-    meta = build_testset(args.games, args.out, cfg, workers=args.workers, progress=not args.json)
+    meta = build_testset(args.games, args.out, cfg, workers=args.workers, progress=not args.json,
+                         exclude_games=args.exclude_games)
+    removed = f"; {meta['removed_in_exclude_games']} left out (their state is in {args.exclude_games})" \
+        if args.exclude_games else ""
     return _report(args, meta, f"test set {args.out}: {meta['positions']} positions labelled by {meta['oracle']} "
-                               f"({meta['seconds_per_position']:.2f} s/position per worker)")
+                               f"({meta['seconds_per_position']:.2f} s/position per worker){removed}")
 
 
 def cmd_build(args) -> int:
@@ -217,6 +220,8 @@ def add_parser(sub) -> None:
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--chunk", type=int, default=4)
     x.add_argument("--workers", type=int, default=None)
+    x.add_argument("--exclude-games", default=None,
+                   help="a game store (the training games): no test position's state may occur in it")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_testset)
 

@@ -54,6 +54,13 @@ def test_build_annotates_resumes_and_loads(gnugo, tiny_store, tmp_path, capsys):
     # rebuilding with the same settings is a no-op
     assert build_testset(tiny_store, out, TestsetConfig(oracle="gnugo:1", skip_opening=4, positions=6, chunk=2),
                          progress=False)["positions"] == 6
+    # --exclude-games: the same games as "training" leave nothing to test on, and the count says why
+    args2 = ["gobench", "testset", "--games", str(tiny_store), "--out", str(tmp_path / "ts2"), "--oracle", "gnugo:1",
+             "--skip-opening", "4", "--positions", "6", "--exclude-games", str(tiny_store), "--json"]
+    assert main(args2) == 0
+    meta = json.loads(capsys.readouterr().out)
+    assert meta["positions"] == 0 and meta["removed_in_exclude_games"] > 0
+    assert meta["exclude_games"] == str(tiny_store)
 
 
 @pytest.mark.engines
