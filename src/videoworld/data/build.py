@@ -51,7 +51,7 @@ PRESETS = {
     "cpu": GoBenchPreset(
         "cpu",
         train=GenerateConfig(engine=("katanet:@temperature=0.8@temperature_moves=12@resign=0.02@resign_moves=3"
-                                     "@compile=1",), games=4000, max_moves=160, scorer="katanet", seed=1, chunk=50,
+                                     "@compile=1",), games=4900, max_moves=160, scorer="katanet", seed=1, chunk=50,
                              prefix="train"),
         test=GenerateConfig(engine=("katanet:@temperature=0.8@temperature_moves=12@compile=1",), games=200,
                             max_moves=160, scorer="katanet", seed=2, chunk=50, prefix="test"),

@@ -142,7 +142,8 @@ def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, wo
     out.mkdir(parents=True, exist_ok=True)
     if (out / "testset.npz").exists() and (out / "testset.json").exists():
         meta = json.loads((out / "testset.json").read_text())
-        if meta.get("config") == asdict(cfg) and meta.get("exclude_games") == _str(exclude_games):
+        if (meta.get("config") == asdict(cfg) and meta.get("exclude_games") == _str(exclude_games)
+                and meta.get("exclude_game_count") == _count(exclude_games)):
             return meta  # already built with these settings
     store = GameStore(games_dir)
     exclude = game_states(GameStore(exclude_games)) if exclude_games else None
@@ -177,6 +178,7 @@ def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, wo
         "source_games": str(games_dir),
         "source_game_count": len(store),
         "exclude_games": _str(exclude_games),
+        "exclude_game_count": _count(exclude_games),
         "removed_in_exclude_games": removed,  # unique candidate positions dropped: their state is in those games
         "positions": int(len(arrays["best"])),
         "board_size": int(arrays["boards"].shape[1]) if len(arrays["best"]) else None,
@@ -186,6 +188,10 @@ def build_testset(games_dir: str | Path, out: str | Path, cfg: TestsetConfig, wo
     write_json_atomic(out / "testset.json", meta)
     shutil.rmtree(parts, ignore_errors=True)
     return meta
+
+
+def _count(folder) -> int | None:
+    return None if folder is None else len(GameStore(folder))
 
 
 def _str(path) -> str | None:
