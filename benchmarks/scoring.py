@@ -42,6 +42,7 @@ def main():
         ra, rb = board.score(sorted(a)).result(), board.score(sorted(b)).result()
         rows.append({"game": rec.name, "moves": len(rec.moves), "same_dead": a == b, "same_result": ra == rb,
                      "same_winner": ra[:1] == rb[:1], "stones": stones, "disagree_stones": len(a ^ b),
+                     "katanet_dead": len(a), "gnugo_dead": len(b),
                      "katanet": ra, "gnugo": rb, "recorded": rec.result})
     gnugo.close()
     n = len(rows)
@@ -59,8 +60,10 @@ def main():
         print(f"  {label}: {out[key]['count']}/{n} = {100 * out[key]['rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]")
     print(f"  stones classified alike: {100 * out['stone_agreement']:.2f}% of {stones}")
     s = out["seconds_per_game"]
-    print(f"  seconds per game: katanet {s['katanet']:.3f}, gnugo:10 {s['gnugo:10']:.3f} "
-          f"(ratio gnugo/katanet {s['gnugo:10'] / max(s['katanet'], 1e-9):.1f}x)")
+    print(f"  games with dead stones: katanet {sum(r['katanet_dead'] > 0 for r in rows)}, "
+          f"gnugo:10 {sum(r['gnugo_dead'] > 0 for r in rows)}")
+    print(f"  seconds per game: katanet (8 symmetries) {s['katanet']:.3f}, gnugo:10 {s['gnugo:10']:.3f} "
+          f"(ratio katanet/gnugo {s['katanet'] / max(s['gnugo:10'], 1e-9):.2f}x)")
     for r in rows:
         if not r["same_result"]:
             print(f"  differs: {r['game']} ({r['moves']} moves): katanet {r['katanet']}, gnugo {r['gnugo']}, "
