@@ -15,6 +15,8 @@ Interventions are a player option (``@intervene=K|all``, ``agent.players``) meas
 
 from __future__ import annotations
 
+import inspect
+
 from pathlib import Path
 
 import numpy as np
@@ -72,7 +74,10 @@ def embed_2d(x: np.ndarray, method: str = "auto", seed: int = 0) -> tuple[np.nda
             if method == "umap":
                 raise ImportError("UMAP needs umap-learn: pip install 'videoworld[probes]'") from None
         else:
-            reducer = umap.UMAP(n_components=2, n_neighbors=min(15, len(x) - 1), random_state=seed, n_jobs=1)
+            kw = {"n_components": 2, "n_neighbors": min(15, len(x) - 1), "random_state": seed, "n_jobs": 1}
+            if "compatibility_layout" in inspect.signature(umap.UMAP).parameters:
+                kw["compatibility_layout"] = True  # newer umap-learn: keep the layout, without a warning per call
+            reducer = umap.UMAP(**kw)
             return reducer.fit_transform(x), "UMAP"
     xc = x - x.mean(0, keepdims=True)
     _, _, vt = np.linalg.svd(xc, full_matrices=False)
