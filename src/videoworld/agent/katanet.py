@@ -167,12 +167,26 @@ def _move_of(index: int, n: int) -> int:
     return PASS if index == n else index
 
 
+def choose_move(policy: np.ndarray, temperature: float, rng: np.random.Generator) -> int:
+    """A move from a policy over ``N*N + 1`` (pass last): its argmax, or a draw at ``temperature``."""
+    p = policy.astype(np.float64)
+    if temperature > 0:
+        q = np.where(p > 0, p ** (1.0 / temperature), 0.0)
+        return _move_of(int(rng.choice(len(q), p=q / q.sum())), len(p) - 1)
+    return _move_of(int(np.argmax(p)), len(p) - 1)
+
+
+def flag(v: str) -> bool:
+    """An on/off spec option: ``0``, ``false``, ``no``, ``none`` are off."""
+    return v not in ("0", "false", "no", "none")
+
+
 def parse_options(arg: str | None) -> tuple[str | None, dict]:
     """``[PATH][@temperature=T][@symmetries=1|8][@device=D][@values=0|1]`` -> (path or None, options)."""
     from ..specs import parse_options as parse
 
     path, kw = parse(arg, {"temperature": float, "symmetries": int, "device": str,
-                           "values": lambda v: v not in ("0", "false", "no", "none")}, "katanet")
+                           "values": flag}, "katanet")
     return path or None, kw
 
 
@@ -192,12 +206,7 @@ class KataNetPlayer:
     def genmove(self, board: Board, colour: int) -> int:
         out = self.eval.evaluate([board], [colour])[0]
         self.last = out
-        p = out.policy.astype(np.float64)
-        n = board.size * board.size
-        if self.temperature > 0:
-            q = np.where(p > 0, p ** (1.0 / self.temperature), 0.0)
-            return _move_of(int(self.rng.choice(len(q), p=q / q.sum())), n)
-        return _move_of(int(np.argmax(p)), n)
+        return choose_move(out.policy, self.temperature, self.rng)
 
     def dead_stones(self, board: Board) -> list[int]:
         """Dead stones by the ownership head averaged over the 8 symmetries (``--scorer katanet``)."""

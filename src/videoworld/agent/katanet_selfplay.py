@@ -24,17 +24,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..go.board import BLACK, PASS, WHITE, Board
+from ..go.board import BLACK, WHITE, Board
 from ..go.players import RandomPlayer
 from ..go.records import GameRecord
 from ..specs import parse_options
-from .katanet import KataNetEvaluator, dead_stones
+from .katanet import KataNetEvaluator, choose_move, dead_stones, flag
 
 MAX_ATTEMPTS = 4
-
-
-def _flag(v: str) -> bool:
-    return v not in ("0", "false", "no", "none", "")
 
 
 @dataclass(frozen=True)
@@ -55,7 +51,7 @@ class SelfPlaySettings:
         if kind != "katanet":
             raise ValueError(f"batched self-play needs a katanet spec, got {spec!r}")
         known = {"temperature": float, "temperature_moves": int, "resign": float, "resign_moves": int,
-                 "resign_after": int, "bf16": _flag, "compile": _flag, "device": str}
+                 "resign_after": int, "bf16": flag, "compile": flag, "device": str}
         path, kw = parse_options(arg, known, "katanet self-play")
         return cls(path=path or None, **kw)
 
@@ -82,14 +78,8 @@ def _new_game(cfg, j: int, attempt: int) -> _Game:
 
 
 def _choose(g: _Game, policy: np.ndarray, s: SelfPlaySettings) -> int:
-    n = g.board.n_points
-    p = policy.astype(np.float64)
-    if len(g.board.history) < s.temperature_moves and s.temperature > 0:
-        q = np.where(p > 0, p ** (1.0 / s.temperature), 0.0)
-        k = int(g.rng.choice(len(q), p=q / q.sum()))
-    else:
-        k = int(np.argmax(p))
-    return PASS if k == n else k
+    sampled = len(g.board.history) < s.temperature_moves
+    return choose_move(policy, s.temperature if sampled else 0.0, g.rng)
 
 
 def _step(games: list[_Game], cfg, s: SelfPlaySettings, ev: KataNetEvaluator) -> None:
