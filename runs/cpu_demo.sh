@@ -33,7 +33,7 @@ done
 
 step "a short tournament: the tiny models against random and gnugo:1 (Table 1 rows)"
 $VW tournament --players "random,gnugo:1,videoworld:$OUT/models/transformer-videoworld@retries=3,video:$OUT/models/transformer-video@retries=3" \
-  --games-per-pair 2 --max-moves 80 --scorer gnugo:1 --out "$OUT/tournament" --no-progress \
+  --games-per-pair 2 --max-moves 80 --scorer gnugo:1 --anchor gnugo:1=2000 --out "$OUT/tournament" --no-progress \
   --metrics "$OUT/eval/videoworld/metrics.json,$OUT/eval/video/metrics.json,$OUT/eval/gnugo/metrics.json"
 
 step "oracle re-annotation of the training games (gnugo:1 on CPU; gnugo:10 or pachi for real sets), as the paper re-annotates human games"

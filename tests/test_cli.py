@@ -49,6 +49,19 @@ def test_elo_command_fits_a_results_file(tmp_path, capsys):
     assert main(["elo", str(p), "--anchor", "nobody=1"]) == 2
 
 
+def test_elo_default_anchor_is_the_oracle_at_2700_else_required(tmp_path, capsys):
+    rows = [{"black": "random", "white": "katanet", "winner": "W"}] * 3 + [{"black": "katanet", "white": "random",
+                                                                           "winner": "B"}] * 3
+    p = tmp_path / "results.jsonl"
+    p.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert main(["elo", str(p), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["ratings"]["katanet"]["elo"] == 2700 and d["anchor"] == ["katanet", 2700.0]
+    p.write_text(p.read_text().replace("katanet", "gnugo:1"))
+    assert main(["elo", str(p)]) == 2
+    assert "--anchor" in capsys.readouterr().err
+
+
 def test_eval_gobench_random_player_on_a_tiny_testset(tmp_path, capsys, pachi):
     from videoworld.data.store import write_shard
     from videoworld.data.testset import TestsetConfig, build_testset

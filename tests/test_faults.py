@@ -120,7 +120,7 @@ def test_kill_train(tiny_store, tmp_path):
 def test_kill_tournament(gnugo, tmp_path):
     def argv(out):
         return CLI + ["tournament", "--players", "random,gnugo:1", "--games-per-pair", "8", "--max-moves", "40",
-                      "--scorer", "none", "--workers", "2", "--no-progress", "--out", str(out)]
+                      "--scorer", "none", "--workers", "2", "--anchor", "gnugo:1=2000", "--no-progress", "--out", str(out)]
 
     t = _timed(argv(tmp_path / "ref"))
     assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=4) >= 1

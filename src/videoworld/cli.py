@@ -162,15 +162,17 @@ def _anchor(s: str | None):
         raise argparse.ArgumentTypeError(f"--anchor wants NAME=ELO, got {s!r}") from None
 
 
-def _default_anchor(games, ratings_fn):
-    """The strongest engine (by a first fit) at 2000 when no anchor is named; KataGo at 2700."""
-    r = ratings_fn(None)
-    engines = [n for n in r.elo if n.split(":")[0] in ("gnugo", "pachi", "katago")]
-    if not engines:
-        return None
-    if any(n.startswith("katago") for n in engines):
-        return max((n for n in engines if n.startswith("katago")), key=r.elo.get), 2700.0
-    return max(engines, key=r.elo.get), 2000.0
+ORACLE_ELO = 2700.0  # the paper anchors its oracle (KataGo 9d) at 2700
+
+
+def _default_anchor(names) -> tuple[str, float]:
+    """The fixed anchor when none is named: the oracle (``katanet`` or ``katago``) at 2700, so that two
+    tournaments with the oracle compare; without it the user must name one (``--anchor NAME=ELO``)."""
+    oracles = sorted(n for n in names if n.split(":")[0].split("@")[0] in ("katanet", "katago"))
+    if not oracles:
+        raise ValueError("no oracle (katanet or katago) played, so there is no fixed default anchor: "
+                         "name one with --anchor NAME=ELO (e.g. --anchor gnugo:1=2000)")
+    return oracles[0], ORACLE_ELO
 
 
 def _print_ratings(r, as_json: bool) -> None:
@@ -188,10 +190,8 @@ def _print_ratings(r, as_json: bool) -> None:
 def _fit(games, anchor, prior):
     from .go.elo import fit_ratings
 
-    def fn(a):
-        return fit_ratings(games, anchor=a, prior=prior)
-
-    return fn(anchor or _default_anchor(games, fn))
+    names = {g[0] for g in games} | {g[1] for g in games}
+    return fit_ratings(games, anchor=anchor or _default_anchor(names), prior=prior)
 
 
 def cmd_elo(args) -> int:
@@ -211,7 +211,8 @@ def cmd_tournament(args) -> int:
 
     _register_neural_players()
     cfg = TournamentConfig(players=_specs(args.players), games_per_pair=args.games_per_pair, komi=args.komi,
-                           max_moves=args.max_moves, scorer=args.scorer, seed=args.seed, workers=args.workers)
+                           max_moves=args.max_moves, scorer=args.scorer, seed=args.seed, workers=args.workers,
+                           versus=_specs(args.versus or ""))
     rows = run_tournament(cfg, args.out, progress=not args.no_progress)
     games = [(r["black"], r["white"], r["winner"]) for r in rows]
     r = _fit(games, args.anchor, args.prior)
@@ -232,10 +233,10 @@ def cmd_tournament(args) -> int:
 
 def _register_neural_players() -> None:
     try:
-        from .agent.players import register_all
+        from .agent.players import register
     except ImportError:
         return
-    register_all()
+    register()
 
 
 # --------------------------------------------------------------------------- training
@@ -264,7 +265,7 @@ def cmd_tokenize(args) -> int:
     sources = {"tokenizer": str(resolve_checkpoint(args.tokenizer)),
                "ldm": str(resolve_checkpoint(args.ldm)) if args.ldm else None}
     res = tokenize(tok, ldm, args.data, args.out, args.batch_size, dev, sources, progress=not args.no_progress,
-                   target=args.target)
+                   target=args.target, max_games=args.max_games, context_depth=args.context_depth)
     if args.json:
         _print_json(res)
     else:
@@ -394,13 +395,15 @@ def build_parser() -> argparse.ArgumentParser:
     x = sub.add_parser("tournament", help="round robin between players (resumable, parallel), ratings, report")
     x.add_argument("--players", required=True, help="comma list of player specs")
     x.add_argument("--games-per-pair", type=int, default=4)
+    x.add_argument("--versus", default=None,
+                   help="comma list of reference players: only pairs with one of them play (default: round robin)")
     x.add_argument("--out", required=True)
     x.add_argument("--komi", type=float, default=7.5)
     x.add_argument("--max-moves", type=int, default=160)
     x.add_argument("--scorer", default="gnugo:10", help="engine that lists dead stones (or none)")
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--workers", type=int, default=None)
-    x.add_argument("--anchor", type=_anchor, default=None, help="NAME=ELO (default: strongest engine = 2000)")
+    x.add_argument("--anchor", type=_anchor, default=None, help="NAME=ELO (default: katanet/katago = 2700 when it plays, else required)")
     x.add_argument("--prior", type=float, default=2.0, help="virtual draws between every pair that met")
     x.add_argument("--metrics", default=None, help="comma list of `eval gobench` metrics.json files for the table")
     x.add_argument("--no-progress", action="store_true")
@@ -457,6 +460,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--out", required=True, help="token folder (resumable)")
     x.add_argument("--target", choices=["played", "oracle"], default="played",
                    help="oracle: also tokenize each position's oracle step (store labelled by gobench annotate)")
+    x.add_argument("--max-games", type=int, default=None, help="only the first shards holding >= this many games")
+    x.add_argument("--context-depth", type=int, default=None,
+                   help="steps back whose play-time codes are kept (default H-1; windows of K steps need K-1)")
     x.add_argument("--batch-size", type=int, default=64)
     x.add_argument("--device", default=None)
     x.add_argument("--no-progress", action="store_true")

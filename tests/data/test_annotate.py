@@ -195,7 +195,7 @@ def test_train_transformer_on_oracle_targets(oracle_tokens, tmp_path, capsys):
 
 def test_an_interrupted_annotation_keeps_finished_chunks(tmp_path, monkeypatch, gnugo):
     import videoworld.data.annotate as A
-    import videoworld.data.parallel as P
+    import videoworld.parallel as P
 
     random_store(tmp_path / "games", games=1, max_moves=6)
     real, calls = A.annotate_chunk, []

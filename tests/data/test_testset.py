@@ -77,7 +77,7 @@ def test_finished_parts_are_reused_after_an_interrupted_run(gnugo, tiny_store, t
             raise KeyboardInterrupt  # the run dies after its first chunk
         return real(path, positions, spec, part)
 
-    import videoworld.data.parallel as P
+    import videoworld.parallel as P
 
     monkeypatch.setattr(P, "ProcessPoolExecutor", SerialExecutor)
     monkeypatch.setattr(T, "annotate_chunk", flaky)

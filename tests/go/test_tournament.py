@@ -14,6 +14,16 @@ def test_schedule_alternates_colours_and_is_complete():
         schedule(TournamentConfig(players=("a", "a")))
 
 
+def test_versus_plays_only_the_pairs_with_a_reference_player():
+    full = schedule(TournamentConfig(players=("r", "g", "a", "b"), games_per_pair=2))
+    games = schedule(TournamentConfig(players=("r", "g", "a", "b"), games_per_pair=2, versus=("r", "g")))
+    pairs = {frozenset((g["black"], g["white"])) for g in games}
+    assert pairs == {frozenset(p) for p in [("r", "g"), ("r", "a"), ("r", "b"), ("g", "a"), ("g", "b")]}
+    assert {g["id"] for g in games} <= {g["id"] for g in full}  # the same ids as in the round robin
+    with pytest.raises(ValueError, match="not among the players"):
+        schedule(TournamentConfig(players=("r", "a"), versus=("katanet",)))
+
+
 def test_one_player_has_no_games():
     assert schedule(TournamentConfig(players=("random",), games_per_pair=1)) == []
 

@@ -192,7 +192,7 @@ def _factory(kind: str):
     return make
 
 
-def register_all() -> None:
+def register() -> None:
     from ..go.players import register_player
 
     for kind in ("videoworld", "video", "state"):

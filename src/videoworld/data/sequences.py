@@ -201,6 +201,11 @@ class SequenceDataset(Dataset):
             raise ValueError(f"context_codes must be play or future (the leaky ablation), got {context_codes!r}")
         self.layout, self.vocab, self.context, self.target = layout, vocab, context, target
         self.play_codes = context_codes == "play" and layout in ("videoworld", "codes-only")
+        if self.play_codes:
+            depth, need = self.store.parts[0]["context_codes"].shape[1], min(context - 1, self.store.horizon - 1)
+            if depth < need:
+                raise ValueError(f"{self.store.folder}: play-time codes kept {depth} steps back, windows of {context} "
+                                 f"steps need {need} (tokenize with --context-depth {need})")
         games = range(len(self.store)) if games is None else games
         index, seen, self.duplicates = [], set(), 0
         for g in games:

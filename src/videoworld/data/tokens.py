@@ -71,16 +71,18 @@ def _ldm_codes(ldm, boards: np.ndarray, batch: int, device, branch: np.ndarray |
 
 
 @torch.no_grad()
-def _context_codes(ldm, boards: np.ndarray, batch: int, device) -> np.ndarray:
-    """The codes a player at move ``t`` can compute for the steps just before it: ``(n, H-1, H)``, entry
+def _context_codes(ldm, boards: np.ndarray, batch: int, device, depth: int | None = None) -> np.ndarray:
+    """The codes a player at move ``t`` can compute for the steps just before it: ``(n, D, H)`` with
+    ``D = min(depth, H-1)`` (default H-1; a window of ``K`` steps needs ``D >= min(K-1, H-1)``), entry
     ``(t, d-1)`` encodes the clip from ``x_{t-d}`` with every frame after ``x_t`` replaced by ``x_t``
     (what is not yet played looks like "nothing changes"); -1 where ``t - d < 0``. Steps ``d >= H``
     back have fully observed clips: their codes are the stored ``codes``."""
     n, h = len(boards) - 1, ldm.cfg.horizon
-    out = np.full((n, max(h - 1, 0), h), -1, np.int32)
+    d = max(h - 1, 0) if depth is None else min(depth, max(h - 1, 0))
+    out = np.full((n, d, h), -1, np.int32)
     t = np.arange(n)[:, None, None]
-    j = t - np.arange(1, h)[None, :, None]  # (n, H-1, 1) first step of each clip
-    steps = np.minimum(j + np.arange(h + 1)[None, None, :], t)  # (n, H-1, H+1)
+    j = t - np.arange(1, d + 1)[None, :, None]  # (n, D, 1) first step of each clip
+    steps = np.minimum(j + np.arange(h + 1)[None, None, :], t)  # (n, D, H+1)
     valid = j[..., 0] >= 0
     rows = steps[valid]  # (m, H+1)
     if len(rows) == 0:
@@ -105,8 +107,12 @@ def _write_part(final: Path, arrays: dict) -> None:
 
 
 def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int = 64, device="cpu",
-             sources: dict | None = None, progress: bool = True, target: str = "played") -> dict:
-    """Tokenize every game of the store ``data`` into ``out``; ``ldm`` may be None (video / state layouts)."""
+             sources: dict | None = None, progress: bool = True, target: str = "played",
+             max_games: int | None = None, context_depth: int | None = None) -> dict:
+    """Tokenize every game of the store ``data`` into ``out``; ``ldm`` may be None (video / state layouts).
+    ``max_games``: only the first shards, as many as hold at least that many games (a subset that stays a
+    prefix of the store); ``context_depth``: how many steps back the play-time codes are kept (see
+    ``_context_codes``; windows of ``K`` steps need ``K - 1``)."""
     store, out = GameStore(data), Path(out)
     check_target(store, target)
     out.mkdir(parents=True, exist_ok=True)
@@ -115,18 +121,24 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
         ldm.eval()
     meta = {"version": TOKENS_VERSION, "data": str(data), "grid_tokens": tokenizer.cfg.grid ** 2,
             "frame_codebook": tokenizer.vocab_size, "horizon": ldm.cfg.horizon if ldm else 0,
-            "code_codebook": ldm.codebook_size if ldm else 0, "target": target, **(sources or {})}
+            "code_codebook": ldm.codebook_size if ldm else 0, "target": target, "max_games": max_games,
+            "context_depth": context_depth, **(sources or {})}
     prev = out / "tokens.json"
     if prev.exists():
-        old = {"target": "played", **json.loads(prev.read_text())}
+        old = {"target": "played", "max_games": None, "context_depth": None, **json.loads(prev.read_text())}
         if {k: old.get(k) for k in meta} != meta:
             raise ValueError(f"{out} holds tokens made with other settings ({prev}); choose another --out")
     write_json_atomic(prev, meta)
     remove_stale_temporaries(out)  # parts a killed run was writing (one tokenize per folder)
-    total = sum(len(s) for s in store.shards)
+    pairs, total = [], 0
+    for path, shard in zip(store.paths, store.shards):
+        if max_games is not None and total >= max_games:
+            break
+        pairs.append((path, shard))
+        total += len(shard)
     bar = tqdm(total=total, desc="tokenize", unit="game", disable=not progress)
     done = 0
-    for path, shard in zip(store.paths, store.shards):
+    for path, shard in pairs:
         part = out / path.name[: -len(SHARD_SUFFIX)]
         if (part / "done").exists():
             bar.update(len(shard))
@@ -144,7 +156,7 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
             h = ldm.cfg.horizon if ldm else 0
             n = len(boards) - 1
             cols["codes"].append(_ldm_codes(ldm, boards, batch_size, device) if ldm else np.zeros((n, h), np.int32))
-            cols["context_codes"].append(_context_codes(ldm, boards, batch_size, device) if ldm
+            cols["context_codes"].append(_context_codes(ldm, boards, batch_size, device, context_depth) if ldm
                                          else np.zeros((n, 0, 0), np.int32))
             cols["moves"].append(np.array([n2 if p == PASS else p for _, p in rec.moves], np.int16))
             cols["colours"].append(np.array([c for c, _ in rec.moves], np.int8))

@@ -65,10 +65,17 @@ def los_line(ratings: Ratings) -> str:
     return "\nLikelihood of superiority (next down the table): " + "; ".join(parts) + ".\n"
 
 
+def _anchor_words(ratings: Ratings) -> str:
+    if ratings.anchor is None:
+        return "no anchor (ratings centred on their mean)"
+    return f"anchor {ratings.anchor[0]} fixed at {ratings.anchor[1]:.0f}"
+
+
 def write_report(out: str | Path, ratings: Ratings, games, metrics: dict | None = None) -> str:
     md = "# Tournament\n\n" + table1(ratings, metrics) + (
         f"\n{ratings.games} games; BayesElo fit: advantage {ratings.adv:.1f}, drawElo {ratings.draw_elo:.1f}, "
-        f"scale {ratings.scale:.3f}. Win rates: `winrate.png`; games: `games/*.sgf`.\n") + los_line(ratings)
+        f"scale {ratings.scale:.3f}; {_anchor_words(ratings)}. Win rates: `winrate.png`; games: `games/*.sgf`.\n"
+    ) + los_line(ratings)
     write_text_atomic(Path(out) / "report.md", md)
     winrate_heatmap(games, Path(out) / "winrate.png")
     return md

@@ -37,11 +37,12 @@ class Ratings:
     scale: float
     games: int
     los: dict = None  # name -> name -> P(row is stronger than column)
+    anchor: tuple | None = None  # (name, elo) held fixed, or None (ratings centred on their mean)
 
     def as_dict(self) -> dict:
         return {"ratings": {n: {"elo": self.elo[n], "low": self.low[n], "high": self.high[n]} for n in self.elo},
                 "adv": self.adv, "draw_elo": self.draw_elo, "elo_scale": self.scale, "games": self.games,
-                "los": self.los}
+                "los": self.los, "anchor": list(self.anchor) if self.anchor else None}
 
 
 def elo_scale(draw_elo: float) -> float:
@@ -151,7 +152,8 @@ def fit_ratings(games: list[tuple[str, str, str | None]], anchor: tuple[str, flo
     half = {nm: 1.96 * float(sd[i]) * scale for nm, i in idx.items()}
     los = {a_: {b_: _los(r, cov, idx[a_], idx[b_]) for b_ in names if b_ != a_} for a_ in names}
     return Ratings(elo=elo, low={k: elo[k] - half[k] for k in elo}, high={k: elo[k] + half[k] for k in elo},
-                   adv=float(a), draw_elo=d_val, scale=scale, games=len(games), los=los)
+                   adv=float(a), draw_elo=d_val, scale=scale, games=len(games), los=los,
+                   anchor=(anchor[0], float(anchor[1])) if anchor is not None else None)
 
 
 def _los(r: torch.Tensor, cov: torch.Tensor, i: int, j: int) -> float:

@@ -162,7 +162,8 @@ def katago_argv(path: str | None = None, model: str | None = None, config: str |
 
 
 _REGISTRY: dict[str, Callable[..., Player]] = {}
-_LAZY = {"katanet": "videoworld.agent.katanet"}  # kinds whose module registers them when first asked for
+_LAZY = {"katanet": "videoworld.agent.katanet",  # kinds whose module registers them when first asked for
+         **dict.fromkeys(("videoworld", "video", "state"), "videoworld.agent.players")}
 
 
 def register_player(kind: str, factory: Callable[..., Player]) -> None:

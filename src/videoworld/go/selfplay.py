@@ -13,16 +13,16 @@ processes then split the machine's cores between them.
 from __future__ import annotations
 
 import importlib
-import multiprocessing
 import os
 import random
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
 from ..data.store import GameStore, write_shard
+from ..parallel import process_pool
 from .match import play_game
 from .players import make_player
 from .records import GameRecord
@@ -162,9 +162,7 @@ def generate(cfg: GenerateConfig, out: str | Path, shard: tuple[int, int] = (0, 
         total_games = sum(min((k + 1) * cfg.chunk, cfg.games) - k * cfg.chunk for k in todo)
         bar = tqdm(total=total_games, unit="game", desc=f"generate {i}/{n}", dynamic_ncols=True)
     t0 = time.time()
-    threads = max(1, (os.cpu_count() or 1) // workers)
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker,
-                             initargs=(threads,)) as ex:
+    with process_pool(workers) as ex:
         pending = {ex.submit(run_chunk, cfg, str(out), k) for k in todo}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -181,12 +179,6 @@ def generate(cfg: GenerateConfig, out: str | Path, shard: tuple[int, int] = (0, 
     report.cross_chunk_duplicates = drop_duplicates(out)
     report.store_games = len(GameStore(out))
     return report
-
-
-def _init_worker(threads: int) -> None:
-    """A fresh (spawned) worker: its numeric libraries use its share of the cores."""
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = str(threads)
 
 
 def drop_duplicates(folder: str | Path) -> int:

@@ -1,4 +1,5 @@
-"""Round-robin tournaments: every pair plays ``games_per_pair`` games, colours alternating.
+"""Tournaments: every pair plays ``games_per_pair`` games, colours alternating; a round robin, or with
+``versus`` only the pairs that include one of those reference players (each player against each reference).
 
 Each game is saved as ``games/<id>.sgf`` and one JSON line in ``results.jsonl`` (``black``, ``white``,
 ``winner`` ``"B"``/``"W"``/null, ``result``, ``moves``, ``sgf``). A rerun plays only the games missing
@@ -12,12 +13,13 @@ from __future__ import annotations
 import json
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
+from ..parallel import process_pool
 from ..io import drop_torn_tail, remove_stale_temporaries, write_bytes_atomic
 from .gtp import EngineError
 
@@ -32,17 +34,23 @@ class TournamentConfig:
     seed: int = 0
     retries: int = 2
     workers: int | None = None
+    versus: tuple = ()  # reference players: only pairs with one of them play (empty: the round robin)
 
 
 def schedule(cfg: TournamentConfig) -> list[dict]:
-    """Every game of the round robin: id, black, white, seed."""
+    """Every game of the round robin (or of the pairs with a ``versus`` player): id, black, white, seed."""
     out = []
     ps = list(cfg.players)
     if len(set(ps)) != len(ps):
         raise ValueError(f"players listed twice: {ps}")
+    missing = [v for v in cfg.versus if v not in ps]
+    if missing:
+        raise ValueError(f"versus players not among the players: {missing}")
     for i, a in enumerate(ps):
         for j in range(i + 1, len(ps)):
             b = ps[j]
+            if cfg.versus and a not in cfg.versus and b not in cfg.versus:
+                continue
             for k in range(cfg.games_per_pair):
                 black, white = (a, b) if k % 2 == 0 else (b, a)
                 gid = f"{i:02d}-{j:02d}-{k:03d}"
@@ -117,7 +125,7 @@ def run_tournament(cfg: TournamentConfig, out: str | Path, progress: bool = True
     workers = cfg.workers or max(1, min(len(todo), os.cpu_count() or 1))
     attempts = dict.fromkeys((g["id"] for g in todo), 0)
     bar = tqdm(total=len(todo), desc="tournament", unit="game", disable=not progress)
-    with open(results_path, "a") as fh, ProcessPoolExecutor(max_workers=workers) as pool:
+    with open(results_path, "a") as fh, process_pool(workers) as pool:
         pending = {pool.submit(_play, g, cfg, str(out)): g for g in todo}
         while pending:
             for fut in as_completed(list(pending)):

@@ -106,6 +106,18 @@ RECIPES = {
                         DataConfig(image_size=256, horizon=10)),
     },
 }
+# the `cpu` recipe (runs/cpu_recipe.sh, 2 cores): the tiny models, trained longer on the cpu Video-GoBench;
+# windows of 2 steps (the authors' release uses one step of context; a second frame shows who moved last)
+RECIPES["tokenizer"]["cpu"] = RECIPES["tokenizer"]["tiny"]
+RECIPES["ldm"]["cpu"] = replace(RECIPES["ldm"]["tiny"], train=replace(RECIPES["ldm"]["tiny"].train, steps=1200,
+                                                                      ckpt_every=400, eval_every=400))
+RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
+                                       TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
+                                                   ckpt_every=500, eval_every=500),
+                                       DataConfig(context=2))
+RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
+                                data=replace(RECIPES["idm"]["tiny"].data, labelled=400))
+RECIPES["idm"]["cpu-frames"] = replace(RECIPES["idm"]["cpu"], model=replace(RECIPES["idm"]["cpu"].model, horizon=0))
 RECIPES["robot_transformer"]["paper"] = RECIPES["robot_transformer"]["300m"]  # the pipeline's "paper" preset
 # the video-only baseline's IDM: the same recipes without latent codes
 for _name in ("tiny", "paper"):
