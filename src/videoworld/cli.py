@@ -300,6 +300,19 @@ def cmd_eval_gobench(args) -> int:
     return 0
 
 
+def cmd_eval_curve(args) -> int:
+    from .eval.curve import learning_curve
+
+    layout = json.loads((Path(args.run) / "config.json").read_text())["data_config"]["layout"]
+    rows = learning_curve(args.run, layout, args.testset, args.options, args.limit, args.seed)
+    if args.json:
+        _print_json(rows)
+    for r in [] if args.json else rows:
+        print(f"step {r['step']:6d}  tokens {r['tokens']:>10d}  legal(first) {r['legal_rate_first_sample']}  "
+              f"best-action {r['action_accuracy']:.3f}  action-value {r['action_value']}")
+    return 0
+
+
 def cmd_presets(args) -> int:
     from .train.recipes import describe_presets
 
@@ -428,7 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--layout", choices=["videoworld", "video", "state", "codes-only", "actions"], default=None,
                    help="transformer sequence layout (default videoworld)")
     x.add_argument("--context", type=int, default=None, help="transformer: steps per window (Go: 6)")
-    x.add_argument("--vocab", choices=["compact", "full"], default=None)
+    x.add_argument("--vocab", choices=["compact", "digits", "full"], default=None,
+                   help="transformer: codes seen in training, every frame code by its FSQ digits, or both codebooks")
     x.add_argument("--ldm", default=None, help="idm: the frozen LDM whose codes it reads")
     x.add_argument("--labelled", type=int, default=None, help="idm: games with move labels to train on")
     x.add_argument("--target", choices=["played", "oracle"], default=None,
@@ -492,6 +506,14 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--no-progress", action="store_true")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_eval_gobench)
+    x = es.add_parser("curve", help="learning curve: Video-GoBench metrics of every checkpoint of a transformer run")
+    x.add_argument("--run", required=True, help="transformer run folder")
+    x.add_argument("--testset", required=True)
+    x.add_argument("--options", default="", help="player options for every checkpoint, e.g. @reader=idm@idm=RUN")
+    x.add_argument("--limit", type=int, default=200, help="test positions per checkpoint")
+    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_eval_curve)
     return p
 
 

@@ -26,21 +26,23 @@ def runs(tmp_path_factory):
     tokenize(tok, ldm, store, tmp / "tokens", sources={"tokenizer": str(tmp / "tok.safetensors"),
                                                        "ldm": str(tmp / "ldm.safetensors")}, progress=False)
     out = {}
-    for layout in ("videoworld", "video", "state"):
-        r = get_recipe("transformer", "tiny", data={"layout": layout, "context": 3}, steps=3, batch_size=4,
-                       eval_every=0)
+    for layout in ("videoworld", "video", "state", "videoworld-digits"):
+        kind, _, vocab = layout.partition("-")
+        r = get_recipe("transformer", "tiny", data={"layout": kind, "context": 3, "vocab": vocab or None}, steps=3,
+                       batch_size=4, eval_every=0)
         run("transformer", r, tmp / "tokens", tmp / layout, progress=False)
         out[layout] = tmp / layout
     return out
 
 
-@pytest.mark.parametrize("layout", ["videoworld", "video", "state"])
+@pytest.mark.parametrize("layout", ["videoworld", "video", "state", "videoworld-digits"])
 def test_neural_players_return_legal_moves_and_count_resamples(runs, layout):
-    from videoworld.agent.players import register_all
+    from videoworld.agent.players import register
     from videoworld.go.players import make_player
 
-    register_all()
-    p = make_player(f"{layout}:{runs[layout]}@retries=2@temperature=1.0", seed=1)
+    register()
+    run_dir, layout = runs[layout], layout.split("-")[0]
+    p = make_player(f"{layout}:{run_dir}@retries=2@temperature=1.0", seed=1)
     b = Board(9)
     for mv in (40, 41, 30):
         b.play(mv)
@@ -50,19 +52,19 @@ def test_neural_players_return_legal_moves_and_count_resamples(runs, layout):
         assert m == PASS or b.is_legal(m)
     assert p.stats["moves"] == 2 and 0 <= p.stats["resamples"] <= 2 * 2
     with pytest.raises(ValueError, match="asked for"):
-        make_player(f"{'state' if layout != 'state' else 'video'}:{runs[layout]}")
+        make_player(f"{'state' if layout != 'state' else 'video'}:{run_dir}")
     with pytest.raises(ValueError, match="unknown neural player option"):
-        make_player(f"{layout}:{runs[layout]}@colour=3")
+        make_player(f"{layout}:{run_dir}@colour=3")
 
 
 @pytest.mark.parametrize("layout", ["videoworld", "video"])
 def test_imagined_boards(runs, layout):
     """``imagine``: H boards decoded from one sampled step's codes (videoworld), else the one generated board."""
-    from videoworld.agent.players import register_all
+    from videoworld.agent.players import register
     from videoworld.go.play import TerminalGame
     from videoworld.go.players import make_player
 
-    register_all()
+    register()
     p = make_player(f"{layout}:{runs[layout]}", seed=1)
     b = Board(9)
     b.play(40)

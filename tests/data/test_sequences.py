@@ -88,6 +88,24 @@ def test_tokenize_writes_what_the_models_compute_and_resumes(token_dir):
         tokenize(tok, None, store, out, progress=False)
 
 
+def test_tokenize_a_prefix_of_shards_with_shallow_play_codes(token_dir, tmp_path):
+    out, tok, ldm, store = token_dir
+    sub = tmp_path / "sub"
+    res = tokenize(tok, ldm, store, sub, batch_size=16, progress=False, max_games=2, context_depth=1)
+    assert res["games"] == 4  # the whole first shard (4 games), not the second
+    full, part = TokenStore(out), TokenStore(sub)
+    assert len(part) == 4
+    for g in range(4):
+        a, b = full.game(g), part.game(g)
+        assert b["context_codes"].shape[1] == 1 and np.array_equal(b["context_codes"][:, 0], a["context_codes"][:, 0])
+        assert np.array_equal(a["codes"], b["codes"]) and np.array_equal(a["frame_tokens"], b["frame_tokens"])
+    v = Vocab.build(64_000, 64_000)
+    assert len(SequenceDataset(part, "videoworld", v, context=2)) > 0
+    with pytest.raises(ValueError, match="--context-depth 2"):
+        SequenceDataset(part, "videoworld", v, context=3)
+    SequenceDataset(part, "video", v, context=6)  # no codes in the window: any depth
+
+
 @pytest.mark.parametrize("layout", LAYOUTS)
 def test_sequence_dataset_targets(token_dir, layout):
     out = token_dir[0]

@@ -49,8 +49,15 @@ def run_dir(tmp_path_factory, gnugo):
     tokenize(tok, ldm, root / "gobench" / "train", m / "tokens", progress=False,
              sources={"tokenizer": str(m / "tok.safetensors"), "ldm": str(m / "ldm.safetensors")})
     for layout in ("videoworld", "video"):
-        r = get_recipe("transformer", "tiny", data={"layout": layout, "context": 3}, steps=3, batch_size=4, eval_every=0)
+        r = get_recipe("transformer", "tiny", data={"layout": layout, "context": 3}, steps=4, batch_size=4, eval_every=0,
+                       ckpt_every=2)
         run("transformer", r, m / "tokens", m / f"transformer-{layout}", progress=False)
+    from videoworld.eval.curve import learning_curve
+
+    rows = learning_curve(m / "transformer-videoworld", "videoworld", root / "gobench" / "testset", "@retries=1", limit=2)
+    block = json.loads((m / "transformer-videoworld" / "config.json").read_text())["model"]["block_size"]
+    assert [r["step"] for r in rows] == [2, 4] and [r["tokens"] for r in rows] == [2 * 4 * block, 4 * 4 * block]
+    assert all(r["positions"] == 2 and 0 <= r["legal_rate_first_sample"] <= 1 for r in rows)
     (root / "eval" / "random").mkdir(parents=True)
     (root / "eval" / "random" / "metrics.json").write_text(json.dumps(
         {"player": "random", "positions": 6, "legal_rate": 1.0, "action_accuracy": 0.0, "action_value": 0.5}))
@@ -67,7 +74,7 @@ def test_report_has_every_section_and_renders(run_dir, tmp_path):
     res = write_run_report(run_dir, oracle="gnugo:1", positions=4, maps="pca")
     page = (run_dir / "report.html").read_text()
     for section in ("Models", "Generated next frames", "imagination", "Latent code maps", "Intervention",
-                    "Video-GoBench metrics", "Table 1 rows"):
+                    "Video-GoBench metrics", "Table 1 rows", "Learning curves"):
         assert section in page, section
     assert page.count("data:image/png;base64,") >= 6 and 'href="tournament/games/0000.sgf"' in page
     md = (run_dir / "report.md").read_text()

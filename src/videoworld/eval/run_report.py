@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .curve import curve_figure
 from ..io import write_text_atomic
 
 
@@ -138,6 +139,17 @@ def write_run_report(root: str | Path, probes: bool = True, oracle: str | None =
                 if fig.name != "loss.png":
                     page.img(fig, f"{r.name}: {fig.stem}")
             page.pre((r / "config.json").read_text(), "config.json")
+
+    curves = {_rel(r, root): json.loads((r / "curve.json").read_text())["rows"] for r in runs
+              if (r / "curve.json").exists()}
+    if curves:
+        page.h("Learning curves")
+        page.img(curve_figure(curves, files / "learning-curves.png"),
+                 "best-action accuracy and first-sample legal rate on the first test positions against training "
+                 "tokens, per layout (95% intervals shaded)")
+        page.table(["run", "step", "tokens", "legal (first sample)", "best-action acc", "action-value"],
+                   [[n, r["step"], r["tokens"], r.get("legal_rate_first_sample"), r.get("action_accuracy"),
+                     r.get("action_value")] for n, rows in curves.items() for r in rows])
 
     testset = gb / "testset"
     if probes and (testset / "testset.json").exists():

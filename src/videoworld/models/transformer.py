@@ -14,11 +14,14 @@ instruction's sentence embedding into ``cond_tokens`` prefix embeddings that sit
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
+
+from .frame_digits import FrameDigits, factorised_log_probs, factorised_nll
 
 
 @dataclass(frozen=True)
@@ -35,6 +38,7 @@ class TransformerConfig:
     tie_embeddings: bool = False
     cond_dim: int = 0  # > 0: a conditioning vector (robots: the instruction's sentence embedding) ...
     cond_tokens: int = 1  # ... projected to this many prefix embeddings before the tokens
+    frame_levels: tuple = ()  # FSQ levels: the first prod(levels) ids are frame codes, read and written by digit
 
     @property
     def kv_heads(self) -> int:
@@ -179,10 +183,14 @@ class Transformer(nn.Module):
     def __init__(self, cfg: TransformerConfig = TransformerConfig()):
         super().__init__()
         self.cfg = cfg
-        self.embed_tokens = nn.Embedding(cfg.vocab_size, cfg.dim)
+        # with frame_levels, ids [0, F) are frame codes (FrameDigits); the table and the head cover ids >= F,
+        # where id F (the frame range's "unknown", never a token then) stands for "some frame code"
+        self.frame_codes = math.prod(cfg.frame_levels) if cfg.frame_levels else 0
+        self.frame_digits = FrameDigits(cfg.frame_levels, cfg.dim) if cfg.frame_levels else None
+        self.embed_tokens = nn.Embedding(cfg.vocab_size - self.frame_codes, cfg.dim)
         self.layers = nn.ModuleList(Block(cfg, i) for i in range(cfg.n_layer))
         self.norm = RMSNorm(cfg.dim, cfg.norm_eps)
-        self.lm_head = nn.Linear(cfg.dim, cfg.vocab_size, bias=False)
+        self.lm_head = nn.Linear(cfg.dim, cfg.vocab_size - self.frame_codes, bias=False)
         self.cond_proj = nn.Linear(cfg.cond_dim, cfg.cond_tokens * cfg.dim) if cfg.cond_dim else None
         if cfg.tie_embeddings:
             self.lm_head.weight = self.embed_tokens.weight
@@ -197,16 +205,40 @@ class Transformer(nn.Module):
         elif isinstance(m, nn.Embedding):
             nn.init.normal_(m.weight, std=0.02)
 
+    def embed(self, idx: torch.Tensor) -> torch.Tensor:
+        """Tokens ``(B, T)`` -> ``(B, T, dim)``."""
+        if self.frame_digits is None:
+            return self.embed_tokens(idx)
+        f = self.frame_codes
+        x = self.embed_tokens((idx - f).clamp(min=0))
+        return torch.where((idx < f)[..., None], self.frame_digits.embedding(idx.clamp(max=f - 1)).to(x.dtype), x)
+
     def forward(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
-                cond: torch.Tensor | None = None):
+                cond: torch.Tensor | None = None, targets: torch.Tensor | None = None):
         """Tokens ``(B, T)`` -> logits ``(B, T, vocab)``; with a cache, ``idx`` continues its positions.
+        With ``frame_levels`` the logits are log-probabilities (frame codes factorised by digit). With
+        ``targets (B, T)`` (-100: no loss): the next-token negative log-likelihood per position ``(B*T,)``
+        instead (0 where ignored), without the whole frame vocabulary's log-probabilities.
 
         ``key_valid (B, T_total)`` (bool) marks real tokens when prompts are left-padded: rotary
         embeddings are relative, so a left-padded row gives the same logits as the unpadded one.
         ``cond (B, cond_dim)`` (models with ``cond_dim``): the prefix, given with the first tokens only
         (with a cache: at position 0); ``key_valid`` then counts the prefix positions too.
         """
-        x = self.embed_tokens(idx)  # (B, T, dim)
+        h = self.hidden(idx, cache, key_valid, cond)  # (B, T, dim)
+        if targets is not None:
+            h, targets = h.flatten(0, 1), targets.flatten()  # (B*T, dim), (B*T,)
+            if self.frame_digits is None:
+                return F.cross_entropy(self.lm_head(h).float(), targets, ignore_index=-100, reduction="none")
+            return factorised_nll(self.lm_head(h), self.frame_digits, h, targets)
+        if self.frame_digits is None:
+            return self.lm_head(h)  # (B, T, vocab)
+        return factorised_log_probs(self.lm_head(h), self.frame_digits, h)
+
+    def hidden(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
+               cond: torch.Tensor | None = None) -> torch.Tensor:
+        """The last layer's normalised states ``(B, T, dim)`` of the tokens (the prefix left out)."""
+        x = self.embed(idx)  # (B, T, dim)
         b, t = idx.shape
         n_cond = 0
         if cond is not None:
@@ -226,12 +258,11 @@ class Transformer(nn.Module):
             x = block(x, cos, sin, cache, key_valid)
         if cache is not None:
             cache.pos += t
-        return self.lm_head(self.norm(x[:, n_cond:]))  # (B, T, vocab)
+        return self.norm(x[:, n_cond:])
 
     def loss(self, idx: torch.Tensor, targets: torch.Tensor, cond: torch.Tensor | None = None) -> torch.Tensor:
         """Next-token cross-entropy; ``targets (B, T)`` hold -100 where no loss is taken."""
-        logits = self(idx, cond=cond)
-        return F.cross_entropy(logits.flatten(0, 1).float(), targets.flatten(), ignore_index=-100)
+        return self(idx, cond=cond, targets=targets).sum() / (targets != -100).sum().clamp(min=1)
 
     def new_cache(self, batch: int, max_len: int | None = None) -> KVCache:
         p = self.embed_tokens.weight

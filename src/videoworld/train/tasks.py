@@ -28,7 +28,7 @@ class DataConfig:
     synthetic: int = 0  # tokenizer: extra random-board frames (a tokenizer must read any board)
     layout: str = "videoworld"  # transformer: videoworld | video | state | codes-only
     context: int = 6  # transformer: steps per window (Go: 6)
-    vocab: str = "compact"  # transformer: compact (codes seen in training) | full (both codebooks)
+    vocab: str = "compact"  # transformer: compact (codes seen in training) | digits (frame codes by FSQ digit) | full
     labelled: int = 10**9  # idm: games with move labels (the paper's small labelled subset)
     target: str = "played"  # played | oracle: the next frame is the oracle's best move (gobench annotate)
     dedup: bool = False  # transformer: one window per (board, side, target move)
@@ -165,12 +165,9 @@ class LDMTask(Task):
 
 
 def _sequence_losses(model, batch, device):
-    import torch.nn.functional as F
-
     toks, tgt, kind = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "kind"))
     cond = batch["cond"].to(device, non_blocking=True) if "cond" in batch else None  # robots: the instruction
-    logits = model(toks, cond=cond) if cond is not None else model(toks)  # (B, T, V)
-    ce = F.cross_entropy(logits.flatten(0, 1).float(), tgt.flatten(), ignore_index=-100, reduction="none")
+    ce = model(toks, cond=cond, targets=tgt) if cond is not None else model(toks, targets=tgt)  # (B*T,)
     on = tgt.flatten() != -100
     loss = ce.sum() / on.sum().clamp(min=1)
     logs = {}
@@ -179,6 +176,18 @@ def _sequence_losses(model, batch, device):
         if sel.any():
             logs[name] = float(ce[sel].detach().mean())
     return loss, logs, int(on.sum())
+
+
+def _frame_levels(meta: dict) -> tuple:
+    """The FSQ levels of the frame tokenizer that made a token folder."""
+    from .checkpoint import load_model
+
+    if not meta.get("tokenizer"):
+        raise ValueError("vocab digits needs the tokens' frame tokenizer (recorded by videoworld tokenize)")
+    levels = tuple(load_model(meta["tokenizer"], kind="tokenizer")[0].cfg.levels)
+    if int(np.prod(levels)) != int(meta["frame_codebook"]):
+        raise ValueError(f"tokenizer levels {levels} do not make the tokens' {meta['frame_codebook']} codes")
+    return levels
 
 
 @dataclass
@@ -206,15 +215,19 @@ class TransformerTask(Task):
             self.vocab = state_vocab(store.parts[0]["boards"].shape[1])
         elif self.dcfg.vocab == "full":
             self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"])
-        elif self.dcfg.vocab == "compact":
+        elif self.dcfg.vocab in ("compact", "digits"):
             games = [store.game(g) for g in self._train_games]
             pre = ("", "oracle_") if self.dcfg.target == "oracle" else ("",)
+            digits = self.dcfg.vocab == "digits"  # every frame code, read and written by its FSQ digits
             self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"],
+                                     None if digits else
                                      np.concatenate([g[p + "frame_tokens"].ravel() for g in games for p in pre]),
                                      np.concatenate([g[p + "codes"].ravel() for g in games for p in pre]
                                                     + [g["context_codes"][g["context_codes"] >= 0] for g in games]))
+            if digits:
+                self.model_config = replace(self.model_config, frame_levels=_frame_levels(store.meta))
         else:
-            raise ValueError(f"unknown vocab {self.dcfg.vocab!r} (compact or full)")
+            raise ValueError(f"unknown vocab {self.dcfg.vocab!r} (compact, digits or full)")
         kw = {"target": self.dcfg.target, "dedup": self.dcfg.dedup, "context_codes": self.dcfg.context_codes}
         self._train = SequenceDataset(store, lay, self.vocab, self.dcfg.context, self._train_games, **kw)
         self._val_ds = SequenceDataset(self._val, lay, self.vocab, self.dcfg.context, val_games, **kw)
@@ -249,8 +262,18 @@ class TransformerTask(Task):
                 parts.setdefault(key, []).append(v)
         return {"val_loss": tot / max(n, 1), **{f"val_{k}": float(np.mean(v)) for k, v in parts.items()}}
 
+    def unknown_frame_tokens(self) -> float | None:
+        """Share of the validation games' frame tokens outside the vocabulary (blind inputs, never targets)."""
+        if self.dcfg.layout == "state":
+            return None
+        games = sorted(set(self._val_ds.index[:, 0].tolist()))
+        vals = np.concatenate([self._val.game(g)["frame_tokens"].ravel() for g in games]) if games else np.zeros(0)
+        unk = self.vocab.frame_range[1] - 1
+        return float((self.vocab.frames_to_tokens(vals) == unk).mean()) if len(vals) else None
+
     def finish(self, model, val, out: Path, device):
         r = self.validate(model, val, 10**9, 64, device)
+        r["val_unknown_frame_tokens"] = self.unknown_frame_tokens()
         if self.dcfg.layout == "state" or self._store.meta.get("tokenizer"):
             from ..agent.generator import Generator
             from ..eval.generation import next_step_stats, spaced_positions

@@ -1,0 +1,85 @@
+"""Learning curves: Video-GoBench metrics of a transformer run's checkpoints against training tokens.
+
+Each checkpoint ``RUN/checkpoints/step_*`` is played as ``LAYOUT:CHECKPOINT@OPTIONS`` (the options of the
+run's final player: reader, IDM, retries) on the first ``limit`` test positions. Training tokens are
+``step x batch x window``, the window being the run's sequence length (every window but those at a
+game's first moves has it). The result, ``RUN/curve.json``, feeds the run report's figure.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..go.players import make_player
+from ..io import write_json_atomic
+from .gobench import evaluate_player
+
+
+def checkpoints(run: str | Path) -> list[tuple[int, Path]]:
+    """``(step, folder)`` of every checkpoint of a run, oldest first."""
+    found = sorted(Path(run, "checkpoints").glob("step_*"))
+    return [(int(p.name.split("_")[1]), p) for p in found if p.is_dir()]
+
+
+def tokens_per_step(run: str | Path) -> int:
+    cfg = json.loads(Path(run, "config.json").read_text())
+    return int(cfg["train"]["batch_size"]) * int(cfg["model"]["block_size"])
+
+
+def learning_curve(run: str | Path, layout: str, testset: str | Path, options: str = "", limit: int = 200,
+                   seed: int = 0, progress: bool = False) -> list[dict]:
+    """One row per checkpoint: step, training tokens, first-sample legal rate, best-action accuracy,
+    action-value (each with its 95% interval); written to ``RUN/curve.json`` (rows of earlier calls with
+    the same settings are kept, so an interrupted curve resumes)."""
+    path = Path(run, "curve.json")
+    key = {"layout": layout, "testset": str(testset), "options": options, "limit": limit, "seed": seed}
+    old = json.loads(path.read_text()) if path.exists() else {}
+    rows = {r["step"]: r for r in old.get("rows", [])} if old.get("settings") == key else {}
+    per_step = tokens_per_step(run)
+    for step, ckpt in checkpoints(run):
+        if step in rows:
+            continue
+        player = make_player(f"{layout}:{ckpt}{options}", seed=seed)
+        try:
+            m = evaluate_player(player, testset, limit=limit, progress=progress)
+        finally:
+            player.close()
+        rows[step] = {"step": step, "tokens": step * per_step, **{k: m.get(k) for k in (
+            "positions", "legal_rate", "legal_rate_first_sample", "legal_rate_first_sample_ci", "action_accuracy",
+            "action_accuracy_ci", "action_value", "action_value_ci")}}
+        write_json_atomic(path, {"settings": key, "rows": [rows[s] for s in sorted(rows)]})
+    return [rows[s] for s in sorted(rows)]
+
+
+def curve_figure(curves: dict[str, list[dict]], path: str | Path) -> Path:
+    """Best-action accuracy and first-sample legal rate (95% intervals shaded) against training tokens,
+    one line per run (``curves``: name -> rows of ``learning_curve``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..io import atomic_path
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for ax, key, title in ((axes[0], "action_accuracy", "best-action accuracy"),
+                           (axes[1], "legal_rate_first_sample", "legal rate (first sample)")):
+        for name, rows in curves.items():
+            rows = [r for r in rows if r.get(key) is not None]
+            if not rows:
+                continue
+            x = [r["tokens"] for r in rows]
+            ax.plot(x, [r[key] for r in rows], marker="o", label=name)
+            ci = [r.get(key + "_ci") or (r[key], r[key]) for r in rows]
+            ax.fill_between(x, [c[0] for c in ci], [c[1] for c in ci], alpha=0.2)
+        ax.set_xlabel("training tokens")
+        ax.set_title(title)
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,76 @@
+"""Frame codes read and written digit by digit (an option of the transformer).
+
+An FSQ frame code is a vector of ``d`` digits (``levels``, e.g. 8, 8, 8, 5, 5, 5: 64,000 codes). A table
+embedding knows only the codes it saw in training: every other code is "unknown", never trained, and
+on a new board most regions are new. Here a code's embedding is the sum of one embedding per digit
+(``sum(levels)`` rows), so a code never seen still has a meaningful input, and the next code is predicted
+as ``d`` independent per-digit distributions given the context (MAGVIT-v2's factorised codebook for its
+transformer): ``log p(code) = sum_d log p_d(digit_d)``, so every code can be generated.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn as nn
+
+
+class FrameDigits(nn.Module):
+    def __init__(self, levels: tuple, dim: int):
+        super().__init__()
+        self.levels = tuple(int(x) for x in levels)
+        self.codes = math.prod(self.levels)
+        basis = torch.cumprod(torch.tensor((1,) + self.levels[:-1], dtype=torch.int64), 0)  # FSQ's index order
+        self.register_buffer("basis", basis, persistent=False)
+        self.register_buffer("level", torch.tensor(self.levels, dtype=torch.int64), persistent=False)
+        offsets = torch.cumsum(torch.tensor((0,) + self.levels[:-1], dtype=torch.int64), 0)
+        self.register_buffer("offsets", offsets, persistent=False)
+        self.embed = nn.Embedding(sum(self.levels), dim)
+        self.head = nn.Linear(dim, sum(self.levels), bias=False)
+
+    def digits(self, codes: torch.Tensor) -> torch.Tensor:
+        """Codes ``(...)`` -> digits ``(..., d)`` (the inverse of FSQ's ``codes_to_indices``)."""
+        return (codes.long()[..., None] // self.basis) % self.level
+
+    def embedding(self, codes: torch.Tensor) -> torch.Tensor:
+        """Codes ``(...)`` -> ``(..., dim)``: the sum of the digits' embeddings."""
+        return self.embed(self.digits(codes) + self.offsets).sum(-2)
+
+    def digit_log_probs(self, h: torch.Tensor) -> torch.Tensor:
+        """Hidden states ``(..., dim)`` -> per-digit log-probabilities, concatenated ``(..., sum(levels))``."""
+        return torch.cat([x.log_softmax(-1) for x in self.head(h).float().split(self.levels, -1)], -1)
+
+    def log_prob(self, h: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
+        """``log p(code | h)`` for the given codes ``(...)`` (hidden ``(..., dim)``)."""
+        return self.digit_log_probs(h).gather(-1, self.digits(codes) + self.offsets).sum(-1)
+
+    def all_log_probs(self, h: torch.Tensor) -> torch.Tensor:
+        """``log p(code | h)`` of every code ``(..., codes)``: for sampling one position at a time."""
+        idx = self.digits(torch.arange(self.codes, device=h.device)) + self.offsets  # (codes, d)
+        lp = self.digit_log_probs(h)  # (..., sum L)
+        return sum(lp[..., idx[:, k]] for k in range(len(self.levels)))
+
+
+def factorised_nll(rest_logits: torch.Tensor, digits: FrameDigits, h: torch.Tensor,
+                   targets: torch.Tensor) -> torch.Tensor:
+    """Per-position NLL ``(N,)`` over a vocabulary whose first ``digits.codes`` ids are frame codes and whose
+    other ids are scored by ``rest_logits (N, V - codes)``, entry 0 of which is "some frame code".
+    ``targets (N,)``: ids, -100 ignored (NLL 0)."""
+    lp_rest = rest_logits.float().log_softmax(-1)  # (N, V - codes)
+    is_frame = (targets >= 0) & (targets < digits.codes)
+    rest_t = (targets - digits.codes).clamp(min=0)
+    nll = -lp_rest.gather(-1, rest_t[:, None])[:, 0]
+    frame = -(lp_rest[:, 0] + digits.log_prob(h, targets.clamp(0, digits.codes - 1)))
+    nll = torch.where(is_frame, frame, nll)
+    return torch.where(targets == -100, torch.zeros_like(nll), nll)
+
+
+def factorised_log_probs(rest_logits: torch.Tensor, digits: FrameDigits, h: torch.Tensor) -> torch.Tensor:
+    """Log-probabilities of the whole vocabulary ``(..., V)``: frame codes, then the other ids (the
+    "some frame code" entry itself is never a token: -inf)."""
+    lp_rest = rest_logits.float().log_softmax(-1)
+    frames = lp_rest[..., :1] + digits.all_log_probs(h)
+    rest = torch.cat([torch.full_like(lp_rest[..., :1], float("-inf")), lp_rest[..., 1:]], -1)
+    return torch.cat([frames, rest], -1)
+

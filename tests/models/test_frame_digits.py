@@ -1,0 +1,76 @@
+"""Frame codes by FSQ digit: the embedding, the factorised distribution, and the transformer with them."""
+
+import pytest
+import torch
+
+from videoworld.models.frame_digits import FrameDigits
+from videoworld.models.fsq import FSQ
+from videoworld.models.transformer import Transformer, TransformerConfig
+
+LEVELS = (4, 3, 5)  # 60 frame codes
+CFG = TransformerConfig(vocab_size=60 + 1 + 12 + 5, block_size=48, n_layer=2, n_head=4, dim=32, hidden=64,
+                        frame_levels=LEVELS)
+
+
+def test_digits_invert_fsq_indices_and_embed_by_sum():
+    d = FrameDigits(LEVELS, 8)
+    codes = torch.arange(60)
+    fsq = FSQ(LEVELS)
+    assert torch.equal(fsq.codes_to_indices(fsq.indices_to_codes(codes)), codes)
+    dig = d.digits(codes)
+    assert dig.shape == (60, 3) and torch.equal((dig * d.basis).sum(-1), codes)  # FSQ's index order
+    assert torch.allclose(d.embedding(codes[7]), d.embed.weight[dig[7] + d.offsets].sum(0))
+    # two codes that share digits share those digits' embeddings: an unseen code is not blind
+    assert torch.allclose(d.embedding(torch.tensor(0)) - d.embedding(torch.tensor(1)),
+                          d.embed.weight[0] - d.embed.weight[1])
+
+
+def test_factorised_vocabulary_is_one_distribution_and_nll_matches_it():
+    torch.manual_seed(0)
+    m = Transformer(CFG).eval()
+    x = torch.randint(0, CFG.vocab_size, (2, 10))
+    x[:, 3] = 60  # the "some frame code" id never appears as a token, but the model must take any input
+    lp = m(x)  # (2, 10, V) log-probabilities
+    assert lp.shape == (2, 10, CFG.vocab_size)
+    assert torch.allclose(lp.logsumexp(-1), torch.zeros(2, 10), atol=1e-5)
+    assert torch.isinf(lp[..., 60]).all()
+    t = torch.randint(0, CFG.vocab_size, (2, 10))
+    t[t == 60] = 3
+    t[0, :2] = -100
+    nll = m(x, targets=t)
+    want = -lp.flatten(0, 1).gather(-1, t.flatten().clamp(min=0)[:, None])[:, 0]
+    want[t.flatten() == -100] = 0
+    assert torch.allclose(nll, want, atol=1e-5)
+    assert torch.isclose(m.loss(x, t), want.sum() / (t != -100).sum(), atol=1e-6)
+
+
+@pytest.mark.parametrize("chunks", [[12], [1] * 12, [5, 1, 6]])
+def test_kv_cache_equals_full_forward_with_digits(chunks):
+    torch.manual_seed(1)
+    m = Transformer(CFG).eval()
+    x = torch.randint(0, CFG.vocab_size, (2, sum(chunks)))
+    full = m(x)
+    cache, outs, pos = m.new_cache(2), [], 0
+    with torch.no_grad():
+        for c in chunks:
+            outs.append(m(x[:, pos : pos + c], cache=cache))
+            pos += c
+    assert torch.allclose(torch.cat(outs, 1), full, atol=1e-4)
+
+
+def test_a_code_never_seen_as_a_target_is_learned_from_its_digits():
+    """Train on frame codes whose digits vary one at a time; a held-out combination gains probability."""
+    torch.manual_seed(0)
+    m = Transformer(CFG)
+    opt = torch.optim.AdamW(m.parameters(), lr=3e-3)
+    held = 1 * 1 + 2 * 4 + 3 * 12  # digits (1, 2, 3)
+    seen = [c for c in (1 + 2 * 4 + 0 * 12, 1 + 0 * 4 + 3 * 12, 0 + 2 * 4 + 3 * 12)]  # share two digits each
+    prompt = torch.full((len(seen), 1), 65)
+    target = torch.tensor(seen)[:, None]
+    before = m(prompt[:1])[0, 0, held].item()
+    for _ in range(150):
+        opt.zero_grad()
+        m.loss(prompt, target).backward()
+        opt.step()
+    after = m(prompt[:1])[0, 0, held].item()
+    assert after > before + 1.0  # log-probability up by more than one nat without ever being a target
