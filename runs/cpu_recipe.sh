@@ -13,7 +13,9 @@ GB=${GB:-data/gobench-cpu}
 OUT=${1:-runs/out/cpu}
 GAMES=${GAMES:-1500}              # training games tokenized for the transformers (a prefix of the store)
 LABELLED=${LABELLED:-400}         # IDM: games with move labels (10% of the 4,059)
-TSTEPS=${TRANSFORMER_STEPS:-3000}
+TSTEPS=${TRANSFORMER_STEPS:-3000}  # videoworld and video; state: the same training tokens (windows 3.75x longer)
+SSTEPS=${STATE_STEPS:-$(( TSTEPS * 68 / 255 ))}
+CURVE=${CURVE_POSITIONS:-150}      # test positions per checkpoint in the learning curves
 GPP=${GAMES_PER_PAIR:-40}
 mkdir -p "$OUT"
 step() { echo; echo "== $* =="; }
@@ -22,7 +24,7 @@ timed() { # timed NAME CMD...: run, append the wall time to stages.tsv
 }
 train() { # train TASK OUTDIR ARGS...: a fresh run, resume one with checkpoints, skip a finished one
   local task=$1 dir=$2; shift 2
-  [ -f "$dir/done" ] && return 0
+  [ -f "$dir/done" ] && { echo "$dir: done"; return 0; }
   if [ -d "$dir/checkpoints" ]; then $VW train "$task" --out "$dir" --resume --no-progress "$@"
   else $VW train "$task" --out "$dir" --no-progress "$@"; fi
   touch "$dir/done"
@@ -51,9 +53,10 @@ for split in train test; do
 done
 
 for layout in videoworld video state; do
-  step "transformer (cpu preset), layout $layout"
+  steps=$TSTEPS; [ $layout = state ] && steps=$SSTEPS
+  step "transformer (cpu preset), layout $layout, $steps steps"
   timed "transformer-$layout" train transformer "$OUT/transformer-$layout" --preset cpu --layout "$layout" \
-    --steps "$TSTEPS" --tokens "$OUT/tokens/train" --val-tokens "$OUT/tokens/test"
+    --steps "$steps" --ckpt-every $(( steps / 4 )) --tokens "$OUT/tokens/train" --val-tokens "$OUT/tokens/test"
 done
 
 step "inverse dynamics models on $LABELLED labelled games: frames + codes (videoworld), frames only (video)"
@@ -75,9 +78,21 @@ evaluate gnugo1 gnugo:1
 evaluate random random
 printf 'eval\t%s\n' "$(( $(date +%s) - t0 ))" >> "$OUT/stages.tsv"
 
+step "learning curves: every checkpoint on the first $CURVE test positions"
+t0=$(date +%s)
+$VW eval curve --run "$OUT/transformer-videoworld" --testset "$GB/testset" --limit "$CURVE" \
+  --options "@reader=idm@idm=$OUT/idm@retries=3"
+$VW eval curve --run "$OUT/transformer-video" --testset "$GB/testset" --limit "$CURVE" \
+  --options "@reader=idm@idm=$OUT/idm-frames@retries=3"
+$VW eval curve --run "$OUT/transformer-state" --testset "$GB/testset" --limit "$CURVE" --options "@retries=3"
+printf 'curves\t%s\n' "$(( $(date +%s) - t0 ))" >> "$OUT/stages.tsv"
+
 step "a tournament: each learned agent and katanet against random and gnugo:1 (katanet anchors at 2700)"
 timed tournament $VW tournament --players "random,gnugo:1,katanet,$VWP,$VP,$SP" --versus random,gnugo:1 \
   --games-per-pair "$GPP" --max-moves 200 --scorer katanet --out "$OUT/tournament" --no-progress \
   --metrics "$OUT/eval/videoworld/metrics.json,$OUT/eval/video/metrics.json,$OUT/eval/state/metrics.json,$OUT/eval/gnugo1/metrics.json,$OUT/eval/random/metrics.json"
 
+step "the run report"
+ln -sfn "$(realpath "$GB")" "$OUT/gobench"
+$VW report "$OUT" --no-probes
 echo "cpu recipe finished; stages (s):"; cat "$OUT/stages.tsv"

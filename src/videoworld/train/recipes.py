@@ -113,7 +113,7 @@ RECIPES["ldm"]["cpu"] = replace(RECIPES["ldm"]["tiny"], train=replace(RECIPES["l
                                                                       ckpt_every=400, eval_every=400))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
-                                                   ckpt_every=500, eval_every=500),
+                                                   ckpt_every=750, eval_every=750, keep_checkpoints=8),
                                        DataConfig(context=2))
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))
