@@ -84,7 +84,7 @@ def cmd_ablate(args) -> int:
     _register_neural_players()
     steps = (("tokenizer", args.tokenizer_steps), ("ldm", args.ldm_steps), ("transformer", args.transformer_steps))
     cfg = AblationConfig(gobench=args.gobench, preset=args.preset, steps=steps, eval_positions=args.positions,
-                         tokenizer=args.tokenizer)
+                         tokenizer=args.tokenizer, games=args.games)
     import contextlib
 
     with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():  # stdout: the JSON only
@@ -383,6 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--ldm-steps", type=int, default=None)
     x.add_argument("--transformer-steps", type=int, default=None)
     x.add_argument("--positions", type=int, default=None, help="test positions to evaluate (default all)")
+    x.add_argument("--games", type=int, default=None, help="training games tokenized (a prefix of the store; default all)")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_ablate)
 

@@ -105,3 +105,13 @@ def test_top_k_and_top_p_filtering():
     p = logits.softmax(-1)[0]
     kept = ~torch.isinf(filter_logits(logits, top_p=float(p[0]) + 1e-3)[0])
     assert kept.tolist() == [True, True, False, False, False]
+
+
+def test_per_position_nll_takes_the_head_only_where_a_loss_is():
+    torch.manual_seed(3)
+    m = Transformer(CFG).eval()
+    x = torch.randint(0, 97, (2, 16))
+    t = torch.randint(0, 97, (2, 16))
+    t[:, :9] = -100
+    full = torch.nn.functional.cross_entropy(m(x).flatten(0, 1), t.flatten(), ignore_index=-100, reduction="none")
+    assert torch.allclose(m(x, targets=t), full, atol=1e-5) and (m(x, targets=t)[t.flatten() == -100] == 0).all()

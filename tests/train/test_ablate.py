@@ -38,6 +38,7 @@ def test_ablation_runs_shares_stages_and_resumes(tmp_path, gnugo, capsys):
                   workers=1, progress=False)
     argv = ["ablate", "--gobench", str(gb), "--vary", "ldm.horizon=1,2", "--vary", "transformer.layout=video",
             "--out", str(tmp_path / "abl"), "--tokenizer-steps", "2", "--ldm-steps", "2", "--transformer-steps", "2",
+            "--games", "2",
             "--json"]
     assert main(argv) == 0
     rows = json.loads(capsys.readouterr().out)

@@ -226,11 +226,15 @@ class Transformer(nn.Module):
         (with a cache: at position 0); ``key_valid`` then counts the prefix positions too.
         """
         h = self.hidden(idx, cache, key_valid, cond)  # (B, T, dim)
-        if targets is not None:
+        if targets is not None:  # the head only where a loss is taken (play windows: the last step)
             h, targets = h.flatten(0, 1), targets.flatten()  # (B*T, dim), (B*T,)
+            keep = (targets != -100).nonzero()[:, 0]
+            hk, tk = h[keep], targets[keep]
             if self.frame_digits is None:
-                return F.cross_entropy(self.lm_head(h).float(), targets, ignore_index=-100, reduction="none")
-            return factorised_nll(self.lm_head(h), self.frame_digits, h, targets)
+                nll = F.cross_entropy(self.lm_head(hk).float(), tk, reduction="none")
+            else:
+                nll = factorised_nll(self.lm_head(hk), self.frame_digits, hk, tk)
+            return torch.zeros(len(targets), dtype=nll.dtype, device=nll.device).index_copy(0, keep, nll)
         if self.frame_digits is None:
             return self.lm_head(h)  # (B, T, vocab)
         return factorised_log_probs(self.lm_head(h), self.frame_digits, h)

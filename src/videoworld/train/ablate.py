@@ -38,6 +38,7 @@ class AblationConfig:
     retries: int = 3  # neural player resamples in the evaluation
     eval_positions: int | None = None  # test positions (None: all)
     tokenizer: str | None = None  # a trained tokenizer run to share (unless a variant changes the tokenizer)
+    games: int | None = None  # training games tokenized for the transformer (a prefix of the store; None: all)
 
 
 def parse_vary(text: str) -> tuple[str, list[str]]:
@@ -121,12 +122,14 @@ def run_variant(cfg: AblationConfig, settings: dict, out: Path) -> dict:
                      shared / f"ldm-{_key(tset, lset, data)}", val_data=gb / "test_games")
     xset = settings.get("transformer", {})
     target = xset.get("target", "played")
-    tokens = shared / f"tokens-{_key(tset, lset, data, target)}"
+    xrec = stage_recipe("transformer", cfg.preset, xset, steps["transformer"])
+    depth = xrec.data.context - 1  # the play-time codes its windows need
+    tokens = shared / f"tokens-{_key(tset, lset, data, target, *([cfg.games, depth] if cfg.games else []))}"
     tok, ldm = load_model(tok_dir, kind="tokenizer")[0], load_model(ldm_dir, kind="ldm")[0]  # codes for every layout
     src = {"tokenizer": str(tok_dir), "ldm": str(ldm_dir)}
-    tokenize(tok, ldm, data, tokens / "train", sources=src, progress=False, target=target)
-    tokenize(tok, ldm, gb / "test_games", tokens / "test", sources=src, progress=False)
-    xrec = stage_recipe("transformer", cfg.preset, xset, steps["transformer"])
+    kw = {"max_games": cfg.games, "context_depth": depth} if cfg.games else {}
+    tokenize(tok, ldm, data, tokens / "train", sources=src, progress=False, target=target, **kw)
+    tokenize(tok, ldm, gb / "test_games", tokens / "test", sources=src, progress=False, **kw)
     name = _key(tset, lset, xset, data)
     tr_dir = _train("transformer", xrec, tokens / "train", out / "variants" / f"transformer-{name}",
                     val_data=tokens / "test" if target == "played" else None)
