@@ -76,3 +76,23 @@ def test_imagined_boards(runs, layout):
     game.board = b
     game.imagine()
     assert f"imagines the next {len(boards)} boards" in out[0] and out[1].split()[0] == "+1"
+
+
+def test_codes_only_sampling_draws_the_same_move_as_the_whole_step(runs):
+    """The state player stops after its move token: the same draw as when the board is generated after it."""
+    from videoworld.agent.generator import Generator
+
+    gen = Generator.load(runs["state"])
+    b = Board(9)
+    for mv in (40, 41):
+        b.play(mv)
+    from videoworld.agent.players import history_states, play_context
+
+    frames, codes = play_context("state", gen.context, None, None, history_states(b), [40, 41], 81)
+    prompt = gen.prompt(frames, codes)
+    for seed in range(4):
+        full = gen.sample([prompt], 9, generator=torch.Generator().manual_seed(seed))
+        short = gen.sample([prompt], 9, generator=torch.Generator().manual_seed(seed), codes_only=True)
+        assert short["boards"] is None and short["codes"].tolist() == full["codes"].tolist()
+    with pytest.raises(ValueError, match="no codes"):
+        Generator.load(runs["video"]).sample([prompt], 9, codes_only=True)

@@ -61,17 +61,26 @@ class Generator:
     @torch.no_grad()
     def sample(self, prompts: list[torch.Tensor], board_size: int = 9, temperature: float = 1.0, top_k: int = 0,
                top_p: float = 1.0, generator: torch.Generator | None = None, use_cache: bool = True,
-               random_codes: tuple = ()) -> dict:
+               random_codes: tuple = (), codes_only: bool = False) -> dict:
         """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video) and the raw tokens.
 
         ``random_codes``: code indices h (0-based) replaced by a uniformly random code before the frame
-        is generated (the paper's intervention, Table 4c); one draw for the batch."""
+        is generated (the paper's intervention, Table 4c); one draw for the batch. ``codes_only``: stop
+        after the codes (the state layout's move token): what comes later cannot change them, so a
+        player that reads only the codes skips the frame (``boards`` None)."""
         n2 = board_size * board_size
         lo, hi = self.vocab.code_range
         dev = generator.device if generator is not None else "cpu"
         forced = {h: lo + int(torch.randint(hi - 1 - lo, (1,), generator=generator, device=dev)) for h in random_codes}
-        out = generate(self.model, prompts, self.template(n2, forced), self.vocab.special("<pad>"), temperature, top_k,
+        template = self.template(n2, forced)
+        if codes_only:
+            if self.layout == "video":
+                raise ValueError("the video layout has no codes to stop after")
+            template = template[: self.horizon]
+        out = generate(self.model, prompts, template, self.vocab.special("<pad>"), temperature, top_k,
                        top_p, use_cache=use_cache, generator=generator).cpu().numpy()
+        if codes_only:
+            return {"boards": None, "codes": self.vocab.tokens_to_codes(out), "tokens": out}
         g = self.frame_len(n2)
         frame_tok = out[:, -1 - g : -1]
         codes = None if self.layout == "video" else self.vocab.tokens_to_codes(out[:, : self.horizon])

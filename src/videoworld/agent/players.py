@@ -116,7 +116,7 @@ class NeuralPlayer:
         self.last_fallback = False
         for attempt in range(self.retries + 1):
             out = self.gen.sample([prompt], board.size, temperature=self.temperature, generator=self.rng,
-                                  random_codes=self.random_codes)
+                                  random_codes=self.random_codes, codes_only=self.gen.layout == "state")
             move = self._read(board, colour, out, n2)
             if move is not None and (move == PASS or board.is_legal(move, colour)):
                 self.stats["first_legal"] += attempt == 0
