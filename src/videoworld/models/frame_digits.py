@@ -26,6 +26,8 @@ class FrameDigits(nn.Module):
         self.register_buffer("level", torch.tensor(self.levels, dtype=torch.int64), persistent=False)
         offsets = torch.cumsum(torch.tensor((0,) + self.levels[:-1], dtype=torch.int64), 0)
         self.register_buffer("offsets", offsets, persistent=False)
+        # every code's rows in the digit table, computed once: (codes, d)
+        self.register_buffer("table", self.digits(torch.arange(self.codes)) + offsets, persistent=False)
         self.embed = nn.Embedding(sum(self.levels), dim)
         self.head = nn.Linear(dim, sum(self.levels), bias=False)
 
@@ -47,9 +49,8 @@ class FrameDigits(nn.Module):
 
     def all_log_probs(self, h: torch.Tensor) -> torch.Tensor:
         """``log p(code | h)`` of every code ``(..., codes)``: for sampling one position at a time."""
-        idx = self.digits(torch.arange(self.codes, device=h.device)) + self.offsets  # (codes, d)
         lp = self.digit_log_probs(h)  # (..., sum L)
-        return sum(lp[..., idx[:, k]] for k in range(len(self.levels)))
+        return sum(lp[..., self.table[:, k]] for k in range(len(self.levels)))
 
 
 def factorised_nll(rest_logits: torch.Tensor, digits: FrameDigits, h: torch.Tensor,
