@@ -221,8 +221,9 @@ class KataNetPlayer:
 
 
 class KataNetOracle:
-    """Values = win rate of every legal move (one batched child evaluation); best = the best-valued move
-    (near-ties, within 0.001, broken by the policy), or the policy's argmax with ``values=False``."""
+    """Values = win rate of every legal move and of the pass (one batched child evaluation); best = the
+    best-valued move (near-ties, within 0.001, broken by the policy), or the policy's argmax with
+    ``values=False``. Valuing the pass lets a player that passes mid-game be scored like any other move."""
 
     value_kind = "winrate"
 
@@ -235,7 +236,7 @@ class KataNetOracle:
     def analyze(self, board: Board, colour: int) -> Analysis:
         root = self.eval.evaluate([board], [colour])[0]
         n = board.size * board.size
-        moves = board.legal_moves(colour) if self.values else []
+        moves = board.legal_moves(colour) + [PASS] if self.values else []
         children = []
         for p in moves:
             c = board.copy()
@@ -256,7 +257,7 @@ class KataNetOracle:
 def describe(path: str | None = None, symmetries: int = 1, values: bool = True) -> dict:
     return {"engine": "katanet", "model": path or "b10c384h6nbttflrs (katrain 1.20.0)", "search": "none",
             "best": "best child value, ties by policy" if values else "policy argmax",
-            "value": "winrate" if values else "none", "symmetries": symmetries}
+            "value": "winrate of every legal move and the pass" if values else "none", "symmetries": symmetries}
 
 
 def register() -> None:
