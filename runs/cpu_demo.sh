@@ -26,15 +26,18 @@ $VW match --black random --white gnugo:1 --games 2 --scorer gnugo:1 --out "$OUT/
 step "tiny models on the tiny set: tokenizer, LDM, tokens, transformers (videoworld and video-only), IDM"
 LDM_STEPS=${LDM_STEPS:-400} TRANSFORMER_STEPS=${TRANSFORMER_STEPS:-250} IDM_STEPS=${IDM_STEPS:-200} bash runs/tiny_models.sh "$OUT/gobench" "$OUT/models"
 
-step "Video-GoBench metrics on the tiny test set"
-for p in "videoworld:$OUT/models/transformer-videoworld@retries=3" "video:$OUT/models/transformer-video@retries=3" gnugo:1; do
-  $VW eval gobench --player "$p" --testset "$OUT/gobench/testset" --no-progress --out "$OUT/eval/${p%%:*}"
+step "Video-GoBench metrics on the tiny test set: the tiny models, the pretrained agents shipped with the package, gnugo:1"
+PRETRAINED="videoworld:pretrained video:pretrained state:pretrained"
+for p in "videoworld:$OUT/models/transformer-videoworld@retries=3" "video:$OUT/models/transformer-video@retries=3" \
+         $PRETRAINED gnugo:1; do
+  name=${p%%:*}; [ "${p#*:}" = pretrained ] && name=pretrained-$name
+  $VW eval gobench --player "$p" --testset "$OUT/gobench/testset" --no-progress --out "$OUT/eval/$name"
 done
 
-step "a short tournament: the tiny models against random and gnugo:1 (Table 1 rows)"
-$VW tournament --players "random,gnugo:1,videoworld:$OUT/models/transformer-videoworld@retries=3,video:$OUT/models/transformer-video@retries=3" \
-  --games-per-pair 2 --max-moves 80 --scorer gnugo:1 --anchor gnugo:1=2000 --out "$OUT/tournament" --no-progress \
-  --metrics "$OUT/eval/videoworld/metrics.json,$OUT/eval/video/metrics.json,$OUT/eval/gnugo/metrics.json"
+step "a short tournament: the tiny models and the pretrained agents against random and gnugo:1 (Table 1 rows)"
+$VW tournament --players "random,gnugo:1,videoworld:$OUT/models/transformer-videoworld@retries=3,video:$OUT/models/transformer-video@retries=3,${PRETRAINED// /,}" \
+  --versus random,gnugo:1 --games-per-pair 2 --max-moves 80 --scorer gnugo:1 --anchor gnugo:1=2000 \
+  --out "$OUT/tournament" --no-progress --metrics "$(ls "$OUT"/eval/*/metrics.json | paste -sd,)"
 
 step "oracle re-annotation of the training games (gnugo:1 on CPU; gnugo:10 or pachi for real sets), as the paper re-annotates human games"
 $VW gobench annotate --games "$OUT/gobench/train" --out "$OUT/gobench/train-oracle" --oracle gnugo:1

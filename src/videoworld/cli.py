@@ -29,6 +29,29 @@ def cmd_engines(args) -> int:
 
 
 # --------------------------------------------------------------------------- play
+def cmd_pretrained(args) -> int:
+    from .agent.pretrained import BUNDLE, export_bundle, manifest
+
+    if args.export:
+        r = Path(args.export)
+        models = {"tokenizer": r / "tokenizer", "ldm": r / "ldm", "idm": r / args.idm,
+                  "videoworld": r / args.videoworld, "video": r / "transformer-video", "state": r / "transformer-state"}
+        read = {"reader": "idm", "idm": "idm", "retries": 3}
+        agents = {"videoworld": {"model": "videoworld", "options": read}, "video": {"model": "video", "options": read},
+                  "state": {"model": "state", "options": {"retries": 3}}}
+        m = export_bundle(models, agents, args.out or BUNDLE)
+    else:
+        m = manifest(args.out or BUNDLE)
+    if args.json:
+        _print_json(m)
+    else:
+        for kind, a in m["agents"].items():
+            opts = "".join(f"@{k}={v}" for k, v in a["options"].items())
+            print(f"{kind}:pretrained  {a['model']}{opts}")
+        print(f"{len(m['files'])} files, {m['bytes'] / 2**20:.1f} MiB in {args.out or BUNDLE}")
+    return 0
+
+
 def cmd_gtp(args) -> int:
     from .go.gtp_engine import GTPEngine
     from .go.players import make_player
@@ -244,7 +267,8 @@ def cmd_train(args) -> int:
     from .train.recipes import get_recipe, run
 
     data = {"layout": args.layout, "context": args.context, "vocab": args.vocab, "labelled": args.labelled,
-            "target": args.target, "dedup": args.dedup or None, "context_codes": args.context_codes}
+            "target": args.target, "dedup": args.dedup or None, "context_codes": args.context_codes,
+            "loss_balance": args.loss_balance}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every)
@@ -262,8 +286,8 @@ def cmd_tokenize(args) -> int:
     dev = args.device or ("cuda" if _cuda() else "cpu")
     tok, _ = load_model(args.tokenizer, kind="tokenizer", device=dev)
     ldm = load_model(args.ldm, kind="ldm", device=dev)[0] if args.ldm else None
-    sources = {"tokenizer": str(resolve_checkpoint(args.tokenizer)),
-               "ldm": str(resolve_checkpoint(args.ldm)) if args.ldm else None}
+    sources = {"tokenizer": str(resolve_checkpoint(args.tokenizer).resolve()),
+               "ldm": str(resolve_checkpoint(args.ldm).resolve()) if args.ldm else None}
     res = tokenize(tok, ldm, args.data, args.out, args.batch_size, dev, sources, progress=not args.no_progress,
                    target=args.target, max_games=args.max_games, context_depth=args.context_depth)
     if args.json:
@@ -350,6 +374,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_gobench_parser(sub)
     add_robot_parser(sub)
+
+    x = sub.add_parser("pretrained", help="the agents shipped with the package (or --export a cpu recipe's models)")
+    x.add_argument("--export", metavar="RECIPE_OUT", help="write the bundle from a runs/cpu_recipe.sh output folder")
+    x.add_argument("--out", help="the bundle folder (default: the package's own)")
+    x.add_argument("--videoworld", default="transformer-videoworld", help="with --export: the videoworld run")
+    x.add_argument("--idm", default="idm-frames", help="with --export: the IDM run both video agents read moves with")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_pretrained)
 
     x = sub.add_parser("gtp", help="serve a player over GTP v2 on stdin/stdout (GoGui, Sabaki, matches)")
     x.add_argument("--player", default="random", help="random, gnugo:LEVEL, pachi:PLAYOUTS, katago, ...")
@@ -449,6 +481,8 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--target", choices=["played", "oracle"], default=None,
                    help="next frame: the move played, or the oracle's best (labelled store / oracle tokens)")
     x.add_argument("--dedup", action="store_true", help="transformer: one window per (board, side, target move)")
+    x.add_argument("--loss-balance", choices=["tokens", "parts"], default=None,
+                   help="transformer: every loss token alike (default), or the step's codes and frame alike")
     x.add_argument("--context-codes", choices=["play", "future"], default=None,
                    help="transformer: context codes as a player computes them (default), or from the true future "
                         "(the leaky ablation)")

@@ -96,3 +96,120 @@ def test_codes_only_sampling_draws_the_same_move_as_the_whole_step(runs):
         assert short["boards"] is None and short["codes"].tolist() == full["codes"].tolist()
     with pytest.raises(ValueError, match="no codes"):
         Generator.load(runs["video"]).sample([prompt], 9, codes_only=True)
+
+
+def _scripted(player, readings):
+    """Replace the player's reader by a script of (move, scores) readings, one per sample."""
+    it = iter(readings)
+    player._read = lambda board, colour, out, n2: next(it)
+    return player
+
+
+def test_passes_are_resampled_and_a_failed_reader_falls_back_to_its_best_legal_move(runs):
+    """A pass reading is resampled (``passes=resample``); the player passes only when every legal reading is
+    a pass; with no legal reading it plays the reader's best-scored legal move, counts a failure, and the GTP
+    engine says so on its log."""
+    import io
+
+    import numpy as np
+
+    from videoworld.agent.players import register
+    from videoworld.go.players import make_player
+
+    register()
+    b = Board(9)
+    b.play(40)
+    sc = np.zeros(82)
+    sc[40], sc[41] = 0.9, 0.5  # 40 is occupied: the best legal reading is 41
+    p = make_player(f"video:{runs['video']}@retries=2", seed=1)
+    assert _scripted(p, [(PASS, sc), (None, sc), (30, sc)]).genmove(b, 2) == 30
+    assert not p.last_fallback and p.stats["first_legal"] == 1 and p.stats["resamples"] == 2
+    assert _scripted(p, [(PASS, sc), (40, sc), (PASS, sc)]).genmove(b, 2) == PASS and not p.last_fallback
+    assert _scripted(p, [(None, sc), (40, sc), (None, sc)]).genmove(b, 2) == 41 and p.last_fallback
+    assert p.stats["failures"] == 1
+    from videoworld.go.gtp_engine import GTPEngine
+
+    log = io.StringIO()
+    engine = GTPEngine(_scripted(p, [(None, sc)] * 3), log=log)
+    engine.handle("play b E5")  # point 40
+    assert engine.handle("genmove w") == "= F5\n\n" and "best legal move F5" in log.getvalue()  # point 41
+    q = make_player(f"video:{runs['video']}@retries=2@passes=accept", seed=1)
+    assert _scripted(q, [(PASS, sc)]).genmove(b, 2) == PASS and q.stats["resamples"] == 0
+    with pytest.raises(ValueError, match="passes must be"):
+        make_player(f"video:{runs['video']}@passes=never")
+
+
+def test_state_fallback_reads_the_move_distribution(runs):
+    """The state layout's fallback is the model's own move distribution over legal moves."""
+
+    from videoworld.agent.generator import Generator
+    from videoworld.agent.players import history_states, play_context
+
+    gen = Generator.load(runs["state"])
+    b = Board(9)
+    b.play(40)
+    frames, codes = play_context("state", gen.context, None, None, history_states(b), [40], 81)
+    probs = gen.move_probs(gen.prompt(frames, codes), 81)
+    assert probs.shape == (82,) and abs(probs.sum() - 1) < 1e-5 and (probs >= 0).all()
+
+
+def test_a_moved_run_plays_from_another_working_folder(runs, tmp_path, monkeypatch):
+    """A run records its tokenizer and LDM relative to itself: moved together, it opens from anywhere."""
+    import shutil
+
+    from videoworld.agent.generator import Generator
+    from videoworld.agent.players import register
+    from videoworld.go.players import make_player
+
+    register()
+    src = runs["videoworld"].parent
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    for name in ("tok.safetensors", "ldm.safetensors", "videoworld"):
+        (shutil.copytree if (src / name).is_dir() else shutil.copy)(src / name, moved / name)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    gen = Generator.load(moved / "videoworld")
+    assert gen.tokens_meta["tokenizer"].startswith(str(moved)) and gen.tokens_meta["ldm"].startswith(str(moved))
+    b = Board(9)
+    b.play(40)
+    p = make_player(f"videoworld:{moved / 'videoworld'}@reader=board@retries=1", seed=0)
+    m = p.genmove(b, 2)
+    assert m == PASS or b.is_legal(m, 2)
+
+
+def test_an_exported_bundle_plays_with_half_precision_weights(runs, tmp_path, monkeypatch):
+    """``export_bundle``: float16 files that name their dependencies by file name, players resolved from
+    ``bundle.json`` with its default options, the same model up to float16 rounding."""
+    import json
+
+    from safetensors import safe_open
+
+    from videoworld.agent.generator import Generator
+    from videoworld.agent.players import NeuralPlayer, history_states, play_context
+    from videoworld.agent.pretrained import export_bundle, pretrained_player
+
+    src = runs["videoworld"].parent
+    models = {"tokenizer": src / "tok.safetensors", "ldm": src / "ldm.safetensors", "videoworld": runs["videoworld"],
+              "video": runs["video"], "state": runs["state"]}
+    agents = {k: {"model": k, "options": {"reader": "board", "retries": 2}} for k in ("videoworld", "video")}
+    agents["state"] = {"model": "state", "options": {"retries": 2}}
+    m = export_bundle(models, agents, tmp_path / "bundle")
+    assert set(m["files"]) == {f"{k}.safetensors" for k in models} and m["bytes"] == sum(m["files"].values())
+    with safe_open(str(tmp_path / "bundle" / "videoworld.safetensors"), "pt") as f:
+        assert json.loads(f.metadata()["tokens"])["tokenizer"] == "tokenizer.safetensors"
+        assert all(f.get_tensor(k).dtype in (torch.float16, torch.int64) for k in f.keys())
+    monkeypatch.chdir(tmp_path)
+    path, kw = pretrained_player("videoworld", {"retries": 0}, folder=tmp_path / "bundle")
+    assert kw == {"reader": "board", "retries": 0}
+    b = Board(9)
+    b.play(40)
+    p = NeuralPlayer(path, seed=0, **kw)
+    m = p.genmove(b, 2)
+    assert m == PASS or b.is_legal(m, 2)
+    a, e = Generator.load(runs["state"]), Generator.load(tmp_path / "bundle" / "state.safetensors")
+    prompt = a.prompt(*play_context("state", a.context, None, None, history_states(b), [40], 81))
+    assert torch.allclose(a.model(prompt[None]), e.model(prompt[None]), atol=2e-2)
+    with pytest.raises(ValueError, match="no pretrained"):
+        pretrained_player("codes-only", {}, folder=tmp_path / "bundle")

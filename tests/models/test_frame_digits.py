@@ -74,3 +74,34 @@ def test_a_code_never_seen_as_a_target_is_learned_from_its_digits():
         opt.step()
     after = m(prompt[:1])[0, 0, held].item()
     assert after > before + 1.0  # log-probability up by more than one nat without ever being a target
+
+
+@pytest.mark.parametrize("temperature", [1.0, 0.5, 0.0])
+def test_sampling_digit_by_digit_draws_from_the_frame_code_distribution(temperature):
+    """``FrameDigits.sample``: the (tempered) factorised distribution restricted to frame codes, exactly."""
+    torch.manual_seed(2)
+    m = Transformer(CFG).eval()
+    h = torch.randn(1, CFG.dim)
+    lp = m.logits(h)[0, :60]  # log p over the frame codes (before restricting)
+    if temperature == 0:
+        assert int(m.frame_digits.sample(h, 0.0)) == int(lp.argmax())
+        return
+    want = (lp / temperature).softmax(-1)
+    n = 30000
+    draws = m.frame_digits.sample(h.expand(n, -1), temperature, torch.Generator().manual_seed(0))
+    freq = torch.bincount(draws, minlength=60).float() / n
+    assert (freq - want).abs().max() < 4 * (want.max() / n) ** 0.5 + 1e-3
+
+
+def test_generate_samples_frame_slots_by_digit_and_the_rest_from_the_vocabulary():
+    from videoworld.models.sampling import Slot, generate
+
+    torch.manual_seed(3)
+    m = Transformer(CFG).eval()
+    template = [Slot(lo=61, hi=73), Slot(lo=0, hi=60), Slot(forced=75), Slot(lo=0, hi=60)]
+    g = torch.Generator().manual_seed(0)
+    a = generate(m, [torch.tensor([61, 3, 75])], template, pad=76, generator=g)
+    b = generate(m, [torch.tensor([61, 3, 75])], template, pad=76, use_cache=False,
+                 generator=torch.Generator().manual_seed(0))
+    assert torch.equal(a, b) and 61 <= int(a[0, 0]) < 73 and int(a[0, 2]) == 75
+    assert all(0 <= int(a[0, k]) < 60 for k in (1, 3))

@@ -11,7 +11,7 @@ import torch
 from ..data.sequences import Vocab, encode_prompt
 from ..eval.frames import boards_from_frames
 from ..models.sampling import Slot, generate
-from ..train.checkpoint import load_model
+from ..train.checkpoint import dependency, load_model, resolve_checkpoint
 
 
 class Generator:
@@ -30,9 +30,15 @@ class Generator:
 
     @classmethod
     def load(cls, checkpoint, device="cpu", tokenizer=None) -> Generator:
-        model, meta = load_model(checkpoint, kind="transformer", device=device)
+        """Load a transformer; the tokenizer and LDM its tokens name are found relative to its run folder."""
+        file = resolve_checkpoint(checkpoint)
+        model, meta = load_model(file, kind="transformer", device=device)
+        tokens = json.loads(meta["tokens"])
+        for k in ("tokenizer", "ldm"):
+            if tokens.get(k):
+                tokens[k] = dependency(tokens[k], file)
         return cls(model, Vocab.from_dict(json.loads(meta["vocab"])), json.loads(meta["layout"]),
-                   json.loads(meta["context"]), json.loads(meta["tokens"]), device, tokenizer)
+                   json.loads(meta["context"]), tokens, device, tokenizer)
 
     @property
     def horizon(self) -> int:
@@ -57,6 +63,17 @@ class Generator:
         for h, tok in (forced_codes or {}).items():
             codes[h] = Slot(forced=int(tok))
         return codes + [Slot(forced=v.special("</act>")), Slot(forced=v.special("<im>"))] + frame + end
+
+    @torch.no_grad()
+    def move_probs(self, prompt: torch.Tensor, board_points: int) -> np.ndarray:
+        """The state layout's move distribution after ``prompt`` ``(N*N+1,)`` (pass last), 0 for moves
+        outside the vocabulary."""
+        lo, hi = self.vocab.code_range
+        logits = self.model(prompt[None].to(self.device))[0, -1, lo : hi - 1].float()  # (codes,)
+        moves = self.vocab.tokens_to_codes(np.arange(lo, hi - 1)[None])[0]
+        probs = np.zeros(board_points + 1)
+        np.add.at(probs, np.clip(moves, 0, board_points), logits.softmax(-1).cpu().numpy())
+        return probs
 
     @torch.no_grad()
     def sample(self, prompts: list[torch.Tensor], board_size: int = 9, temperature: float = 1.0, top_k: int = 0,

@@ -6,10 +6,16 @@ replicate-padded with the current frame, as at a game's end), samples the next s
 off the generated board: ``reader=pixels`` (the default, the authors' frame difference),
 ``reader=board`` (the legal move that turns the current board into the decoded one exactly) or
 ``reader=idm@idm=RUN`` (the paper's inverse dynamics model on the current frame, the generated frame and
-the generated codes). An unreadable or illegal move is resampled up to ``retries`` times (authors: 10);
-then the player passes. ``intervene=K`` (1-based) or ``intervene=all`` replaces that predicted latent
-code by a random one before the frame is generated (paper Table 4c). Options follow ``@``:
-``videoworld:runs/vw@temperature=0.5@reader=pixels@retries=10``.
+the generated codes). An unreadable or illegal move is resampled up to ``retries`` times (authors: 10),
+and so is a pass (``passes=resample``, the default: the player passes only when every sample reads a
+pass, as the authors' frame difference finds no move in an unchanged frame; ``passes=accept`` plays the
+first pass read). When no sample gives a legal move the player falls back to its reader's best legal
+move over the samples (the IDM's probabilities, the state layout's move distribution, the points where
+a generated board gained a stone), sets ``last_fallback`` (the GTP engine and the terminal game say so)
+and counts a failure; it passes only when no legal move exists. ``intervene=K`` (1-based) or ``intervene=all`` replaces that predicted latent code by a
+random one before the frame is generated (paper Table 4c). Options follow ``@``:
+``videoworld:runs/vw@temperature=0.5@reader=pixels@retries=10``; ``KIND:pretrained`` plays the model
+shipped with the package (``agent.pretrained``).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from ..go.reader import move_from_boards, move_from_pixels
 from ..go.render import render_boards
 from ..train.checkpoint import load_model
 from .generator import Generator
+from .pretrained import pretrained_player
 
 
 def history_states(board: Board) -> np.ndarray:
@@ -66,9 +73,12 @@ def play_context(layout: str, context: int, tokenizer, ldm, states: np.ndarray, 
 class NeuralPlayer:
     def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "pixels", retries: int = 10,
                  seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None,
-                 intervene: str | None = None):
+                 intervene: str | None = None, passes: str = "resample"):
         if reader not in ("board", "pixels", "idm"):
             raise ValueError(f"reader must be board, pixels or idm, got {reader!r}")
+        if passes not in ("resample", "accept"):
+            raise ValueError(f"passes must be resample or accept, got {passes!r}")
+        self.passes = passes
         if reader == "idm" and idm is None:
             raise ValueError("reader=idm needs idm=CHECKPOINT")
         self.idm = load_model(idm, kind="idm", device=device)[0] if idm else None
@@ -107,6 +117,7 @@ class NeuralPlayer:
         return play_context(self.gen.layout, self.gen.context, self.gen.tokenizer, self.ldm, states, moves, n2,
                             self.device)
 
+    @torch.no_grad()
     def genmove(self, board: Board, colour: int) -> int:
         n2 = board.size * board.size
         states = history_states(board)
@@ -114,18 +125,33 @@ class NeuralPlayer:
         prompt = self.gen.prompt(frames, codes)
         self.stats["moves"] += 1
         self.last_fallback = False
+        best = np.zeros(n2 + 1)  # the reader's best score of each move over the samples
+        read_pass = False
         for attempt in range(self.retries + 1):
             out = self.gen.sample([prompt], board.size, temperature=self.temperature, generator=self.rng,
                                   random_codes=self.random_codes, codes_only=self.gen.layout == "state")
-            move = self._read(board, colour, out, n2)
-            if move is not None and (move == PASS or board.is_legal(move, colour)):
-                self.stats["first_legal"] += attempt == 0
+            move, scores = self._read(board, colour, out, n2)
+            legal = move is not None and (move == PASS or board.is_legal(move, colour))
+            self.stats["first_legal"] += attempt == 0 and legal
+            best = np.maximum(best, scores)
+            if legal and (move != PASS or self.passes == "accept"):
                 self.stats["resamples"] += attempt
                 return move
-        self.stats["failures"] += 1
+            read_pass |= legal
         self.stats["resamples"] += self.retries
-        self.last_fallback = True  # nothing readable and legal: a pass that counts as no legal move
-        return PASS
+        if read_pass:  # every legal reading was a pass: the model's own pass
+            return PASS
+        self.stats["failures"] += 1
+        self.last_fallback = True  # nothing readable and legal: the reader's best legal move, not the model's
+        if self.gen.layout == "state":
+            best = np.maximum(best, self.gen.move_probs(prompt, n2))
+        return self._fallback(board, colour, best)
+
+    def _fallback(self, board: Board, colour: int, scores: np.ndarray) -> int:
+        legal = board.legal_moves(colour)
+        if not legal:
+            return PASS
+        return max(legal, key=lambda p: scores[p])
 
     def imagine(self, board: Board, colour: int) -> list[np.ndarray]:
         """The boards the model imagines next from ``board``: one sampled step's H latent codes decoded by the
@@ -154,22 +180,27 @@ class NeuralPlayer:
         return {"codes": codes[0], "boards": list(boards_from_frames(x, board.size)), "generated": out["boards"][0],
                 "frames": np.concatenate([render_boards(board.array()[None], s), tensor_to_frames(x)])}
 
-    def _read(self, board: Board, colour: int, out: dict, n2: int) -> int | None:
+    def _read(self, board: Board, colour: int, out: dict, n2: int) -> tuple[int | None, np.ndarray]:
+        """The move read off one sample (None: unreadable) and a score for every move ``(N*N+1,)``."""
+        scores = np.zeros(n2 + 1)
         if self.gen.layout == "state":
             m = int(out["codes"][0][0])
-            return PASS if m == n2 else m
+            scores[min(m, n2)] = 1.0
+            return (PASS if m == n2 else m), scores
+        gained = (out["boards"][0].reshape(-1) == colour) & (board.array().reshape(-1) != colour)
+        scores[:n2] = gained  # points where the generated board has a new stone of the mover
         if self.reader == "board":
-            return move_from_boards(board, out["boards"][0], colour)
+            return move_from_boards(board, out["boards"][0], colour), scores
         size = self.gen.tokenizer.cfg.image_size
         cur = render_boards(board.array()[None], size)[0]
         toks = torch.from_numpy(self.gen.vocab.tokens_to_frames(out["tokens"][:, -1 - self.gen.frame_len(n2) : -1]))
         nxt = self.gen.tokenizer.decode(toks.to(self.device)).float()  # (1, 3, S, S)
         if self.reader == "pixels":
-            return move_from_pixels(cur, tensor_to_frames(nxt.cpu())[0], board.size)
+            return move_from_pixels(cur, tensor_to_frames(nxt.cpu())[0], board.size), scores
         codes = torch.from_numpy(out["codes"]).to(self.device) if out["codes"] is not None and self.idm.cfg.horizon else None
         logits = self.idm(frames_to_tensor(cur)[None].to(self.device), nxt, codes)[0]  # (N*N+1,)
         m = int(logits.argmax())
-        return PASS if m == n2 else m
+        return (PASS if m == n2 else m), logits.float().softmax(-1).cpu().numpy()
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
@@ -178,13 +209,18 @@ def parse_options(arg: str | None) -> tuple[str, dict]:
     if not arg:
         raise ValueError("a neural player needs a checkpoint: KIND:PATH[@key=value...]")
     return parse(arg, {"temperature": float, "retries": int, "reader": str, "device": str, "ldm": str, "idm": str,
-                       "intervene": str}, "neural player")
+                       "intervene": str, "passes": str}, "neural player")
 
 
 def _factory(kind: str):
     def make(arg, seed):
         path, kw = parse_options(arg)
+        shipped = path == "pretrained"  # the agents shipped with the package
+        if shipped:
+            path, kw = pretrained_player(kind, kw)
         p = NeuralPlayer(path, seed=seed, **kw)
+        if shipped:
+            p.name = f"{kind}:pretrained"
         if p.gen.layout != kind and not (kind == "videoworld" and p.gen.layout == "codes-only"):
             raise ValueError(f"{path} is a {p.gen.layout} model, asked for {kind}")
         return p

@@ -159,7 +159,9 @@ class TerminalGame:
             self.write(f"{self.opponent.name} played an illegal move {to_gtp(mv, self.size)} ({e}) and forfeits")
             self.result = f"{'W' if colour == BLACK else 'B'}+F"
             return False
-        self.write(f"{self.opponent.name} plays {to_gtp(mv, self.size)}")
+        fallback = " (it read no legal move from its samples: its reader's best legal move)" \
+            if getattr(self.opponent, "last_fallback", False) else ""
+        self.write(f"{self.opponent.name} plays {to_gtp(mv, self.size)}{fallback}")
         return True
 
     def run(self) -> GameRecord:

@@ -54,9 +54,9 @@ class EnginePlayer:
     If the engine dies or hangs it is restarted and the position replayed (``restarts`` counts them).
     """
 
-    def __init__(self, name: str, argv: list[str], timeout: float = 120.0, log_path=None):
+    def __init__(self, name: str, argv: list[str], timeout: float = 120.0, log_path=None, cwd=None):
         self.name = name
-        self.client = GTPClient(argv, name=name, timeout=timeout, log_path=log_path)
+        self.client = GTPClient(argv, name=name, timeout=timeout, log_path=log_path, cwd=cwd)
         self._sent: list[tuple[int, int]] | None = None
         self._size = None
         self._komi = None

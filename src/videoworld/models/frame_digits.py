@@ -47,6 +47,17 @@ class FrameDigits(nn.Module):
         """``log p(code | h)`` for the given codes ``(...)`` (hidden ``(..., dim)``)."""
         return self.digit_log_probs(h).gather(-1, self.digits(codes) + self.offsets).sum(-1)
 
+    def sample(self, h: torch.Tensor, temperature: float = 1.0, generator: torch.Generator | None = None):
+        """A frame code per hidden state ``(B, dim)`` -> ``(B,)``, digit by digit. Exact: given the context the
+        digits are independent, so (tempered) ``p(code)`` over the frame codes is the product of the (tempered)
+        per-digit distributions; temperature 0 is the most likely code."""
+        code = torch.zeros(h.shape[0], dtype=torch.long, device=h.device)
+        for x, base in zip(self.head(h).float().split(self.levels, -1), self.basis):
+            d = x.argmax(-1) if temperature <= 0 else torch.multinomial((x / temperature).softmax(-1), 1,
+                                                                        generator=generator)[:, 0]
+            code += d * base
+        return code
+
     def all_log_probs(self, h: torch.Tensor) -> torch.Tensor:
         """``log p(code | h)`` of every code ``(..., codes)``: for sampling one position at a time."""
         lp = self.digit_log_probs(h)  # (..., sum L)

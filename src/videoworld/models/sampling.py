@@ -69,12 +69,17 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
         valid = torch.cat([torch.ones(b, n_cond, dtype=torch.bool, device=dev), valid], 1)  # the prefix is real
     cache = model.new_cache(b, n_cond + toks.shape[1] + len(template)) if use_cache else None
     padded = not bool(valid.all())
-    logits = model(toks, cache=cache, key_valid=valid if padded else None, cond=cond)[:, -1]  # (B, V)
+    h = model.hidden(toks, cache=cache, key_valid=valid if padded else None, cond=cond)[:, -1]  # (B, dim)
+    digits = getattr(model, "frame_digits", None)  # frame codes by digit: a whole-frame slot samples digits
+    direct = digits is not None and top_k == 0 and top_p >= 1.0
     out = []
     for i, slot in enumerate(template):
         if slot.forced is not None:
             nxt = torch.full((b,), slot.forced, dtype=torch.long, device=dev)
+        elif direct and (slot.lo, slot.hi) == (0, digits.codes):
+            nxt = digits.sample(h, temperature, generator)
         else:
+            logits = model.logits(h)  # (B, V)
             allowed = torch.full_like(logits, float("-inf"))
             allowed[:, slot.lo : slot.hi] = 0
             nxt = sample(logits + allowed, temperature, top_k, top_p, generator)
@@ -83,8 +88,8 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
             break
         valid = torch.cat([valid, torch.ones(b, 1, dtype=torch.bool, device=dev)], 1)
         if use_cache:
-            logits = model(nxt[:, None], cache=cache, key_valid=valid if padded else None)[:, -1]
+            h = model.hidden(nxt[:, None], cache=cache, key_valid=valid if padded else None)[:, -1]
         else:
             toks = torch.cat([toks, nxt[:, None]], 1)
-            logits = model(toks, key_valid=valid if padded else None, cond=cond)[:, -1]
+            h = model.hidden(toks, key_valid=valid if padded else None, cond=cond)[:, -1]
     return torch.stack(out, 1)

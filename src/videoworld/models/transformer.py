@@ -235,8 +235,12 @@ class Transformer(nn.Module):
             else:
                 nll = factorised_nll(self.lm_head(hk), self.frame_digits, hk, tk)
             return torch.zeros(len(targets), dtype=nll.dtype, device=nll.device).index_copy(0, keep, nll)
+        return self.logits(h)
+
+    def logits(self, h: torch.Tensor) -> torch.Tensor:
+        """Hidden states ``(..., dim)`` -> logits ``(..., vocab)`` (log-probabilities with ``frame_levels``)."""
         if self.frame_digits is None:
-            return self.lm_head(h)  # (B, T, vocab)
+            return self.lm_head(h)
         return factorised_log_probs(self.lm_head(h), self.frame_digits, h)
 
     def hidden(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,

@@ -126,7 +126,7 @@ def run_variant(cfg: AblationConfig, settings: dict, out: Path) -> dict:
     depth = xrec.data.context - 1  # the play-time codes its windows need
     tokens = shared / f"tokens-{_key(tset, lset, data, target, *([cfg.games, depth] if cfg.games else []))}"
     tok, ldm = load_model(tok_dir, kind="tokenizer")[0], load_model(ldm_dir, kind="ldm")[0]  # codes for every layout
-    src = {"tokenizer": str(tok_dir), "ldm": str(ldm_dir)}
+    src = {"tokenizer": str(Path(tok_dir).resolve()), "ldm": str(Path(ldm_dir).resolve())}
     kw = {"max_games": cfg.games, "context_depth": depth} if cfg.games else {}
     tokenize(tok, ldm, data, tokens / "train", sources=src, progress=False, target=target, **kw)
     tokenize(tok, ldm, gb / "test_games", tokens / "test", sources=src, progress=False, **kw)

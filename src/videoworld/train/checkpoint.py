@@ -24,7 +24,7 @@ import torch
 from safetensors import safe_open
 from safetensors.torch import load_file, save_file
 
-from ..io import write_json_atomic
+from ..io import atomic_path, write_json_atomic
 
 
 class CheckpointError(ValueError):
@@ -98,10 +98,28 @@ def save_model_file(path: str | Path, kind: str, cfg, state: dict, extra: dict |
     meta = {"kind": kind, "config": json.dumps(config_to_dict(cfg)), "aliases": json.dumps(aliases)}
     for k, v in (extra or {}).items():
         meta[k] = json.dumps(v)
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    save_file(tensors, str(tmp), metadata=meta)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        save_file(tensors, str(tmp), metadata=meta)
+
+
+def run_folder(file: str | Path) -> Path:
+    """What a model file's recorded dependencies are relative to: the run folder of
+    ``run/checkpoints/step_N/model.safetensors``, else the file's own folder (an exported model)."""
+    file = Path(file).resolve()
+    return file.parents[2] if file.parent.parent.name == "checkpoints" else file.parent
+
+
+def relative_dependency(path: str | Path, run: str | Path) -> str:
+    """``path`` (a model this run depends on) recorded relative to the run folder, so the two move together."""
+    return os.path.relpath(Path(path).resolve(), Path(run).resolve())
+
+
+def dependency(recorded: str, file: str | Path) -> str:
+    """A dependency path recorded in ``file``'s metadata, resolved: relative to its run folder (see
+    ``run_folder``); a relative path that only exists from the working folder (older runs) is kept."""
+    p = Path(recorded)
+    anchored = run_folder(file) / p
+    return str(p) if p.is_absolute() or (not anchored.exists() and p.exists()) else str(anchored)
 
 
 def save_checkpoint(run: str | Path, step: int, kind: str, cfg, model_state: dict, train_state: dict,

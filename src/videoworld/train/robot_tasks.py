@@ -222,7 +222,7 @@ class RobotTransformerTask(TransformerTask):
 
         return collate_robot(items, self.vocab.special("<pad>"))
 
-    def checkpoint_extra(self) -> dict:
+    def checkpoint_extra(self, run: Path) -> dict:
         return {"vocab": self.vocab.to_dict(), "layout": self.dcfg.layout, "context": self.dcfg.context,
                 "robot_tokens": self._store.meta, "action_bins": self.bins.n}
 

@@ -33,6 +33,7 @@ class DataConfig:
     target: str = "played"  # played | oracle: the next frame is the oracle's best move (gobench annotate)
     dedup: bool = False  # transformer: one window per (board, side, target move)
     context_codes: str = "play"  # transformer: play (what a player computes) | future (leaky ablation)
+    loss_balance: str = "tokens"  # transformer: tokens (every loss token alike) | parts (codes and frame alike)
 
 
 def split_games(store: GameStore, val_fraction: float) -> tuple[range, range]:
@@ -164,17 +165,25 @@ class LDMTask(Task):
         return {k: r[k] for k in ("board_recovery", "code_usage", "perplexity", "mse")}
 
 
-def _sequence_losses(model, batch, device):
+def _sequence_losses(model, batch, device, balance: str = "tokens"):
+    """Next-token loss over the loss positions: every token alike (``tokens``), or the step's codes and
+    its frame weighing the same (``parts``: the mean of each part's mean; the state layout's one move token
+    would otherwise be 1 of ~84 loss tokens, 81 of them the next board)."""
     toks, tgt, kind = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "kind"))
     cond = batch["cond"].to(device, non_blocking=True) if "cond" in batch else None  # robots: the instruction
     ce = model(toks, cond=cond, targets=tgt) if cond is not None else model(toks, targets=tgt)  # (B*T,)
     on = tgt.flatten() != -100
     loss = ce.sum() / on.sum().clamp(min=1)
-    logs = {}
+    logs, parts = {}, []
     for name, k in (("code_loss", 1), ("frame_loss", 2)):
         sel = on & (kind.flatten() == k)
         if sel.any():
-            logs[name] = float(ce[sel].detach().mean())
+            parts.append(ce[sel].mean())
+            logs[name] = float(parts[-1].detach())
+    if balance == "parts" and parts:
+        loss = sum(parts) / len(parts)
+    elif balance not in ("tokens", "parts"):
+        raise ValueError(f"loss_balance must be tokens or parts, got {balance!r}")
     return loss, logs, int(on.sum())
 
 
@@ -241,12 +250,19 @@ class TransformerTask(Task):
 
         return collate_sequences(items, self.vocab.special("<pad>"))
 
-    def checkpoint_extra(self) -> dict:
+    def checkpoint_extra(self, run: Path) -> dict:
+        """What play needs beside the weights; the tokenizer and LDM recorded relative to the run folder."""
+        from .checkpoint import relative_dependency
+
+        tokens = dict(self._store.meta)
+        for k in ("tokenizer", "ldm"):
+            if tokens.get(k):
+                tokens[k] = relative_dependency(tokens[k], run)
         return {"vocab": self.vocab.to_dict(), "layout": self.dcfg.layout, "context": self.dcfg.context,
-                "tokens": self._store.meta}
+                "tokens": tokens}
 
     def loss(self, model, batch, device):
-        loss, logs, _ = _sequence_losses(model, batch, device)
+        loss, logs, _ = _sequence_losses(model, batch, device, self.dcfg.loss_balance)
         return loss, logs
 
     def validate(self, model, val, batches, batch_size, device):
@@ -256,7 +272,7 @@ class TransformerTask(Task):
         tot, n, parts = 0.0, 0, {}
         for i in range(0, len(sub), batch_size):
             batch = self.collate([sub[j] for j in range(i, min(i + batch_size, len(sub)))])
-            loss, logs, k = _sequence_losses(model, batch, device)
+            loss, logs, k = _sequence_losses(model, batch, device, self.dcfg.loss_balance)
             tot, n = tot + float(loss) * k, n + k
             for key, v in logs.items():
                 parts.setdefault(key, []).append(v)

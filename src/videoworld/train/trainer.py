@@ -323,7 +323,7 @@ def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: s
         if dev.type == "cuda":
             state["rng_cuda"] = torch.cuda.get_rng_state(dev)
         save_checkpoint(out, step, task.kind, task.model_config, msd, state, run_meta, cfg.keep_checkpoints,
-                        extra=getattr(task, "checkpoint_extra", dict)())
+                        extra=task.checkpoint_extra(out) if hasattr(task, "checkpoint_extra") else None)
 
     bar = tqdm(total=cfg.steps, initial=start, desc=f"train {task.kind}", disable=not (d.main and progress),
                dynamic_ncols=True, mininterval=1.0)

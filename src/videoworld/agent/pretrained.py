@@ -1,0 +1,80 @@
+"""The trained agents shipped with the package: ``videoworld:pretrained``, ``video:pretrained``, ``state:pretrained``.
+
+The bundle is one folder of half-precision safetensors files (``videoworld/pretrained/``): the transformers,
+the frame tokenizer, the LDM and the IDM they read moves with, every dependency recorded by a file name
+relative to the folder, and ``bundle.json`` naming each agent's model and default options (options given
+after ``@`` override them). ``export_bundle`` writes such a folder from trained run folders.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from ..io import atomic_path, write_json_atomic
+from ..train.checkpoint import dependency, read_metadata, resolve_checkpoint
+
+BUNDLE = Path(__file__).resolve().parent.parent / "pretrained"
+PATH_OPTIONS = ("idm", "ldm")  # player options that name a file of the bundle
+
+
+def manifest(folder: str | Path = BUNDLE) -> dict:
+    path = Path(folder) / "bundle.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: no readable pretrained bundle ({e})") from None
+
+
+def pretrained_player(kind: str, options: dict, folder: str | Path = BUNDLE) -> tuple[str, dict]:
+    """``KIND:pretrained[@options]`` -> the bundled model file and its options (the bundle's defaults,
+    then ``options``)."""
+    agents = manifest(folder)["agents"]
+    if kind not in agents:
+        raise ValueError(f"no pretrained {kind} agent (the bundle has {', '.join(sorted(agents))})")
+    entry = agents[kind]
+    kw = {k: str(Path(folder) / v) if k in PATH_OPTIONS else v for k, v in entry.get("options", {}).items()}
+    return str(Path(folder) / entry["model"]), {**kw, **options}
+
+
+def export_model(src: str | Path, dst: str | Path, names: dict, dtype=torch.float16) -> int:
+    """Write the model of checkpoint ``src`` to the file ``dst``: floating weights as ``dtype`` and the
+    tokenizer / LDM its tokens name replaced by their file names in the bundle (``names``: resolved
+    path -> file name). Returns the file's size in bytes."""
+    file = resolve_checkpoint(src)
+    meta = dict(read_metadata(file))
+    if "tokens" in meta:
+        tokens = json.loads(meta["tokens"])
+        for k in ("tokenizer", "ldm"):
+            if tokens.get(k):
+                path = str(Path(dependency(tokens[k], file)).resolve())
+                if path not in names:
+                    raise ValueError(f"{file}: its {k} {path} is not part of the bundle")
+                tokens[k] = names[path]
+        meta["tokens"] = json.dumps(tokens)
+    state = {k: v.to(dtype) if v.is_floating_point() else v for k, v in load_file(str(file)).items()}
+    with atomic_path(dst) as tmp:
+        save_file(state, str(tmp), metadata=meta)
+    return Path(dst).stat().st_size
+
+
+def export_bundle(models: dict, agents: dict, out: str | Path, cards: dict | None = None) -> dict:
+    """``models`` {file stem: run folder or checkpoint}, ``agents`` {kind: {"model": stem, "options": {...}}}
+    (option values in ``PATH_OPTIONS`` are stems too) -> the bundle folder ``out``; returns its manifest."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = {str(resolve_checkpoint(src).resolve()): f"{stem}.safetensors" for stem, src in models.items()}
+    sizes = {}
+    for stem in models:
+        sizes[f"{stem}.safetensors"] = export_model(models[stem], out / f"{stem}.safetensors", names)
+    entries = {}
+    for kind, a in agents.items():
+        opts = {k: f"{v}.safetensors" if k in PATH_OPTIONS else v for k, v in a.get("options", {}).items()}
+        entries[kind] = {"model": f"{a['model']}.safetensors", "options": opts, **(cards or {}).get(kind, {})}
+    m = {"format": "videoworld-pretrained", "version": 1, "agents": entries, "files": sizes,
+         "bytes": sum(sizes.values())}
+    write_json_atomic(out / "bundle.json", m)
+    return m
