@@ -97,7 +97,7 @@ def katanet_rows(games: int, ref_games: int, max_moves: int, compile_: bool) -> 
 
     from videoworld.agent.katanet import KataNetPlayer
     from videoworld.data.store import GameStore
-    from videoworld.go.selfplay import GenerateConfig, generate
+    from videoworld.data.selfplay import GenerateConfig, generate
 
     spec = "katanet:@temperature=0.8@temperature_moves=12"
     moves, t = 0, time.perf_counter()

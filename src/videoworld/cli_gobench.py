@@ -110,7 +110,7 @@ def cmd_stats(args) -> int:
 
 
 def cmd_generate(args) -> int:
-    from .go.selfplay import GenerateConfig, generate
+    from .data.selfplay import GenerateConfig, generate
 
     cfg = GenerateConfig(engine=args.engine, vs=args.vs, games=args.games, max_moves=args.max_moves,
                          opening_moves=args.opening_moves, scorer=None if args.scorer == "none" else args.scorer,

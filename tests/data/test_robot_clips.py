@@ -4,7 +4,7 @@ import numpy as np
 import torch
 
 from videoworld.data.robot_clips import RobotClipDataset
-from videoworld.robot.calvin import write_split
+from videoworld.data.calvin import write_split
 
 
 def _episode(rng, T, task):

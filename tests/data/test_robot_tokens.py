@@ -12,7 +12,7 @@ from videoworld.models.ldm import PRESETS as LDM_PRESETS
 from videoworld.models.ldm import LatentDynamicsModel
 from videoworld.models.tokenizer import PRESETS as TOK_PRESETS
 from videoworld.models.tokenizer import FrameTokenizer
-from videoworld.robot.calvin import write_split
+from videoworld.data.calvin import write_split
 
 H = 3
 

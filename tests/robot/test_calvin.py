@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from videoworld.robot.calvin import CalvinSplit, open_dataset, write_split
+from videoworld.data.calvin import CalvinSplit, open_dataset, write_split
 
 
 def _episode(rng, T, task):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from videoworld.robot.calvin import CalvinSplit
+from videoworld.data.calvin import CalvinSplit
 from videoworld.robot.demos import merge_demos, record_demos
 
 TASKS = ["turn_on_light", "push_block_left"]

@@ -56,7 +56,7 @@ def test_cli_experts_and_eval(capsys, tmp_path):
                  "--out", str(out), "--json"]) == 0
     meta = json.loads(capsys.readouterr().out)
     assert meta["episodes"] == 2 and meta["labelled"] == 1 and meta["failed_dropped"] == 0
-    from videoworld.robot.calvin import CalvinSplit
+    from videoworld.data.calvin import CalvinSplit
 
     split = CalvinSplit(out)
     assert [a["task"] for a in split.annotations()] == ["turn_on_light", "close_drawer"]

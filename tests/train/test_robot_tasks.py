@@ -5,7 +5,7 @@ import json
 import numpy as np
 
 from videoworld.cli import main
-from videoworld.robot.calvin import write_split
+from videoworld.data.calvin import write_split
 
 
 def _episodes(n=4, T=14, seed=0):

@@ -151,7 +151,7 @@ def play_batch(cfg, js: list[int]) -> tuple[list[GameRecord], int]:
 
 
 def register() -> None:
-    """Make ``katanet`` self-play batched in ``go.selfplay.generate``."""
-    from ..go.selfplay import register_batched
+    """Make ``katanet`` self-play batched in ``data.selfplay.generate``."""
+    from ..data.selfplay import register_batched
 
     register_batched("katanet", play_batch)

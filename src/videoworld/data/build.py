@@ -14,7 +14,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from ..go.selfplay import GenerateConfig, generate
+from .selfplay import GenerateConfig, generate
 from ..io import write_json_atomic
 from .stats import dataset_stats, plot_stats
 from .testset import TestsetConfig, build_testset

@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch.utils.data import Dataset
 
-from ..robot.calvin import CalvinSplit
+from .calvin import CalvinSplit
 from .clips import frames_to_tensor
 
 

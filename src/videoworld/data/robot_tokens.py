@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from tqdm.auto import tqdm
 
 from ..io import write_json_atomic
-from ..robot.calvin import CalvinSplit
+from .calvin import CalvinSplit
 from .clips import frames_to_tensor
 
 ROBOT_TOKENS_VERSION = 1

@@ -19,16 +19,9 @@ from tqdm.auto import tqdm
 
 from ..data.testset import Testset
 from ..go.board import PASS
+from ..stats import wilson
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return float("nan"), float("nan")
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return c - h, c + h
 
 
 def _summary(rows: list[dict]) -> dict:

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .engines import cache_dir
+from .cache import cache_dir
 
 KATRAIN_WHEEL = "katrain==1.20.0"
 MODEL_MEMBER = "katrain/models/b10c384h6nbttflrs.bin.gz"

@@ -84,7 +84,7 @@ def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int =
     """Expert demonstrations of ``tasks`` (of one or both environments), ``episodes`` per task (this
     shard's share of them), written as one CALVIN split with ``demos.json``; ``workers`` processes
     (None: every core). Failed rollouts are dropped (counted in ``failed_dropped``)."""
-    from .calvin import write_split
+    from ..data.calvin import write_split
     from .language import embed
 
     out, (i, n) = Path(out), shard
@@ -129,7 +129,7 @@ def merge_demos(out, shards) -> dict:
     """One split from the folders of shards 0..n-1 of one recording, episodes in ``k`` order (= the
     unsharded recording); the labelled subset is the first ``labelled`` episodes of the merged order.
     Step files are hard-linked where the file system allows, else copied."""
-    from .calvin import CalvinSplit, write_index
+    from ..data.calvin import CalvinSplit, write_index
 
     out, metas = Path(out), []
     for d in map(Path, shards):

@@ -20,7 +20,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from ..eval.gobench import wilson
+from ..stats import wilson
 from .experts import env_tasks, expert_for, instruction, make_env
 
 

@@ -10,8 +10,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 from ..models import idm, ldm, robot_idm, tokenizer, transformer
-from .tasks import DataConfig
-from .trainer import TrainConfig
+from .robot_tasks import ROBOT_TASKS
+from .tasks import TASKS, DataConfig
+from .trainer import TrainConfig, fit
 
 
 @dataclass(frozen=True)
@@ -154,13 +155,15 @@ def describe_presets() -> list[str]:
     return lines
 
 
+def all_tasks() -> dict:
+    """Every trainable task: the Go ones (``train.tasks``) and the robot ones (``train.robot_tasks``)."""
+    return {**TASKS, **ROBOT_TASKS}
+
+
 def run(task: str, recipe: Recipe, data: str, out: str, val_data: str | None = None, resume: bool = False,
         device: str | None = None, progress: bool = True, preset: str = "custom", callback=None,
         ldm: str | None = None) -> dict:
     """Train one task under a recipe: the plain function behind ``videoworld train TASK``."""
-    from .tasks import all_tasks
-    from .trainer import fit
-
     kw = {"ldm": str(ldm) if ldm else None} if task in ("idm", "robot_idm") else {}
     t = all_tasks()[task](recipe.model, data=str(data), val_data=None if val_data is None else str(val_data),
                     dcfg=recipe.data, **kw)

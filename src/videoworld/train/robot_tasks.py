@@ -18,7 +18,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from ..data.robot_clips import RobotClipDataset
 from ..io import write_json_atomic
-from ..robot.calvin import CalvinSplit
+from ..data.calvin import CalvinSplit
 from .tasks import FrozenLDM, Task, TransformerTask
 
 

@@ -384,10 +384,3 @@ class IDMTask(Task):
 
 
 TASKS = {"tokenizer": TokenizerTask, "ldm": LDMTask, "transformer": TransformerTask, "idm": IDMTask}
-
-
-def all_tasks() -> dict:
-    """The Go tasks above and the robot ones (``train.robot_tasks``, which builds on this module)."""
-    from .robot_tasks import ROBOT_TASKS
-
-    return {**TASKS, **ROBOT_TASKS}

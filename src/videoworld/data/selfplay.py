@@ -21,11 +21,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
-from ..data.store import GameStore, write_shard
+from .store import GameStore, write_shard
 from ..parallel import process_pool
-from .match import play_game
-from .players import make_player
-from .records import GameRecord
+from ..go.match import play_game
+from ..go.players import make_player
+from ..go.records import GameRecord
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ import pytest
 
 from videoworld.cli import main
 from videoworld.data.store import GameStore
-from videoworld.go.selfplay import GenerateConfig, chunk_path, generate
+from videoworld.data.selfplay import GenerateConfig, chunk_path, generate
 
 pytestmark = pytest.mark.engines
 
@@ -44,7 +44,7 @@ def test_bad_shard_is_rejected(tmp_path):
 
 
 def test_pachi_games_are_reproducible_with_a_seed(pachi, gnugo):
-    from videoworld.go.selfplay import play_planned
+    from videoworld.data.selfplay import play_planned
 
     cfg = GenerateConfig(engine=("pachi:500",), games=1, max_moves=16, scorer=None, seed=5)
     assert play_planned(cfg, 0).moves == play_planned(cfg, 0).moves
