@@ -118,7 +118,7 @@ def test_player_and_oracle(evaluator):
     assert m == PASS or b.is_legal(m)
     o = make_oracle("katanet")
     an = o.analyze(b, b.to_play)
-    assert set(an.values) == set(b.legal_moves())
+    assert set(an.values) == set(b.legal_moves()) | {PASS}  # every legal move and the pass
     top = max(an.values.values())
     assert an.values[an.best] >= top - 1e-3  # the best-valued move (near-ties broken by the policy)
     assert make_oracle("katanet:@values=0").analyze(b, b.to_play).best == m  # no values: the policy's argmax
