@@ -13,13 +13,8 @@ from pathlib import Path
 
 from ..go.players import make_player
 from ..io import write_json_atomic
+from ..train.checkpoint import list_checkpoints
 from .gobench import evaluate_player
-
-
-def checkpoints(run: str | Path) -> list[tuple[int, Path]]:
-    """``(step, folder)`` of every checkpoint of a run, oldest first."""
-    found = sorted(Path(run, "checkpoints").glob("step_*"))
-    return [(int(p.name.split("_")[1]), p) for p in found if p.is_dir()]
 
 
 def tokens_per_step(run: str | Path) -> int:
@@ -37,7 +32,7 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
     old = json.loads(path.read_text()) if path.exists() else {}
     rows = {r["step"]: r for r in old.get("rows", [])} if old.get("settings") == key else {}
     per_step = tokens_per_step(run)
-    for step, ckpt in checkpoints(run):
+    for step, ckpt in list_checkpoints(run):
         if step in rows:
             continue
         player = make_player(f"{layout}:{ckpt}{options}", seed=seed)

@@ -151,9 +151,15 @@ def remove_partial_checkpoints(run: str | Path) -> list[Path]:
     return remove_stale_temporaries(Path(run) / "checkpoints", ".step_*.tmp")
 
 
-def latest_checkpoint(run: str | Path) -> Path | None:
+def list_checkpoints(run: str | Path) -> list[tuple[int, Path]]:
+    """``(step, folder)`` of every complete checkpoint of a run, oldest first."""
     steps = sorted(p for p in (Path(run) / "checkpoints").glob("step_*") if (p / "model.safetensors").exists())
-    return steps[-1] if steps else None
+    return [(int(p.name.split("_")[1]), p) for p in steps]
+
+
+def latest_checkpoint(run: str | Path) -> Path | None:
+    steps = list_checkpoints(run)
+    return steps[-1][1] if steps else None
 
 
 def resolve_checkpoint(path: str | Path) -> Path:
