@@ -100,10 +100,16 @@ class Task:
     dcfg: DataConfig = field(default_factory=DataConfig)
     kind: str = ""
 
+    collate = None  # the DataLoader's collate_fn for this task's items (None: torch's default)
+
     def build_model(self):
         from .checkpoint import model_kinds
 
         return model_kinds()[self.kind][1](self.model_config)
+
+    def checkpoint_extra(self, run: Path) -> dict:
+        """Metadata saved beside the weights of every checkpoint (what loading the model needs)."""
+        return {}
 
 
 @dataclass

@@ -289,7 +289,7 @@ def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: s
         raise ValueError(f"batch size {cfg.batch_size} does not split over {d.world} ranks")
     sampler = StepSampler(len(train_ds), cfg.batch_size, cfg.seed, start, cfg.steps, d.rank, d.world)
     loader = DataLoader(train_ds, batch_sampler=sampler, num_workers=workers,
-                        collate_fn=getattr(task, "collate", None), pin_memory=dev.type == "cuda", persistent_workers=False)
+                        collate_fn=task.collate, pin_memory=dev.type == "cuda", persistent_workers=False)
     amp = torch.autocast("cuda", dtype=torch.bfloat16) if dev.type == "cuda" else contextlib.nullcontext()
 
     tlog = CSVLog(out / "train.csv", start if last is not None else None) if d.main else None
@@ -323,7 +323,7 @@ def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: s
         if dev.type == "cuda":
             state["rng_cuda"] = torch.cuda.get_rng_state(dev)
         save_checkpoint(out, step, task.kind, task.model_config, msd, state, run_meta, cfg.keep_checkpoints,
-                        extra=task.checkpoint_extra(out) if hasattr(task, "checkpoint_extra") else None)
+                        extra=task.checkpoint_extra(out))
 
     bar = tqdm(total=cfg.steps, initial=start, desc=f"train {task.kind}", disable=not (d.main and progress),
                dynamic_ncols=True, mininterval=1.0)
