@@ -11,7 +11,7 @@ import torch
 from ..data.sequences import Vocab, encode_prompt
 from ..eval.frames import boards_from_frames
 from ..models.sampling import Slot, generate
-from ..train.checkpoint import dependency, load_model, resolve_checkpoint
+from ..train.checkpoint import dependency, load_model, resolve_checkpoint, with_dependencies
 
 
 class Generator:
@@ -33,10 +33,7 @@ class Generator:
         """Load a transformer; the tokenizer and LDM its tokens name are found relative to its run folder."""
         file = resolve_checkpoint(checkpoint)
         model, meta = load_model(file, kind="transformer", device=device)
-        tokens = json.loads(meta["tokens"])
-        for k in ("tokenizer", "ldm"):
-            if tokens.get(k):
-                tokens[k] = dependency(tokens[k], file)
+        tokens = with_dependencies(json.loads(meta["tokens"]), lambda path: dependency(path, file))
         return cls(model, Vocab.from_dict(json.loads(meta["vocab"])), json.loads(meta["layout"]),
                    json.loads(meta["context"]), tokens, device, tokenizer)
 
@@ -70,9 +67,8 @@ class Generator:
         outside the vocabulary."""
         lo, hi = self.vocab.code_range
         logits = self.model(prompt[None].to(self.device))[0, -1, lo : hi - 1].float()  # (codes,)
-        moves = self.vocab.tokens_to_codes(np.arange(lo, hi - 1)[None])[0]
         probs = np.zeros(board_points + 1)
-        np.add.at(probs, np.clip(moves, 0, board_points), logits.softmax(-1).cpu().numpy())
+        probs[self.vocab.tokens_to_codes(np.arange(lo, hi - 1)[None])[0]] = logits.softmax(-1).cpu().numpy()
         return probs
 
     @torch.no_grad()

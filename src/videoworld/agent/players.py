@@ -185,10 +185,10 @@ class NeuralPlayer:
         scores = np.zeros(n2 + 1)
         if self.gen.layout == "state":
             m = int(out["codes"][0][0])
-            scores[min(m, n2)] = 1.0
+            scores[m] = 1.0
             return (PASS if m == n2 else m), scores
-        gained = (out["boards"][0].reshape(-1) == colour) & (board.array().reshape(-1) != colour)
-        scores[:n2] = gained  # points where the generated board has a new stone of the mover
+        if self.reader != "idm":  # points where the generated board has a new stone of the mover
+            scores[:n2] = (out["boards"][0].reshape(-1) == colour) & (board.array().reshape(-1) != colour)
         if self.reader == "board":
             return move_from_boards(board, out["boards"][0], colour), scores
         size = self.gen.tokenizer.cfg.image_size

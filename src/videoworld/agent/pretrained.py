@@ -15,7 +15,7 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from ..io import atomic_path, write_json_atomic
-from ..train.checkpoint import dependency, read_metadata, resolve_checkpoint
+from ..train.checkpoint import dependency, read_metadata, resolve_checkpoint, with_dependencies
 
 BUNDLE = Path(__file__).resolve().parent.parent / "pretrained"
 PATH_OPTIONS = ("idm", "ldm")  # player options that name a file of the bundle
@@ -46,15 +46,14 @@ def export_model(src: str | Path, dst: str | Path, names: dict, dtype=torch.floa
     path -> file name). Returns the file's size in bytes."""
     file = resolve_checkpoint(src)
     meta = dict(read_metadata(file))
+    def bundled(recorded: str) -> str:
+        path = str(Path(dependency(recorded, file)).resolve())
+        if path not in names:
+            raise ValueError(f"{file}: it depends on {path}, which is not part of the bundle")
+        return names[path]
+
     if "tokens" in meta:
-        tokens = json.loads(meta["tokens"])
-        for k in ("tokenizer", "ldm"):
-            if tokens.get(k):
-                path = str(Path(dependency(tokens[k], file)).resolve())
-                if path not in names:
-                    raise ValueError(f"{file}: its {k} {path} is not part of the bundle")
-                tokens[k] = names[path]
-        meta["tokens"] = json.dumps(tokens)
+        meta["tokens"] = json.dumps(with_dependencies(json.loads(meta["tokens"]), bundled))
     state = {k: v.to(dtype) if v.is_floating_point() else v for k, v in load_file(str(file)).items()}
     with atomic_path(dst) as tmp:
         save_file(state, str(tmp), metadata=meta)

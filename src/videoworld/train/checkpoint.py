@@ -114,6 +114,14 @@ def relative_dependency(path: str | Path, run: str | Path) -> str:
     return os.path.relpath(Path(path).resolve(), Path(run).resolve())
 
 
+DEPENDENCIES = ("tokenizer", "ldm")  # the models a token folder's metadata names by path
+
+
+def with_dependencies(tokens: dict, fn) -> dict:
+    """``tokens`` metadata with each recorded dependency path replaced by ``fn(path)``."""
+    return {**tokens, **{k: fn(tokens[k]) for k in DEPENDENCIES if tokens.get(k)}}
+
+
 def dependency(recorded: str, file: str | Path) -> str:
     """A dependency path recorded in ``file``'s metadata, resolved: relative to its run folder (see
     ``run_folder``); a relative path that only exists from the working folder (older runs) is kept."""

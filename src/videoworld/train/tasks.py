@@ -18,6 +18,7 @@ from ..data.clips import GoClipDataset, frames_to_tensor
 from ..data.store import GameStore
 from ..go.render import render_boards
 from ..io import write_json_atomic
+from .checkpoint import relative_dependency, with_dependencies
 
 
 @dataclass(frozen=True)
@@ -175,6 +176,8 @@ def _sequence_losses(model, batch, device, balance: str = "tokens"):
     """Next-token loss over the loss positions: every token alike (``tokens``), or the step's codes and
     its frame weighing the same (``parts``: the mean of each part's mean; the state layout's one move token
     would otherwise be 1 of ~84 loss tokens, 81 of them the next board)."""
+    if balance not in ("tokens", "parts"):
+        raise ValueError(f"loss_balance must be tokens or parts, got {balance!r}")
     toks, tgt, kind = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "kind"))
     cond = batch["cond"].to(device, non_blocking=True) if "cond" in batch else None  # robots: the instruction
     ce = model(toks, cond=cond, targets=tgt) if cond is not None else model(toks, targets=tgt)  # (B*T,)
@@ -188,8 +191,6 @@ def _sequence_losses(model, batch, device, balance: str = "tokens"):
             logs[name] = float(parts[-1].detach())
     if balance == "parts" and parts:
         loss = sum(parts) / len(parts)
-    elif balance not in ("tokens", "parts"):
-        raise ValueError(f"loss_balance must be tokens or parts, got {balance!r}")
     return loss, logs, int(on.sum())
 
 
@@ -258,12 +259,7 @@ class TransformerTask(Task):
 
     def checkpoint_extra(self, run: Path) -> dict:
         """What play needs beside the weights; the tokenizer and LDM recorded relative to the run folder."""
-        from .checkpoint import relative_dependency
-
-        tokens = dict(self._store.meta)
-        for k in ("tokenizer", "ldm"):
-            if tokens.get(k):
-                tokens[k] = relative_dependency(tokens[k], run)
+        tokens = with_dependencies(self._store.meta, lambda path: relative_dependency(path, run))
         return {"vocab": self.vocab.to_dict(), "layout": self.dcfg.layout, "context": self.dcfg.context,
                 "tokens": tokens}
 
