@@ -15,8 +15,8 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
 from benchmarks_common import random_boards  # noqa: E402
+
 from videoworld.go.render import BACKGROUND, layout, render_boards  # noqa: E402
 
 

@@ -19,7 +19,8 @@ from videoworld.go.board import Board
 from videoworld.go.gtp import GTPClient
 from videoworld.go.match import play_game
 from videoworld.go.oracle import make_oracle
-from videoworld.go.players import gnugo_argv, make_player, pachi_argv, parse_spec
+from videoworld.go.players import gnugo_argv, make_player, pachi_argv
+from videoworld.specs import parse_spec
 
 
 def harness(spec, games, max_moves):
@@ -96,8 +97,8 @@ def katanet_rows(games: int, ref_games: int, max_moves: int, compile_: bool) -> 
     import tempfile
 
     from videoworld.agent.katanet import KataNetPlayer
-    from videoworld.data.store import GameStore
     from videoworld.data.selfplay import GenerateConfig, generate
+    from videoworld.data.store import GameStore
 
     spec = "katanet:@temperature=0.8@temperature_moves=12"
     moves, t = 0, time.perf_counter()

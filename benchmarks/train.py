@@ -19,7 +19,7 @@ import torch
 from videoworld.data.store import write_shard
 from videoworld.go.match import play_game
 from videoworld.go.players import RandomPlayer
-from videoworld.train.checkpoint import model_kinds
+from videoworld.models.checkpoint import model_kinds
 from videoworld.train.recipes import get_recipe, run
 from videoworld.train.trainer import read_csv
 

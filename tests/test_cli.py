@@ -63,10 +63,10 @@ def test_elo_default_anchor_is_the_oracle_at_2700_else_required(tmp_path, capsys
 
 
 def test_eval_gobench_random_player_on_a_tiny_testset(tmp_path, capsys, pachi):
+    from conftest import random_records
+
     from videoworld.data.store import write_shard
     from videoworld.data.testset import TestsetConfig, build_testset
-
-    from conftest import random_records
 
     write_shard(tmp_path / "g" / "a", random_records(2, seed=5, max_moves=30))
     build_testset(tmp_path / "g", tmp_path / "ts", TestsetConfig(oracle="pachi:500", skip_opening=5, positions=3, chunk=3),

@@ -77,8 +77,8 @@ def test_kill_batched_katanet_selfplay(katanet_model, tmp_path):
 def test_kill_tokenize(tmp_path):
     from tests_support import random_store
 
+    from videoworld.models.checkpoint import save_model_file
     from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
-    from videoworld.train.checkpoint import save_model_file
 
     random_store(tmp_path / "one", games=8, max_moves=40)
     store = GameStore(tmp_path / "one")
@@ -99,7 +99,7 @@ def test_kill_tokenize(tmp_path):
 
 
 def test_kill_train(tiny_store, tmp_path):
-    from videoworld.train.checkpoint import load_model
+    from videoworld.models.checkpoint import load_model
 
     def argv(out):
         return CLI + ["train", "tokenizer", "--data", str(tiny_store), "--steps", "16", "--batch-size", "4",
@@ -136,7 +136,7 @@ def test_kill_tournament(gnugo, tmp_path):
 
 def test_truncated_token_part_and_checkpoint_are_clear_errors(tmp_path):
     from videoworld.data.tokens import TOKENS_VERSION, TokenStore
-    from videoworld.train.checkpoint import CheckpointError, load_model
+    from videoworld.models.checkpoint import CheckpointError, load_model
 
     part = tmp_path / "tokens" / "p0"
     part.mkdir(parents=True)

@@ -1,10 +1,9 @@
 """The import graph points one way (README, "Layout"): a test that reads every module's imports.
 
-Layers, bottom to top: the helpers (``io``, ``parallel``, ``specs``, ``stats``); ``go`` and ``models``
-(neither imports the other); ``data``; ``train``; ``eval``; ``agent``; ``robot``; the CLI. A module may
-import its own layer and the ones below, at the top of the file or inside a function. ``KNOWN`` lists
-the upward imports not yet moved; it may only shrink: a new upward import fails, and so does a
-listed one that is gone (delete it from the list).
+Layers, bottom to top: the helpers (``errors``, ``io``, ``parallel``, ``registry``, ``specs``, ``stats``); ``go`` and ``models``
+(neither imports the other); ``data``; ``eval``; ``agent``; ``train``; ``robot``; the CLI. A module may
+import its own layer and the ones below, at the top of the file; inside a function only with a reason
+(``LAZY_MODULES``, or a ``# lazy:`` comment).
 """
 
 import ast
@@ -13,16 +12,12 @@ from pathlib import Path
 import videoworld
 
 ROOT = Path(videoworld.__file__).parent
-LAYER = {"io": 0, "parallel": 0, "specs": 0, "stats": 0, "go": 1, "models": 1, "data": 2, "train": 3, "eval": 4,
-         "agent": 5, "pretrained": 5, "robot": 6, "cli": 7, "cli_gobench": 7, "cli_robot": 7, "": 7}
-KNOWN = {  # (importer, imported package): upward imports still to move
-    ("videoworld.train.ablate", "videoworld.agent"),
-    ("videoworld.train.ablate", "videoworld.eval"),
-    ("videoworld.train.robot_tasks", "videoworld.eval"),
-    ("videoworld.train.tasks", "videoworld.agent"),
-    ("videoworld.train.tasks", "videoworld.eval"),
-    ("videoworld.eval.run_report", "videoworld.agent"),
-}
+LAYER = {"errors": 0, "io": 0, "parallel": 0, "registry": 0, "specs": 0, "stats": 0, "go": 1, "models": 1, "data": 2, "eval": 3,
+         "agent": 4, "pretrained": 4, "train": 5, "robot": 6, "cli": 7, "cli_gobench": 7, "cli_robot": 7, "": 7}
+# The CLI imports each command's modules inside the command, so that commands which need no torch
+# (engines, elo, match and gtp with an engine, --help) start without its ~1.4 s import; anywhere else a
+# function-local import of the project's own modules needs a "# lazy: <reason>" comment on its line.
+LAZY_MODULES = {"videoworld.cli", "videoworld.cli_gobench", "videoworld.cli_robot"}
 
 
 def module_name(path: Path) -> str:
@@ -54,6 +49,20 @@ def imports(path: Path) -> list[tuple[str, bool]]:
     return out
 
 
+def local_project_imports(path: Path) -> list[tuple[str, int]]:
+    """(module, line) of every import of a project module inside a function of ``path``."""
+    tree = ast.parse(path.read_text())
+    out = []
+    for f in ast.walk(tree):
+        if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for n in ast.walk(f):
+                if isinstance(n, ast.ImportFrom) and (n.level or (n.module or "").startswith("videoworld")):
+                    out.append((n.module or "", n.lineno))
+                elif isinstance(n, ast.Import) and any(a.name.startswith("videoworld") for a in n.names):
+                    out.append((n.names[0].name, n.lineno))
+    return sorted(set(out), key=lambda x: x[1])
+
+
 def graph() -> dict[str, list[tuple[str, bool]]]:
     return {module_name(p): imports(p) for p in sorted(ROOT.rglob("*.py"))}
 
@@ -77,9 +86,28 @@ def upward_imports() -> set[tuple[str, str]]:
 
 
 def test_imports_point_down_the_layers():
-    found = upward_imports()
-    assert not (found - KNOWN), f"new upward imports: {sorted(found - KNOWN)}"
-    assert not (KNOWN - found), f"fixed, remove from KNOWN: {sorted(KNOWN - found)}"
+    assert not upward_imports(), f"upward imports: {sorted(upward_imports())}"
+
+
+def test_function_local_imports_of_the_project_say_why():
+    unexplained = []
+    for path in sorted(ROOT.rglob("*.py")):
+        if module_name(path) in LAZY_MODULES:
+            continue
+        lines = path.read_text().splitlines()
+        for _, line in local_project_imports(path):
+            if "# lazy:" not in lines[line - 1]:
+                unexplained.append(f"{path.relative_to(ROOT.parent)}:{line}")
+    assert not unexplained, f"function-local imports without a '# lazy:' reason: {unexplained}"
+
+
+def test_the_cli_reason_holds_engines_start_without_torch():
+    import subprocess
+    import sys
+
+    code = "import sys; from videoworld.cli import main; main(['engines', '--json']); print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "False"
 
 
 def test_no_import_cycles_between_modules():

@@ -1,4 +1,8 @@
-"""``videoworld``: one console script; every subcommand is a plain function of parsed arguments."""
+"""``videoworld``: one console script; every subcommand is a plain function of parsed arguments.
+
+Each command imports what it uses inside its function, so that commands needing no torch (engines, elo,
+match and gtp with an engine, --help) start without its import (tests/test_layers.py checks this).
+"""
 
 from __future__ import annotations
 
@@ -10,6 +14,7 @@ from pathlib import Path
 from .cli_gobench import _print_json, _specs
 from .cli_gobench import add_parser as add_gobench_parser
 from .cli_robot import add_parser as add_robot_parser
+from .errors import BadValue, UserError
 
 
 # --------------------------------------------------------------------------- engines
@@ -120,7 +125,7 @@ def cmd_ablate(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .eval.run_report import write_run_report
+    from .train.run_report import write_run_report
 
     _register_neural_players()
     res = write_run_report(args.run_dir, probes=not args.no_probes, oracle=None if args.oracle == "none" else args.oracle,
@@ -193,7 +198,7 @@ def _default_anchor(names) -> tuple[str, float]:
     tournaments with the oracle compare; without it the user must name one (``--anchor NAME=ELO``)."""
     oracles = sorted(n for n in names if n.split(":")[0].split("@")[0] in ("katanet", "katago"))
     if not oracles:
-        raise ValueError("no oracle (katanet or katago) played, so there is no fixed default anchor: "
+        raise BadValue("no oracle (katanet or katago) played, so there is no fixed default anchor: "
                          "name one with --anchor NAME=ELO (e.g. --anchor gnugo:1=2000)")
     return oracles[0], ORACLE_ELO
 
@@ -222,7 +227,7 @@ def cmd_elo(args) -> int:
 
     rows = read_results(args.results)
     if not rows:
-        raise ValueError(f"{args.results}: no results")
+        raise BadValue(f"{args.results}: no results")
     games = [(r["black"], r["white"], r["winner"]) for r in rows]
     _print_ratings(_fit(games, args.anchor, args.prior), args.json)
     return 0
@@ -281,7 +286,7 @@ def cmd_train(args) -> int:
 
 def cmd_tokenize(args) -> int:
     from .data.tokens import tokenize
-    from .train.checkpoint import load_model, resolve_checkpoint
+    from .models.checkpoint import load_model, resolve_checkpoint
 
     dev = args.device or ("cuda" if _cuda() else "cpu")
     tok, _ = load_model(args.tokenizer, kind="tokenizer", device=dev)
@@ -347,7 +352,7 @@ def cmd_presets(args) -> int:
 def cmd_eval_frames(args) -> int:
     from .data.clips import GoClipDataset
     from .eval.frames import evaluate_ldm, evaluate_tokenizer
-    from .train.checkpoint import load_model
+    from .models.checkpoint import load_model
 
     model, _ = load_model(args.checkpoint, kind=args.what, device=args.device)
     horizon = model.cfg.horizon if args.what == "ldm" else 0
@@ -363,10 +368,8 @@ def cmd_eval_frames(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="videoworld", description="VideoWorld: knowledge from unlabeled videos.")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
+def _add_play_parsers(sub) -> None:
+    """The subcommands for engines, the shipped agents, GTP and terminal play (and the gobench and robot groups)."""
     e = sub.add_parser("engines", help="list (or --install) the Go engines")
     e.add_argument("--install", action="store_true", help="install what is missing (GNU Go, Pachi, KataGo's network)")
     e.add_argument("--json", action="store_true")
@@ -404,29 +407,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--seed", type=int, default=None)
     x.set_defaults(fn=cmd_play)
 
-    x = sub.add_parser("ablate", help="train and evaluate variants of the pipeline, one table (resumable)")
-    x.add_argument("--gobench", required=True, help="a Video-GoBench folder (train/, test_games/, testset/)")
-    x.add_argument("--vary", action="append", required=True,
-                   help="STAGE.FIELD=V1,V2 (e.g. ldm.horizon=1,3,5, transformer.layout=videoworld,codes-only) or data=DIR1,DIR2")
-    x.add_argument("--out", required=True)
-    x.add_argument("--preset", default="tiny")
-    x.add_argument("--tokenizer", default=None, help="a trained tokenizer run to share (else one is trained)")
-    x.add_argument("--tokenizer-steps", type=int, default=None)
-    x.add_argument("--ldm-steps", type=int, default=None)
-    x.add_argument("--transformer-steps", type=int, default=None)
-    x.add_argument("--positions", type=int, default=None, help="test positions to evaluate (default all)")
-    x.add_argument("--games", type=int, default=None, help="training games tokenized (a prefix of the store; default all)")
-    x.add_argument("--json", action="store_true")
-    x.set_defaults(fn=cmd_ablate)
 
-    x = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for a run folder")
-    x.add_argument("run_dir", help="a folder as `make demo` writes it (demo_out)")
-    x.add_argument("--no-probes", action="store_true", help="only collect what is there (no generation, no probes)")
-    x.add_argument("--oracle", default="auto", help="oracle for the imagined replies (default gnugo:10 if found; none)")
-    x.add_argument("--positions", type=int, default=12, help="test positions for the imagination probe")
-    x.add_argument("--json", action="store_true")
-    x.set_defaults(fn=cmd_report)
-
+def _add_games_parsers(sub) -> None:
+    """The subcommands for matches, tournaments and ratings."""
     x = sub.add_parser("match", help="play games between two players, colours alternating, saved as SGF")
     x.add_argument("--black", required=True)
     x.add_argument("--white", required=True)
@@ -463,6 +446,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_elo)
 
+
+def _add_train_parser(sub) -> None:
+    """``videoworld train TASK``: one trainer for every model."""
     x = sub.add_parser("train", help="train a model with the one trainer (resumable, torchrun-ready)")
     x.add_argument("task", choices=["tokenizer", "ldm", "transformer", "idm", "robot_tokenizer", "robot_ldm",
                                      "robot_transformer", "robot_idm"])
@@ -502,6 +488,26 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_train)
 
+
+def _add_training_parsers(sub) -> None:
+    """The subcommands for training, tokenizing, presets and ablations."""
+    x = sub.add_parser("ablate", help="train and evaluate variants of the pipeline, one table (resumable)")
+    x.add_argument("--gobench", required=True, help="a Video-GoBench folder (train/, test_games/, testset/)")
+    x.add_argument("--vary", action="append", required=True,
+                   help="STAGE.FIELD=V1,V2 (e.g. ldm.horizon=1,3,5, transformer.layout=videoworld,codes-only) or data=DIR1,DIR2")
+    x.add_argument("--out", required=True)
+    x.add_argument("--preset", default="tiny")
+    x.add_argument("--tokenizer", default=None, help="a trained tokenizer run to share (else one is trained)")
+    x.add_argument("--tokenizer-steps", type=int, default=None)
+    x.add_argument("--ldm-steps", type=int, default=None)
+    x.add_argument("--transformer-steps", type=int, default=None)
+    x.add_argument("--positions", type=int, default=None, help="test positions to evaluate (default all)")
+    x.add_argument("--games", type=int, default=None, help="training games tokenized (a prefix of the store; default all)")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_ablate)
+
+    _add_train_parser(sub)
+
     x = sub.add_parser("tokenize", help="run the frozen tokenizer (and LDM) over a game store once")
     x.add_argument("--tokenizer", required=True, help="tokenizer checkpoint (file, checkpoint or run folder)")
     x.add_argument("--ldm", default=None, help="LDM checkpoint (needed for the videoworld and codes-only layouts)")
@@ -520,6 +526,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     x = sub.add_parser("presets", help="list the training presets with parameter counts")
     x.set_defaults(fn=cmd_presets)
+
+
+def _add_evaluation_parsers(sub) -> None:
+    """The subcommands for the run report and the evaluations."""
+    x = sub.add_parser("report", help="one self-contained HTML page (and Markdown) for a run folder")
+    x.add_argument("run_dir", help="a folder as `make demo` writes it (demo_out)")
+    x.add_argument("--no-probes", action="store_true", help="only collect what is there (no generation, no probes)")
+    x.add_argument("--oracle", default="auto", help="oracle for the imagined replies (default gnugo:10 if found; none)")
+    x.add_argument("--positions", type=int, default=12, help="test positions for the imagination probe")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_report)
 
     ev = sub.add_parser("eval", help="evaluate a model")
     es = ev.add_subparsers(dest="what", required=True)
@@ -549,21 +566,29 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_eval_curve)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="videoworld", description="VideoWorld: knowledge from unlabeled videos.")
+    p.add_argument("--debug", action="store_true", help="show the trace of an input error instead of one line")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_play_parsers(sub)
+    _add_games_parsers(sub)
+    _add_training_parsers(sub)
+    _add_evaluation_parsers(sub)
     return p
 
-
 def main(argv: list[str] | None = None) -> int:
-    from .go.gtp import EngineError
-    from .go.records import RecordError
-    from .train.checkpoint import CheckpointError
-
+    """Run one command. A ``UserError`` (or a path the OS cannot find) prints one line and returns 2;
+    ``--debug`` lets it raise with its trace. Every other exception is a bug and keeps its traceback."""
     args = build_parser().parse_args(argv)
     try:
         return int(args.fn(args) or 0)
-    except (RecordError, EngineError, CheckpointError, FileNotFoundError, FileExistsError, KeyError, ValueError) as e:
+    except (UserError, FileNotFoundError) as e:
+        if args.debug:
+            raise
         print(f"videoworld: error: {e}", file=sys.stderr)
         return 2
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -8,6 +8,8 @@ import json
 import sys
 from pathlib import Path
 
+from .errors import BadValue
+
 
 def _print_json(obj) -> None:
     print(json.dumps(obj, indent=1, sort_keys=True))
@@ -74,10 +76,10 @@ def cmd_render(args) -> int:
             try:
                 import imageio_ffmpeg  # noqa: F401
             except ImportError:
-                raise SystemExit("writing .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); use .gif")
+                raise BadValue("writing .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); use .gif")
             iio.imwrite(tmp, np.asarray(frames), extension=".mp4", fps=args.fps)
         else:
-            raise SystemExit(f"unsupported output {out.suffix!r}: use .gif or .mp4")
+            raise BadValue(f"unsupported output {out.suffix!r}: use .gif or .mp4")
     print(f"wrote {out}: {len(frames)} frames of {args.size}x{args.size} px ({rec.black} vs {rec.white}, {rec.result})")
     return 0
 
@@ -158,7 +160,7 @@ def cmd_build(args) -> int:
     from .data.build import PRESETS, build
 
     if args.preset not in PRESETS:
-        raise SystemExit(f"unknown preset {args.preset!r} (known: {', '.join(PRESETS)})")
+        raise BadValue(f"unknown preset {args.preset!r} (known: {', '.join(PRESETS)})")
     summary = build(PRESETS[args.preset], args.out, shard=args.shard, workers=args.workers)
     if args.json:
         _print_json(summary)
@@ -193,7 +195,11 @@ def add_parser(sub) -> None:
     x.add_argument("--plot", default=None, help="PNG path (default DIR/stats.png)")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_stats)
+    _add_making_parsers(gs)
 
+
+def _add_making_parsers(gs) -> None:
+    """The data-making steps: generate, testset, annotate, build."""
     x = gs.add_parser("generate", help="engine games, parallel, sharded and resumable")
     x.add_argument("--engine", type=_specs, default=("pachi:1000",), help="comma-separated mix, e.g. pachi:1000,pachi:2000")
     x.add_argument("--vs", type=_specs, default=None, help="opponent mix (default: self-play with --engine)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from .cli_gobench import _print_json, _report, _shard, _specs
+from .errors import BadValue
 
 
 def _progress(total: int, desc: str):
@@ -71,7 +72,7 @@ def cmd_eval(args) -> int:
                                  image_size=args.image_size, progress=tick) if args.episodes else {}}
         if args.chains:
             if args.env != "tabletop":
-                raise ValueError("--chains runs on the tabletop only (CALVIN's chains need one persistent scene)")
+                raise BadValue("--chains runs on the tabletop only (CALVIN's chains need one persistent scene)")
             res["chains"] = evaluate_chains(args.policy, args.chains, seed=args.seed + 1000, videos=args.videos,
                                             image_size=args.image_size, progress=tick)
     finally:
@@ -92,7 +93,7 @@ def cmd_tokenize(args) -> int:
     import torch
 
     from .data.robot_tokens import tokenize_split
-    from .train.checkpoint import load_model, resolve_checkpoint
+    from .models.checkpoint import load_model, resolve_checkpoint
 
     dev = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     tok = load_model(args.tokenizer, kind="tokenizer", device=dev)[0]
@@ -158,6 +159,11 @@ def add_parser(sub) -> None:
     x.add_argument("--no-progress", action="store_true")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_tokenize)
+    _add_learning_parsers(rs)
+
+
+def _add_learning_parsers(rs) -> None:
+    """The learning steps: the pipeline and the closed-loop evaluation."""
     x = rs.add_parser("pipeline", help="demos -> tokenizer -> LDM -> transformers -> IDMs -> closed-loop success "
                                        "of VideoWorld and both baselines (resumable)")
     x.add_argument("--tasks", default="turn_on_light,turn_off_light",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -31,6 +32,37 @@ def atomic_path(path: str | os.PathLike):
         raise
 
 
+@contextlib.contextmanager
+def atomic_folder(path: str | os.PathLike):
+    """Yield an empty temporary folder beside ``path``; on success its files are fsynced and the folder
+    replaces ``path`` (a folder already there is removed first). On error the temporary folder is removed.
+
+    One writer per final name: temporary folders of the same name that a killed writer left are removed
+    when the next one starts.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path.parent, f".{glob_escape(path.name)}.*.tmp")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        yield tmp
+        for f in sorted(tmp.rglob("*")):
+            if f.is_file():
+                with open(f, "rb") as fh:
+                    os.fsync(fh.fileno())
+        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700
+        if path.exists():
+            shutil.rmtree(path)
+        os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def glob_escape(name: str) -> str:
+    return "".join(f"[{c}]" if c in "*?[" else c for c in name)
+
+
 def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
@@ -50,11 +82,21 @@ def write_json_atomic(path, obj) -> None:
     write_text_atomic(path, json.dumps(obj, indent=1, sort_keys=True) + "\n")
 
 
+def write_figure_atomic(path, fig, dpi: int = 100) -> Path:
+    """Save a matplotlib figure (format from the suffix, PNG without one) under a temporary name, rename it
+    onto ``path`` and close the figure."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def remove_stale_temporaries(folder, pattern: str = ".*.tmp") -> list[Path]:
     """Delete the temporary files or folders that killed writers left in ``folder`` (never read as data).
     Only for folders with one writer at a time (a run's checkpoints, a token folder, a tournament)."""
-    import shutil
-
     gone = sorted(Path(folder).glob(pattern)) if Path(folder).is_dir() else []
     for p in gone:
         if p.is_dir():

@@ -146,6 +146,7 @@ def test_eight_symmetry_average_plays_legal_moves(evaluator):
 
 def test_testset_and_annotate_accept_katanet(evaluator, tmp_path):
     from tests_support import random_store
+
     from videoworld.data.annotate import annotate_store
     from videoworld.data.store import GameStore
     from videoworld.data.testset import TestsetConfig, build_testset

@@ -2,10 +2,10 @@
 
 import pytest
 
+from videoworld.data.selfplay import GenerateConfig, chunk_path, generate
 from videoworld.data.store import GameStore
 from videoworld.go.board import BLACK, WHITE
 from videoworld.go.coords import board_from_ascii, from_gtp
-from videoworld.data.selfplay import GenerateConfig, chunk_path, generate
 
 SPEC = "katanet:@temperature=1.0@temperature_moves=8"
 

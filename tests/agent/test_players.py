@@ -3,9 +3,9 @@ import torch
 
 from videoworld.data.tokens import tokenize
 from videoworld.go.board import PASS, Board
+from videoworld.models.checkpoint import save_model_file
 from videoworld.models.ldm import LatentDynamicsModel, LDMConfig
 from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
-from videoworld.train.checkpoint import save_model_file
 from videoworld.train.recipes import get_recipe, run
 
 
@@ -20,7 +20,7 @@ def runs(tmp_path_factory):
     lcfg = LDMConfig(image_size=16, horizon=3, width=8, channel_mult=(1, 2), dim=32, heads=2, depth=1)
     save_model_file(tmp / "tok.safetensors", "tokenizer", tcfg, FrameTokenizer(tcfg).state_dict())
     save_model_file(tmp / "ldm.safetensors", "ldm", lcfg, LatentDynamicsModel(lcfg).state_dict())
-    from videoworld.train.checkpoint import load_model
+    from videoworld.models.checkpoint import load_model
 
     tok, ldm = load_model(tmp / "tok.safetensors")[0], load_model(tmp / "ldm.safetensors")[0]
     tokenize(tok, ldm, store, tmp / "tokens", sources={"tokenizer": str(tmp / "tok.safetensors"),

@@ -3,8 +3,8 @@
 import numpy as np
 import torch
 
-from videoworld.data.robot_clips import RobotClipDataset
 from videoworld.data.calvin import write_split
+from videoworld.data.robot_clips import RobotClipDataset
 
 
 def _episode(rng, T, task):

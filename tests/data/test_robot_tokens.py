@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import torch
 
+from videoworld.data.calvin import write_split
 from videoworld.data.robot_sequences import RobotSequenceDataset, collate_robot, robot_vocab, step_actions
 from videoworld.data.robot_tokens import ActionBins, RobotTokens, preprocess, tokenize_split
 from videoworld.models.ldm import PRESETS as LDM_PRESETS
 from videoworld.models.ldm import LatentDynamicsModel
 from videoworld.models.tokenizer import PRESETS as TOK_PRESETS
 from videoworld.models.tokenizer import FrameTokenizer
-from videoworld.data.calvin import write_split
 
 H = 3
 

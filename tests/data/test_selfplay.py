@@ -3,8 +3,8 @@ import json
 import pytest
 
 from videoworld.cli import main
-from videoworld.data.store import GameStore
 from videoworld.data.selfplay import GenerateConfig, chunk_path, generate
+from videoworld.data.store import GameStore
 
 pytestmark = pytest.mark.engines
 

@@ -17,6 +17,7 @@ def test_stats_json_and_repetition(tiny_store, tmp_path, capsys):
 
 def test_repetition_against_other_games(tiny_store, tmp_path):
     from conftest import random_records
+
     from videoworld.data.store import write_shard
 
     write_shard(tmp_path / "other" / "x", random_records(3, seed=42))

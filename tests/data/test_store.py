@@ -4,8 +4,8 @@ import tarfile
 import zipfile
 
 import pytest
-
 from conftest import random_records
+
 from videoworld.cli import main
 from videoworld.data.store import GameStore, write_shard
 from videoworld.go.records import RecordError

@@ -6,8 +6,8 @@ from tests_support import SerialExecutor
 
 from videoworld.cli import main
 from videoworld.data.stats import state_key
-from videoworld.data.testset import Testset, TestsetConfig, build_testset, game_states, select_positions
 from videoworld.data.store import GameStore
+from videoworld.data.testset import Testset, TestsetConfig, build_testset, game_states, select_positions
 
 
 def test_selection_is_unique_past_the_opening_and_reproducible(tiny_store):

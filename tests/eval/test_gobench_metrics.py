@@ -8,6 +8,7 @@ from videoworld.data.store import write_shard
 from videoworld.data.testset import FORMAT_VERSION, _npz_bytes
 from videoworld.eval.gobench import evaluate_player
 from videoworld.go.board import PASS
+from videoworld.go.players import Player
 
 
 def _testset(folder, rec, ts):
@@ -27,7 +28,7 @@ def _testset(folder, rec, ts):
     write_shard(folder / "games.games.npz", [rec])
 
 
-class _Fixed:
+class _Fixed(Player):
     def __init__(self, pick):
         self.name, self.pick = "fixed", pick
 

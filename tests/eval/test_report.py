@@ -11,9 +11,9 @@ from tests_support import random_store
 
 from videoworld.data.tokens import tokenize
 from videoworld.eval import probes
+from videoworld.models.checkpoint import load_model, save_model_file
 from videoworld.models.ldm import LatentDynamicsModel, LDMConfig
 from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
-from videoworld.train.checkpoint import load_model, save_model_file
 from videoworld.train.recipes import get_recipe, run
 
 
@@ -69,7 +69,7 @@ def run_dir(tmp_path_factory, gnugo):
 
 
 def test_report_has_every_section_and_renders(run_dir, tmp_path):
-    from videoworld.eval.run_report import write_run_report
+    from videoworld.train.run_report import write_run_report
 
     res = write_run_report(run_dir, oracle="gnugo:1", positions=4, maps="pca")
     page = (run_dir / "report.html").read_text()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from sgfmill import boards as sgfmill_boards
 
-from videoworld.go.board import BLACK, EMPTY, PASS, WHITE, Board, IllegalMove
+from videoworld.go.board import BLACK, EMPTY, PASS, WHITE, Board, IllegalMove, replay
 from videoworld.go.coords import board_from_ascii, board_to_ascii, from_gtp, to_sgfmill
 
 
@@ -270,3 +270,16 @@ def test_move_from_boards_reads_plays_captures_and_passes():
     white = b.array().copy()
     white[2, 2] = 2
     assert move_from_boards(b, white) is None and move_from_boards(b, white, colour=2) == 12
+
+
+def test_replay_yields_before_each_move_and_after_the_last_and_names_the_illegal_one():
+    moves = [(BLACK, gtp("E5", 9)), (WHITE, gtp("C3", 9)), (BLACK, gtp("E5", 9))]
+    seen = []
+    with pytest.raises(IllegalMove) as e:
+        for b in replay(Board(9), moves):
+            seen.append(int((b.array() != 0).sum()))
+    assert seen == [0, 1, 2] and e.value.index == 2
+    *_, last = replay(Board(9), moves[:2])
+    assert last.history == moves[:2]
+    before = [int((b.array() != 0).sum()) for _, b in zip(moves, replay(Board(9), moves))]
+    assert before == [0, 1, 2]  # zip stops before the illegal third move is played

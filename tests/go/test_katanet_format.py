@@ -4,8 +4,8 @@ import gzip
 
 import numpy as np
 import pytest
-
 from tests_support import KataGoNetWriter
+
 from videoworld.go.katanet import ModelFormatError, read_model
 
 

@@ -13,6 +13,7 @@ import pytest
 from videoworld.go.board import BLACK, PASS, WHITE
 from videoworld.go.coords import from_gtp
 from videoworld.go.play import TerminalGame, draw_board
+from videoworld.go.players import Player
 from videoworld.go.sgf import read_sgf
 
 
@@ -30,7 +31,7 @@ class Scripted:
         self.out.append(text)
 
 
-class Passer:
+class Passer(Player):
     name = "passer"
 
     def genmove(self, board, colour):

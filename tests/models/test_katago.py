@@ -5,8 +5,8 @@ import math
 
 import pytest
 import torch
-
 from tests_support import KataGoNetWriter
+
 from videoworld.go.katanet import read_model
 from videoworld.models import katago as K
 

@@ -1,10 +1,16 @@
 import pytest
 import torch
 
+from videoworld.models.checkpoint import (
+    CheckpointError,
+    config_from_dict,
+    load_model,
+    resolve_checkpoint,
+    save_model_file,
+)
 from videoworld.models.ldm import LatentDynamicsModel, LDMConfig
 from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
-from videoworld.train.checkpoint import (CheckpointError, config_from_dict, load_model, resolve_checkpoint,
-                                         save_checkpoint, save_model_file)
+from videoworld.train.checkpoint import save_checkpoint
 
 
 def test_model_file_round_trip_keeps_kind_config_and_weights(tmp_path):
@@ -21,7 +27,7 @@ def test_model_file_round_trip_keeps_kind_config_and_weights(tmp_path):
 
 
 def test_shared_tensors_are_stored_once():
-    from videoworld.train.checkpoint import _dedupe
+    from videoworld.models.checkpoint import _dedupe
 
     w = torch.randn(4, 3)
     tensors, aliases = _dedupe({"a": w, "b": w, "c": w.clone()})

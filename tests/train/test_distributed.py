@@ -6,7 +6,7 @@ import sys
 import pytest
 import torch
 
-from videoworld.train.checkpoint import load_model
+from videoworld.models.checkpoint import load_model
 
 
 def _losses(d):

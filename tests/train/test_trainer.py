@@ -4,8 +4,8 @@ import math
 import pytest
 import torch
 
+from videoworld.models.checkpoint import latest_checkpoint, load_model, resolve_checkpoint
 from videoworld.models.tokenizer import TokenizerConfig
-from videoworld.train.checkpoint import latest_checkpoint, load_model, resolve_checkpoint
 from videoworld.train.recipes import Recipe, run
 from videoworld.train.tasks import DataConfig
 from videoworld.train.trainer import StepSampler, StopTraining, TrainConfig, lr_at

@@ -9,9 +9,10 @@ import numpy as np
 import torch
 
 from ..data.sequences import Vocab, encode_prompt
+from ..errors import BadValue
 from ..eval.frames import boards_from_frames
+from ..models.checkpoint import dependency, load_model, resolve_checkpoint, with_dependencies
 from ..models.sampling import Slot, generate
-from ..train.checkpoint import dependency, load_model, resolve_checkpoint, with_dependencies
 
 
 class Generator:
@@ -25,7 +26,7 @@ class Generator:
         if layout != "state":
             path = tokenizer or tokens_meta.get("tokenizer")
             if path is None:
-                raise ValueError("no tokenizer recorded with the tokens; pass one to decode frames")
+                raise BadValue("no tokenizer recorded with the tokens; pass one to decode frames")
             self.tokenizer = load_model(path, kind="tokenizer", device=device)[0]
 
     @classmethod
@@ -88,7 +89,7 @@ class Generator:
         template = self.template(n2, forced)
         if codes_only:
             if self.layout == "video":
-                raise ValueError("the video layout has no codes to stop after")
+                raise BadValue("the video layout has no codes to stop after")
             template = template[: self.horizon]
         out = generate(self.model, prompts, template, self.vocab.special("<pad>"), temperature, top_k,
                        top_p, use_cache=use_cache, generator=generator).cpu().numpy()

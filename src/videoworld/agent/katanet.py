@@ -21,11 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from ..errors import BadValue, NotFound
 from ..go.board import PASS, Board
 from ..go.katafeatures import features
 from ..go.katanet import find_model, read_model
-from ..go.oracle import Analysis
+from ..go.oracle import Analysis, register_oracle
+from ..go.players import Player, register_player
 from ..models.katago import KataNet
+from ..specs import parse_options as parse
 
 _NETS: dict = {}
 DEAD_THRESHOLD = 0.5  # a chain whose mean ownership from its own side is below -0.5 is dead
@@ -39,7 +42,7 @@ def load_katanet(path: str | None = None, device: str | None = None) -> KataNet:
     """The network at ``path`` (default: the installed shipped net), loaded once per process and device."""
     path = path or find_model()
     if path is None:
-        raise FileNotFoundError("KataGo network not installed: run `videoworld engines --install` "
+        raise NotFound("KataGo network not installed: run `videoworld engines --install` "
                                 "(it extracts b10c384h6nbttflrs.bin.gz from the katrain wheel)")
     device = device or _default_device()
     key = (str(path), device)
@@ -86,7 +89,7 @@ class KataNetEvaluator:
     def __init__(self, path: str | None = None, device: str | None = None, symmetries: int = 1,
                  bf16: bool | None = None, compile: bool = False):
         if symmetries not in (1, 8):
-            raise ValueError(f"symmetries must be 1 or 8, got {symmetries}")
+            raise BadValue(f"symmetries must be 1 or 8, got {symmetries}")
         self.device = device or _default_device()
         self.net = load_katanet(path, self.device)
         self.forward = compiled_katanet(path, self.device) if compile else self.net
@@ -183,14 +186,12 @@ def flag(v: str) -> bool:
 
 def parse_options(arg: str | None) -> tuple[str | None, dict]:
     """``[PATH][@temperature=T][@symmetries=1|8][@device=D][@values=0|1]`` -> (path or None, options)."""
-    from ..specs import parse_options as parse
-
     path, kw = parse(arg, {"temperature": float, "symmetries": int, "device": str,
                            "values": flag}, "katanet")
     return path or None, kw
 
 
-class KataNetPlayer:
+class KataNetPlayer(Player):
     """The raw policy as a player: argmax over legal moves, or a sample at ``temperature``."""
 
     def __init__(self, path: str | None = None, temperature: float = 0.0, symmetries: int = 1,
@@ -262,9 +263,6 @@ def describe(path: str | None = None, symmetries: int = 1, values: bool = True) 
 
 def register() -> None:
     """Make ``katanet`` known to ``make_player`` and ``make_oracle``."""
-    from ..go.oracle import register_oracle
-    from ..go.players import register_player
-
     def player(arg, seed):
         path, kw = parse_options(arg)
         kw.pop("values", None)

@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..data.selfplay import register_batched
+from ..errors import BadValue
 from ..go.board import BLACK, WHITE, Board
 from ..go.players import RandomPlayer
 from ..go.records import GameRecord
@@ -49,7 +51,7 @@ class SelfPlaySettings:
     def parse(cls, spec: str) -> SelfPlaySettings:
         kind, _, arg = spec.partition(":")
         if kind != "katanet":
-            raise ValueError(f"batched self-play needs a katanet spec, got {spec!r}")
+            raise BadValue(f"batched self-play needs a katanet spec, got {spec!r}")
         known = {"temperature": float, "temperature_moves": int, "resign": float, "resign_moves": int,
                  "resign_after": int, "bf16": flag, "compile": flag, "device": str}
         path, kw = parse_options(arg, known, "katanet self-play")
@@ -123,7 +125,7 @@ def play_batch(cfg, js: list[int]) -> tuple[list[GameRecord], int]:
     Returns the distinct finished records in ``js`` order and the number of repeats replayed."""
     s = SelfPlaySettings.parse(cfg.engine[0])
     if cfg.scorer not in (None, "katanet"):
-        raise ValueError(f"batched katanet self-play scores with the network (--scorer katanet or none), "
+        raise BadValue(f"batched katanet self-play scores with the network (--scorer katanet or none), "
                          f"not {cfg.scorer!r}")
     ev = KataNetEvaluator(s.path, s.device, bf16=s.bf16, compile=s.compile)
     scorer = KataNetEvaluator(s.path, s.device, symmetries=8) if cfg.scorer else None
@@ -152,6 +154,4 @@ def play_batch(cfg, js: list[int]) -> tuple[list[GameRecord], int]:
 
 def register() -> None:
     """Make ``katanet`` self-play batched in ``data.selfplay.generate``."""
-    from ..data.selfplay import register_batched
-
     register_batched("katanet", play_batch)

@@ -24,10 +24,14 @@ import numpy as np
 import torch
 
 from ..data.clips import frames_to_tensor, tensor_to_frames
-from ..go.board import PASS, Board
+from ..errors import BadValue
+from ..eval.frames import boards_from_frames
+from ..go.board import PASS, Board, replay
+from ..go.players import Player, register_player
 from ..go.reader import move_from_boards, move_from_pixels
 from ..go.render import render_boards
-from ..train.checkpoint import load_model
+from ..models.checkpoint import load_model
+from ..specs import parse_options as parse
 from .generator import Generator
 from .pretrained import pretrained_player
 
@@ -39,11 +43,7 @@ def history_states(board: Board) -> np.ndarray:
     white = [p for c, p in board.setup_stones if c == 2]
     if black or white:
         b.setup(black=black, white=white)
-    states = [b.array()]
-    for colour, point in board.history:
-        b.play(point, colour)
-        states.append(b.array())
-    return np.stack(states)
+    return np.stack([s.array() for s in replay(b, board.history)])
 
 
 @torch.no_grad()
@@ -70,40 +70,45 @@ def play_context(layout: str, context: int, tokenizer, ldm, states: np.ndarray, 
     return frames, ldm.encode(fr[torch.from_numpy(steps).to(device)]).cpu().numpy()
 
 
-class NeuralPlayer:
+class NeuralPlayer(Player):
     def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "pixels", retries: int = 10,
                  seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None,
                  intervene: str | None = None, passes: str = "resample"):
         if reader not in ("board", "pixels", "idm"):
-            raise ValueError(f"reader must be board, pixels or idm, got {reader!r}")
+            raise BadValue(f"reader must be board, pixels or idm, got {reader!r}")
         if passes not in ("resample", "accept"):
-            raise ValueError(f"passes must be resample or accept, got {passes!r}")
+            raise BadValue(f"passes must be resample or accept, got {passes!r}")
         self.passes = passes
         if reader == "idm" and idm is None:
-            raise ValueError("reader=idm needs idm=CHECKPOINT")
+            raise BadValue("reader=idm needs idm=CHECKPOINT")
         self.idm = load_model(idm, kind="idm", device=device)[0] if idm else None
         self.gen = Generator.load(checkpoint, device=device)
         self.name = f"{self.gen.layout}:{checkpoint}"
         self.temperature, self.reader, self.retries, self.device = temperature, reader, retries, device
         self.seed = seed
+        self.set_intervention(intervene)
+        self.ldm = None
+        if self.gen.layout in ("videoworld", "codes-only"):
+            path = ldm or self.gen.tokens_meta.get("ldm")
+            if path is None:
+                raise BadValue(f"{checkpoint}: no LDM recorded with its tokens; pass ldm=")
+            self.ldm = load_model(path, kind="ldm", device=device)[0]
+        self.reset()
+
+    def set_intervention(self, intervene: str | None) -> None:
+        """The ``intervene`` option (paper Table 4c): ``None`` keeps the predicted codes, ``"K"`` replaces
+        code K (1..H) by a random one, ``"all"`` replaces every code."""
         h = self.gen.horizon
         if intervene is None:
             self.random_codes = ()
         elif self.gen.layout not in ("videoworld", "codes-only"):
-            raise ValueError(f"intervene needs latent codes; {checkpoint} is a {self.gen.layout} model")
+            raise BadValue(f"intervene needs latent codes; {self.name} is a {self.gen.layout} model")
         elif intervene == "all":
             self.random_codes = tuple(range(h))
         elif intervene.isdigit() and 1 <= int(intervene) <= h:
             self.random_codes = (int(intervene) - 1,)
         else:
-            raise ValueError(f"intervene must be 1..{h} or all, got {intervene!r}")
-        self.ldm = None
-        if self.gen.layout in ("videoworld", "codes-only"):
-            path = ldm or self.gen.tokens_meta.get("ldm")
-            if path is None:
-                raise ValueError(f"{checkpoint}: no LDM recorded with its tokens; pass ldm=")
-            self.ldm = load_model(path, kind="ldm", device=device)[0]
-        self.reset()
+            raise BadValue(f"intervene must be 1..{h} or all, got {intervene!r}")
 
     def reset(self) -> None:
         self.rng = torch.Generator(device=self.device).manual_seed(self.seed if self.seed is not None else 0)
@@ -171,8 +176,6 @@ class NeuralPlayer:
             size = self.gen.tokenizer.cfg.image_size if self.gen.tokenizer else 64
             return {"codes": None, "boards": [out["boards"][0]], "generated": out["boards"][0],
                     "frames": render_boards(np.stack([board.array(), out["boards"][0]]), size)}
-        from ..eval.frames import boards_from_frames
-
         s = self.ldm.cfg.image_size
         cur = frames_to_tensor(render_boards(board.array()[None], s)).to(self.device)  # (1, 3, S, S)
         codes = np.asarray(out["codes"], np.int64)  # (1, H)
@@ -204,10 +207,8 @@ class NeuralPlayer:
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
-    from ..specs import parse_options as parse
-
     if not arg:
-        raise ValueError("a neural player needs a checkpoint: KIND:PATH[@key=value...]")
+        raise BadValue("a neural player needs a checkpoint: KIND:PATH[@key=value...]")
     return parse(arg, {"temperature": float, "retries": int, "reader": str, "device": str, "ldm": str, "idm": str,
                        "intervene": str, "passes": str}, "neural player")
 
@@ -222,14 +223,12 @@ def _factory(kind: str):
         if shipped:
             p.name = f"{kind}:pretrained"
         if p.gen.layout != kind and not (kind == "videoworld" and p.gen.layout == "codes-only"):
-            raise ValueError(f"{path} is a {p.gen.layout} model, asked for {kind}")
+            raise BadValue(f"{path} is a {p.gen.layout} model, asked for {kind}")
         return p
 
     return make
 
 
 def register() -> None:
-    from ..go.players import register_player
-
     for kind in ("videoworld", "video", "state"):
         register_player(kind, _factory(kind))

@@ -14,8 +14,9 @@ from pathlib import Path
 import torch
 from safetensors.torch import load_file, save_file
 
+from ..errors import BadValue
 from ..io import atomic_path, write_json_atomic
-from ..train.checkpoint import dependency, read_metadata, resolve_checkpoint, with_dependencies
+from ..models.checkpoint import dependency, read_metadata, resolve_checkpoint, with_dependencies
 
 BUNDLE = Path(__file__).resolve().parent.parent / "pretrained"
 PATH_OPTIONS = ("idm", "ldm")  # player options that name a file of the bundle
@@ -26,7 +27,7 @@ def manifest(folder: str | Path = BUNDLE) -> dict:
     try:
         return json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as e:
-        raise ValueError(f"{path}: no readable pretrained bundle ({e})") from None
+        raise BadValue(f"{path}: no readable pretrained bundle ({e})") from None
 
 
 def pretrained_player(kind: str, options: dict, folder: str | Path = BUNDLE) -> tuple[str, dict]:
@@ -34,7 +35,7 @@ def pretrained_player(kind: str, options: dict, folder: str | Path = BUNDLE) -> 
     then ``options``)."""
     agents = manifest(folder)["agents"]
     if kind not in agents:
-        raise ValueError(f"no pretrained {kind} agent (the bundle has {', '.join(sorted(agents))})")
+        raise BadValue(f"no pretrained {kind} agent (the bundle has {', '.join(sorted(agents))})")
     entry = agents[kind]
     kw = {k: str(Path(folder) / v) if k in PATH_OPTIONS else v for k, v in entry.get("options", {}).items()}
     return str(Path(folder) / entry["model"]), {**kw, **options}
@@ -49,7 +50,7 @@ def export_model(src: str | Path, dst: str | Path, names: dict, dtype=torch.floa
     def bundled(recorded: str) -> str:
         path = str(Path(dependency(recorded, file)).resolve())
         if path not in names:
-            raise ValueError(f"{file}: it depends on {path}, which is not part of the bundle")
+            raise BadValue(f"{file}: it depends on {path}, which is not part of the bundle")
         return names[path]
 
     if "tokens" in meta:

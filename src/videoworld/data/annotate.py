@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..go.board import PASS, Board
+from ..errors import BadValue
+from ..go.board import PASS, Board, replay
 from ..go.oracle import describe_oracle
 from ..io import write_bytes_atomic, write_json_atomic
 from .parallel import run_units
@@ -50,12 +51,10 @@ def store_positions(store: GameStore) -> tuple[list[bytes], dict]:
     keys, first = [], {}
     for g in range(len(store)):
         rec = store[g]
-        board = rec.initial_board()
-        for t, (colour, point) in enumerate(rec.moves):
+        for t, ((colour, _), board) in enumerate(zip(rec.moves, replay(rec.initial_board(), rec.moves))):
             k = position_key(board, colour)
             keys.append(k)
             first.setdefault(k, (g, t))
-            board.play(point, colour)
     return keys, first
 
 
@@ -99,7 +98,7 @@ def annotate_store(games: str | Path, out: str | Path, oracle: str = "gnugo:10",
     if prev.exists():
         old = json.loads(prev.read_text())
         if old.get("oracle") != oracle:
-            raise ValueError(f"{out} is labelled by {old.get('oracle')}, not {oracle}; choose another --out")
+            raise BadValue(f"{out} is labelled by {old.get('oracle')}, not {oracle}; choose another --out")
     keys, first = store_positions(store)
     cache, _ = _read_cache(out)
     todo = [gt for k, gt in first.items() if k not in cache]

@@ -14,8 +14,8 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from .selfplay import GenerateConfig, generate
 from ..io import write_json_atomic
+from .selfplay import GenerateConfig, generate
 from .stats import dataset_stats, plot_stats
 from .testset import TestsetConfig, build_testset
 

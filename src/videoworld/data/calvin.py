@@ -17,24 +17,24 @@ a split without it is incomplete.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
+
+from ..errors import BadValue, NotFound
+from ..io import atomic_path
 
 STEP_KEYS = ("rgb_static", "actions", "rel_actions", "robot_obs", "scene_obs")
 
 
 def _save_npy(path: Path, obj, pickle: bool = False) -> None:
-    tmp = path.with_name(path.name + ".tmp.npy")
-    np.save(tmp, obj, allow_pickle=pickle)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.save(f, obj, allow_pickle=pickle)
 
 
 def save_step(path: Path, step: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, **step)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **step)
 
 
 def write_split(folder, episodes: list[dict], scene: str = "videoworld_tabletop", labelled: int = 0,
@@ -78,7 +78,7 @@ class CalvinSplit:
         self.folder = Path(folder)
         ids = self.folder / "ep_start_end_ids.npy"
         if not ids.is_file():
-            raise FileNotFoundError(f"{self.folder}: no ep_start_end_ids.npy (not a CALVIN split, or incomplete)")
+            raise NotFound(f"{self.folder}: no ep_start_end_ids.npy (not a CALVIN split, or incomplete)")
         self.ep_ids = np.load(ids).astype(np.int64).reshape(-1, 2)
         lang = self.folder / "lang_annotations" / "auto_lang_ann.npy"
         self.lang = np.load(lang, allow_pickle=True).item() if lang.is_file() else None
@@ -96,7 +96,7 @@ class CalvinSplit:
             with np.load(path) as z:
                 return {k: z[k] for k in z.files if k in STEP_KEYS}
         except (OSError, ValueError) as e:
-            raise ValueError(f"{path}: unreadable step file ({e})") from None
+            raise BadValue(f"{path}: unreadable step file ({e})") from None
 
     def window(self, start: int, end: int) -> dict:
         steps = [self.step(i) for i in range(start, end + 1)]
@@ -124,5 +124,5 @@ def open_dataset(root) -> dict:
         return {"data": CalvinSplit(root)}
     splits = {name: CalvinSplit(root / name) for name in ("training", "validation") if (root / name).is_dir()}
     if not splits:
-        raise FileNotFoundError(f"{root}: neither a CALVIN split nor a folder with training/ or validation/")
+        raise NotFound(f"{root}: neither a CALVIN split nor a folder with training/ or validation/")
     return splits

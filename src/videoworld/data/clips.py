@@ -17,10 +17,10 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..errors import BadValue
 from ..go.board import BLACK, PASS, WHITE
 from ..go.render import render_boards
 from .store import GameStore
-
 
 
 def frames_to_tensor(frames: np.ndarray) -> torch.Tensor:
@@ -40,9 +40,9 @@ TARGETS = ("played", "oracle")
 
 def check_target(store: GameStore, target: str) -> None:
     if target not in TARGETS:
-        raise ValueError(f"unknown target {target!r}; choose from {TARGETS}")
+        raise BadValue(f"unknown target {target!r}; choose from {TARGETS}")
     if target == "oracle" and not store.labelled:
-        raise ValueError(f"{store.folder}: target 'oracle' needs oracle labels (run `videoworld gobench annotate`)")
+        raise BadValue(f"{store.folder}: target 'oracle' needs oracle labels (run `videoworld gobench annotate`)")
 
 
 class GoClipDataset(Dataset):

@@ -12,6 +12,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..errors import NotFound
 from ..go.records import GameRecord, RecordError
 from ..go.sgf import read_gobench_json, read_sgf
 from .store import write_shard
@@ -46,7 +47,7 @@ def _iter_sources(sources) -> list[tuple[str, bytes]]:
         elif p.is_file():
             out.append((str(p), p.read_bytes()))
         else:
-            raise FileNotFoundError(f"no such file or folder: {src}")
+            raise NotFound(f"no such file or folder: {src}")
     return out
 
 

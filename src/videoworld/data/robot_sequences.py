@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..errors import BadValue
 from .robot_tokens import ActionBins, RobotTokens
 from .sequences import Vocab, collate_sequences, encode_window
 
@@ -51,7 +52,7 @@ class RobotSequenceDataset(Dataset):
     def __init__(self, tokens: RobotTokens | str, layout: str, vocab: Vocab, context: int = 3, episodes=None,
                  bins: ActionBins | None = None):
         if layout not in ROBOT_LAYOUTS:
-            raise ValueError(f"unknown robot layout {layout!r}; choose from {ROBOT_LAYOUTS}")
+            raise BadValue(f"unknown robot layout {layout!r}; choose from {ROBOT_LAYOUTS}")
         self.tokens = tokens if isinstance(tokens, RobotTokens) else RobotTokens(tokens)
         self.layout, self.vocab, self.context, self.bins = layout, vocab, context, bins or ActionBins()
         self.H = self.tokens.horizon

@@ -20,8 +20,6 @@ the oracle baseline (uniform bins on [-1, 1], the actions' range).
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +28,8 @@ import torch
 import torch.nn.functional as F
 from tqdm.auto import tqdm
 
-from ..io import write_json_atomic
+from ..errors import BadValue, NotFound
+from ..io import atomic_folder, write_json_atomic
 from .calvin import CalvinSplit
 from .clips import frames_to_tensor
 
@@ -82,7 +81,7 @@ def tokenize_split(tokenizer, ldm, data, out, sources: dict, batch: int = 64, de
         meta = json.loads(meta_file.read_text())
         if {k: meta.get(k) for k in want} == want:
             return {**meta, "tokenized_now": 0}
-        raise ValueError(f"{out}: holds tokens of other inputs ({meta_file}); choose a new --out or delete it")
+        raise BadValue(f"{out}: holds tokens of other inputs ({meta_file}); choose a new --out or delete it")
     anns = split.annotations()
     tasks = sorted({a["task"] for a in anns})
     ep_rows, ftoks, codes, actions, step_task, step_emb = [], [], [], [], [], []
@@ -115,15 +114,10 @@ def tokenize_split(tokenizer, ldm, data, out, sources: dict, batch: int = 64, de
               "labelled": np.asarray(sorted(split.labelled), np.int64),
               "step_task": np.concatenate(step_task), "step_emb": np.concatenate(step_emb),
               "instructions": np.stack(embs).astype(np.float32) if embs else np.zeros((0, 0), np.float32)}
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    for name, v in arrays.items():
-        np.save(tmp / f"{name}.npy", v)
-    write_json_atomic(tmp / "robot_tokens.json", meta)
-    if out.exists():  # an empty or unfinished folder (no metadata)
-        shutil.rmtree(out)
-    os.replace(tmp, out)
+    with atomic_folder(out) as tmp:  # replaces an empty or unfinished folder (no metadata)
+        for name, v in arrays.items():
+            np.save(tmp / f"{name}.npy", v)
+        write_json_atomic(tmp / "robot_tokens.json", meta)
     return {**meta, "tokenized_now": len(ep_rows)}
 
 
@@ -136,11 +130,11 @@ class RobotTokens:
         self.folder = Path(folder)
         meta = self.folder / "robot_tokens.json"
         if not meta.is_file():
-            raise FileNotFoundError(f"{self.folder}: not a robot token folder (no robot_tokens.json; "
+            raise NotFound(f"{self.folder}: not a robot token folder (no robot_tokens.json; "
                                     "run `videoworld robot tokenize`)")
         self.meta = json.loads(meta.read_text())
         if self.meta.get("version") != ROBOT_TOKENS_VERSION:
-            raise ValueError(f"{meta}: robot token version {self.meta.get('version')}, expected {ROBOT_TOKENS_VERSION}")
+            raise BadValue(f"{meta}: robot token version {self.meta.get('version')}, expected {ROBOT_TOKENS_VERSION}")
         for name in self.ARRAYS:
             setattr(self, name, np.load(self.folder / f"{name}.npy", mmap_mode="r"))
         self.horizon = int(self.meta["horizon"])

@@ -12,7 +12,6 @@ processes then split the machine's cores between them.
 
 from __future__ import annotations
 
-import importlib
 import os
 import random
 import time
@@ -21,11 +20,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
-from .store import GameStore, write_shard
-from ..parallel import process_pool
+from ..errors import BadValue
 from ..go.match import play_game
 from ..go.players import make_player
 from ..go.records import GameRecord
+from ..parallel import process_pool
+from ..registry import Registry
+from .store import GameStore, write_shard
 
 
 @dataclass(frozen=True)
@@ -43,13 +44,9 @@ class GenerateConfig:
     prefix: str = "selfplay"
 
 
-_BATCHED: dict[str, Callable] = {}
-_LAZY_BATCHED = {"katanet": "videoworld.agent.katanet_selfplay"}
-
-
-def register_batched(kind: str, fn: Callable) -> None:
-    """Register ``fn(cfg, js) -> (records, repeats replayed)`` that plays self-play games ``js`` together."""
-    _BATCHED[kind] = fn
+# ``fn(cfg, js) -> (records, repeats replayed)`` that plays self-play games ``js`` together, per engine kind
+BATCHED: Registry[Callable] = Registry("batched self-play runner", lazy={"katanet": "videoworld.agent.katanet_selfplay"})
+register_batched = BATCHED.register
 
 
 def batched_runner(cfg: GenerateConfig) -> Callable | None:
@@ -58,9 +55,7 @@ def batched_runner(cfg: GenerateConfig) -> Callable | None:
     if cfg.vs or len(kinds) != 1:
         return None
     kind = kinds.pop()
-    if kind not in _BATCHED and kind in _LAZY_BATCHED:
-        importlib.import_module(_LAZY_BATCHED[kind]).register()
-    return _BATCHED.get(kind)
+    return BATCHED.get(kind)
 
 
 def resolve_scorer(cfg: GenerateConfig) -> GenerateConfig:
@@ -149,7 +144,7 @@ def generate(cfg: GenerateConfig, out: str | Path, shard: tuple[int, int] = (0, 
     cfg = resolve_scorer(cfg)
     i, n = shard
     if not 0 <= i < n:
-        raise ValueError(f"shard {i}/{n}: need 0 <= i < n")
+        raise BadValue(f"shard {i}/{n}: need 0 <= i < n")
     n_chunks = -(-cfg.games // cfg.chunk)
     mine = [k for k in range(n_chunks) if k % n == i]
     todo = [k for k in mine if not chunk_path(out, cfg, k).exists()]

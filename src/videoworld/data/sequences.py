@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..errors import BadValue
 from .tokens import TokenStore
 
 LAYOUTS = ("videoworld", "video", "state", "codes-only")
@@ -189,22 +190,22 @@ class SequenceDataset(Dataset):
     def __init__(self, tokens: TokenStore | str, layout: str, vocab: Vocab, context: int = 6, games=None,
                  target: str = "played", dedup: bool = False, context_codes: str = "play"):
         if layout not in LAYOUTS:
-            raise ValueError(f"unknown layout {layout!r}; choose from {LAYOUTS}")
+            raise BadValue(f"unknown layout {layout!r}; choose from {LAYOUTS}")
         self.store = tokens if isinstance(tokens, TokenStore) else TokenStore(tokens)
         if layout in ("videoworld", "codes-only") and self.store.horizon == 0:
-            raise ValueError(f"{self.store.folder}: tokens have no LDM codes (tokenize with --ldm) for layout {layout}")
+            raise BadValue(f"{self.store.folder}: tokens have no LDM codes (tokenize with --ldm) for layout {layout}")
         if target not in ("played", "oracle"):
-            raise ValueError(f"unknown target {target!r} (played or oracle)")
+            raise BadValue(f"unknown target {target!r} (played or oracle)")
         if target == "oracle" and self.store.target != "oracle":
-            raise ValueError(f"{self.store.folder}: tokens have no oracle steps (tokenize with --target oracle)")
+            raise BadValue(f"{self.store.folder}: tokens have no oracle steps (tokenize with --target oracle)")
         if context_codes not in ("play", "future"):
-            raise ValueError(f"context_codes must be play or future (the leaky ablation), got {context_codes!r}")
+            raise BadValue(f"context_codes must be play or future (the leaky ablation), got {context_codes!r}")
         self.layout, self.vocab, self.context, self.target = layout, vocab, context, target
         self.play_codes = context_codes == "play" and layout in ("videoworld", "codes-only")
         if self.play_codes:
             depth, need = self.store.parts[0]["context_codes"].shape[1], min(context - 1, self.store.horizon - 1)
             if depth < need:
-                raise ValueError(f"{self.store.folder}: play-time codes kept {depth} steps back, windows of {context} "
+                raise BadValue(f"{self.store.folder}: play-time codes kept {depth} steps back, windows of {context} "
                                  f"steps need {need} (tokenize with --context-depth {need})")
         games = range(len(self.store)) if games is None else games
         index, seen, self.duplicates = [], set(), 0

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import write_figure_atomic
 from .store import GameStore
 
 
@@ -97,8 +98,6 @@ def plot_stats(stats: dict, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io import atomic_path
-
     n = 2 if "repetition_by_move" in stats else 1
     fig, axes = plt.subplots(1, n, figsize=(5 * n, 3.5), squeeze=False)
     ax = axes[0, 0]
@@ -118,8 +117,4 @@ def plot_stats(stats: dict, path: str | Path) -> Path:
         ax.set_ylabel("% of states seen in reference")
         ax.set_title("repetition rate")
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", dpi=100)
-    plt.close(fig)
-    return path
+    return write_figure_atomic(path, fig, dpi=100)

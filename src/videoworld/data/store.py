@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import BadValue, NotFound
 from ..go.records import GameRecord, RecordError
 from ..io import write_bytes_atomic
 
@@ -135,7 +136,7 @@ class GameStore:
     def __init__(self, folder: str | Path):
         self.folder = Path(folder)
         if not self.folder.is_dir():
-            raise FileNotFoundError(f"game store folder not found: {self.folder}")
+            raise NotFound(f"game store folder not found: {self.folder}")
         self.paths = sorted(self.folder.glob("*" + SHARD_SUFFIX))
         self.shards = [Shard(p) for p in self.paths]
         self._starts = [0]
@@ -170,7 +171,7 @@ class GameStore:
         shard, j = self._locate(i)
         best = shard.oracle_moves(j)
         if best is None:
-            raise ValueError(f"{shard.path}: no oracle labels (run `videoworld gobench annotate`)")
+            raise BadValue(f"{shard.path}: no oracle labels (run `videoworld gobench annotate`)")
         return best
 
     def __iter__(self):

@@ -25,17 +25,16 @@ the oracle's best move, ``oracle_codes`` (positions, H) of the clip ``x_t, x_t +
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from ..errors import BadValue, NotFound
 from ..go.board import PASS
 from ..go.render import render_boards
-from ..io import remove_stale_temporaries, write_json_atomic
+from ..io import atomic_folder, remove_stale_temporaries, write_json_atomic
 from .clips import check_target, frames_to_tensor
 from .store import SHARD_SUFFIX, GameStore
 
@@ -95,15 +94,45 @@ def _context_codes(ldm, boards: np.ndarray, batch: int, device, depth: int | Non
 
 
 def _write_part(final: Path, arrays: dict) -> None:
-    tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    for k, v in arrays.items():
-        np.save(tmp / f"{k}.npy", v)
-    (tmp / "done").write_text("ok\n")
-    if final.exists():
-        shutil.rmtree(final)
-    os.replace(tmp, final)
+    with atomic_folder(final) as tmp:
+        for k, v in arrays.items():
+            np.save(tmp / f"{k}.npy", v)
+        (tmp / "done").write_text("ok\n")
+
+
+def _tokenize_shard(tokenizer, ldm, shard, target: str, batch_size: int, device, context_depth, bar) -> dict:
+    """The arrays of one token part: per game its boards, frame tokens, LDM codes (the true future's and the
+    play-time ones), moves and colours, and with ``target="oracle"`` the oracle's branch; ``state_offsets``
+    delimit the games."""
+    cols = {"frame_tokens": [], "codes": [], "context_codes": [], "boards": [], "moves": [], "colours": []}
+    if target == "oracle":
+        cols.update({k: [] for k in ORACLE_ARRAYS})
+    h = ldm.cfg.horizon if ldm else 0
+    offsets = [0]
+    for j in range(len(shard)):
+        rec = shard[j]
+        boards = rec.replay()  # (n+1, N, N)
+        n, n2 = len(boards) - 1, rec.size * rec.size
+        cols["boards"].append(boards.reshape(len(boards), -1).astype(np.int8))
+        cols["frame_tokens"].append(_frame_tokens(tokenizer, boards, batch_size, device))
+        cols["codes"].append(_ldm_codes(ldm, boards, batch_size, device) if ldm else np.zeros((n, h), np.int32))
+        cols["context_codes"].append(_context_codes(ldm, boards, batch_size, device, context_depth) if ldm
+                                     else np.zeros((n, 0, 0), np.int32))
+        cols["moves"].append(np.array([n2 if p == PASS else p for _, p in rec.moves], np.int16))
+        cols["colours"].append(np.array([c for c, _ in rec.moves], np.int8))
+        if target == "oracle":
+            best = shard.oracle_moves(j)
+            branch = rec.branch_states(best)  # (n, N, N)
+            cols["oracle_boards"].append(branch.reshape(len(branch), -1).astype(np.int8))
+            cols["oracle_frame_tokens"].append(_frame_tokens(tokenizer, branch, batch_size, device))
+            cols["oracle_codes"].append(_ldm_codes(ldm, boards, batch_size, device, branch) if ldm
+                                        else np.zeros((len(branch), h), np.int32))
+            cols["oracle_moves"].append(best.astype(np.int16))
+        offsets.append(offsets[-1] + len(boards))
+        bar.update(1)
+    arrays = {k: np.concatenate(v) for k, v in cols.items()}
+    arrays["state_offsets"] = np.array(offsets, np.int64)
+    return arrays
 
 
 def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int = 64, device="cpu",
@@ -127,7 +156,7 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
     if prev.exists():
         old = {"target": "played", "max_games": None, "context_depth": None, **json.loads(prev.read_text())}
         if {k: old.get(k) for k in meta} != meta:
-            raise ValueError(f"{out} holds tokens made with other settings ({prev}); choose another --out")
+            raise BadValue(f"{out} holds tokens made with other settings ({prev}); choose another --out")
     write_json_atomic(prev, meta)
     remove_stale_temporaries(out)  # parts a killed run was writing (one tokenize per folder)
     pairs, total = [], 0
@@ -143,36 +172,7 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
         if (part / "done").exists():
             bar.update(len(shard))
             continue
-        cols = {"frame_tokens": [], "codes": [], "context_codes": [], "boards": [], "moves": [], "colours": []}
-        if target == "oracle":
-            cols.update({k: [] for k in ORACLE_ARRAYS})
-        offsets = [0]
-        for j in range(len(shard)):
-            rec = shard[j]
-            boards = rec.replay()  # (n+1, N, N)
-            n2 = rec.size * rec.size
-            cols["boards"].append(boards.reshape(len(boards), -1).astype(np.int8))
-            cols["frame_tokens"].append(_frame_tokens(tokenizer, boards, batch_size, device))
-            h = ldm.cfg.horizon if ldm else 0
-            n = len(boards) - 1
-            cols["codes"].append(_ldm_codes(ldm, boards, batch_size, device) if ldm else np.zeros((n, h), np.int32))
-            cols["context_codes"].append(_context_codes(ldm, boards, batch_size, device, context_depth) if ldm
-                                         else np.zeros((n, 0, 0), np.int32))
-            cols["moves"].append(np.array([n2 if p == PASS else p for _, p in rec.moves], np.int16))
-            cols["colours"].append(np.array([c for c, _ in rec.moves], np.int8))
-            if target == "oracle":
-                best = shard.oracle_moves(j)
-                branch = rec.branch_states(best)  # (n, N, N)
-                cols["oracle_boards"].append(branch.reshape(len(branch), -1).astype(np.int8))
-                cols["oracle_frame_tokens"].append(_frame_tokens(tokenizer, branch, batch_size, device))
-                cols["oracle_codes"].append(_ldm_codes(ldm, boards, batch_size, device, branch) if ldm
-                                            else np.zeros((len(branch), h), np.int32))
-                cols["oracle_moves"].append(best.astype(np.int16))
-            offsets.append(offsets[-1] + len(boards))
-            bar.update(1)
-        arrays = {k: np.concatenate(v) for k, v in cols.items()}
-        arrays["state_offsets"] = np.array(offsets, np.int64)
-        _write_part(part, arrays)
+        _write_part(part, _tokenize_shard(tokenizer, ldm, shard, target, batch_size, device, context_depth, bar))
         done += len(shard)
     bar.close()
     return {**meta, "games": total, "tokenized_now": done, "out": str(out)}
@@ -186,9 +186,9 @@ class TokenStore:
         try:
             self.meta = json.loads((self.folder / "tokens.json").read_text())
         except (OSError, json.JSONDecodeError) as e:
-            raise FileNotFoundError(f"{self.folder}: not a token folder (tokens.json unreadable: {e})") from None
+            raise NotFound(f"{self.folder}: not a token folder (tokens.json unreadable: {e})") from None
         if self.meta.get("version") != TOKENS_VERSION:
-            raise ValueError(f"{self.folder}: token format {self.meta.get('version')}, expected {TOKENS_VERSION}"
+            raise BadValue(f"{self.folder}: token format {self.meta.get('version')}, expected {TOKENS_VERSION}"
                              " (format 1 had no context codes: run `videoworld tokenize` again)")
         self.parts = []
         names = ["frame_tokens", "codes", "context_codes", "boards", "moves", "colours", "state_offsets"]
@@ -198,10 +198,10 @@ class TokenStore:
             try:
                 arr = {k: np.load(p / f"{k}.npy", mmap_mode="r") for k in names}
             except (OSError, ValueError) as e:
-                raise ValueError(f"{p}: corrupt or incomplete token part: {e}") from None
+                raise BadValue(f"{p}: corrupt or incomplete token part: {e}") from None
             self.parts.append(arr)
         if not self.parts:
-            raise ValueError(f"{self.folder}: no finished token parts (run `videoworld tokenize`)")
+            raise BadValue(f"{self.folder}: no finished token parts (run `videoworld tokenize`)")
         self.games = [(k, i) for k, a in enumerate(self.parts) for i in range(len(a["state_offsets"]) - 1)]
 
     @property

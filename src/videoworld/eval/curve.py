@@ -12,8 +12,8 @@ import json
 from pathlib import Path
 
 from ..go.players import make_player
-from ..io import write_json_atomic
-from ..train.checkpoint import list_checkpoints
+from ..io import write_figure_atomic, write_json_atomic
+from ..models.checkpoint import list_checkpoints
 from .gobench import evaluate_player
 
 
@@ -55,8 +55,6 @@ def curve_figure(curves: dict[str, list[dict]], path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io import atomic_path
-
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for ax, key, title in ((axes[0], "action_accuracy", "best-action accuracy"),
                            (axes[1], "legal_rate_first_sample", "legal rate (first sample)")):
@@ -74,7 +72,4 @@ def curve_figure(curves: dict[str, list[dict]], path: str | Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return write_figure_atomic(path, fig, dpi=110)

@@ -22,8 +22,6 @@ from ..go.board import PASS
 from ..stats import wilson
 
 
-
-
 def _summary(rows: list[dict]) -> dict:
     n = len(rows)
     legal = sum(r["legal"] for r in rows)
@@ -53,7 +51,7 @@ def evaluate_player(player, testset: Testset | str, limit: int | None = None, bu
         move = player.genmove(board, colour)
         k = n2 if move == PASS else move
         legal = move == PASS or (0 <= move < n2 and board.is_legal(move, colour))
-        legal = legal and not getattr(player, "last_fallback", False)  # a neural player's give-up pass
+        legal = legal and not player.last_fallback  # a neural player's give-up pass
         vals = a["values"][i]
         best = int(a["best"][i])
         value = None
@@ -68,7 +66,7 @@ def evaluate_player(player, testset: Testset | str, limit: int | None = None, bu
         lo = (r["move_number"] - 1) // buckets * buckets + 1
         by.setdefault(f"{lo}-{lo + buckets - 1}", []).append(r)
     res["by_move_number"] = {k: _summary(v) for k, v in sorted(by.items(), key=lambda kv: int(kv[0].split("-")[0]))}
-    stats = getattr(player, "stats", None)
+    stats = player.stats
     if stats and stats.get("moves"):
         res["legal_rate_first_sample"] = stats["first_legal"] / stats["moves"]
         res["legal_rate_first_sample_ci"] = wilson(stats["first_legal"], stats["moves"])

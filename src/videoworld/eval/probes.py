@@ -16,14 +16,18 @@ Interventions are a player option (``@intervene=K|all``, ``agent.players``) meas
 from __future__ import annotations
 
 import inspect
-
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from ..data.testset import Testset
+from ..errors import BadValue
 from ..go.board import PASS
 from ..go.reader import move_from_pixels
+from ..go.render import layout
+from ..io import write_figure_atomic
+from .figures import image_grid, save_png
 
 BUCKETS = ("pass", "d<=1", "d=2", "d=3-4", "d>=5", "first/none")
 
@@ -91,8 +95,6 @@ def code_map_figure(z: np.ndarray, labels: np.ndarray, path: str | Path, title: 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io import atomic_path
-
     h = z.shape[1]
     fig, axes = plt.subplots(1, h, figsize=(3.2 * h, 3.2), squeeze=False)
     colours = plt.get_cmap("tab10")
@@ -110,11 +112,7 @@ def code_map_figure(z: np.ndarray, labels: np.ndarray, path: str | Path, title: 
     axes[0, -1].legend(fontsize=7, markerscale=2, loc="best")
     fig.suptitle(f"{title} ({used})")
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
-    return path
+    return write_figure_atomic(path, fig, dpi=90)
 
 
 def _read_moves(frames: np.ndarray, size: int) -> list[int | None]:
@@ -134,7 +132,7 @@ def predicted_code_points(player, testset, n: int = 64) -> tuple[np.ndarray, np.
         board = rec.board_at(t)
         im = player.imagination(board, int(a["to_play"][i]))
         if im["codes"] is None:
-            raise ValueError(f"{player.name} predicts no latent codes")
+            raise BadValue(f"{player.name} predicts no latent codes")
         zs.append(player.ldm.fsq.indices_to_codes(torch.from_numpy(im["codes"])[None])[0].float().numpy())
         prev = rec.moves[t - 1][1] if t > 0 else None
         row = []
@@ -146,8 +144,6 @@ def predicted_code_points(player, testset, n: int = 64) -> tuple[np.ndarray, np.
 
 
 def _testset(testset):
-    from ..data.testset import Testset
-
     ts = testset if isinstance(testset, Testset) else Testset(testset)
     return ts, ts.games(), ts.arrays
 
@@ -155,8 +151,6 @@ def _testset(testset):
 def ring_new_stones(frames: np.ndarray, size: int) -> np.ndarray:
     """Copy of ``frames (H+1, S, S, 3)`` with a red ring around the points where a stone appears from one
     frame to the next (read by brightness, as the pixel reader does)."""
-    from ..go.render import layout
-
     out = frames.copy()
     s = frames.shape[1]
     pos = layout(size, s)[0]
@@ -176,8 +170,6 @@ def imagination(player, testset, oracle=None, n: int = 12, strip: str | Path | N
     """Decode the codes a player predicts at ``n`` test positions; with an ``oracle`` (``go.oracle``), how
     often the imagined reply (move 2 of the imagined boards) is the oracle's best answer to the imagined
     move 1, and its value relative to the best. Writes a strip figure of the first ``rows`` positions."""
-    from .figures import image_grid, save_png
-
     ts, games, a = _testset(testset)
     res = {"positions": 0, "first_readable": 0, "reply_readable": 0, "reply_best": 0, "reply_values": []}
     strips = []

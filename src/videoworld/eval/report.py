@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 from ..go.elo import Ratings, win_matrix
-from ..io import atomic_path, write_text_atomic
+from ..io import write_figure_atomic, write_text_atomic
 
 
 def agent_kind(name: str) -> tuple[str, str, str]:
@@ -50,10 +50,7 @@ def winrate_heatmap(games: list[tuple[str, str, str | None]], path: str | Path) 
     ax.set_title("win rate of row vs column")
     fig.colorbar(im, ax=ax, fraction=0.046)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return write_figure_atomic(path, fig, dpi=110)
 
 
 def los_line(ratings: Ratings) -> str:

@@ -12,9 +12,12 @@ hashed with Zobrist keys, which also gives positional superko for free.
 from __future__ import annotations
 
 import random
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from ..errors import BadValue
 
 EMPTY, BLACK, WHITE = 0, 1, 2
 PASS = -1
@@ -27,6 +30,8 @@ def opponent(colour: int) -> int:
 
 class IllegalMove(ValueError):
     """A move that the rules forbid (occupied, suicide, ko, superko) or that is off the board."""
+
+    index: int | None = None  # set by ``replay``: the move's position in the replayed list
 
 
 _rng = random.Random(20240611)
@@ -108,7 +113,7 @@ class Board:
 
     def __post_init__(self):
         if not 2 <= self.size <= MAX_SIZE:
-            raise ValueError(f"board size must be 2..{MAX_SIZE}, got {self.size}")
+            raise BadValue(f"board size must be 2..{MAX_SIZE}, got {self.size}")
         n = self.size * self.size
         self.stones = [EMPTY] * n
         self._group: list[_Group | None] = [None] * n
@@ -354,3 +359,21 @@ class Board:
     def score(self, dead=()) -> Score:
         b, w = self.area(dead)
         return Score(float(b), float(w), self.komi)
+
+
+def replay(board: Board, moves) -> Iterator[Board]:
+    """The one game replay: play ``moves`` (``(colour, point)`` pairs) on ``board`` in place, yielding it
+    before each move and once more after the last (``len(moves) + 1`` yields of the same object).
+
+    ``zip(moves, replay(board, moves))`` walks the positions before each move; ``*_, board = replay(...)``
+    is the board after all of them. An illegal move raises ``IllegalMove`` with ``index``, its position in
+    ``moves``.
+    """
+    for i, (colour, point) in enumerate(moves):
+        yield board
+        try:
+            board.play(point, colour)
+        except IllegalMove as e:
+            e.index = i
+            raise
+    yield board

@@ -9,6 +9,7 @@ Three spellings of a point on an ``N x N`` board:
 
 from __future__ import annotations
 
+from ..errors import BadValue
 from .board import BLACK, EMPTY, PASS, WHITE, Board
 
 GTP_COLUMNS = "ABCDEFGHJKLMNOPQRSTUVWXYZ"
@@ -27,16 +28,16 @@ def from_gtp(vertex: str, size: int) -> int:
     if v == "PASS":
         return PASS
     if len(v) < 2 or v[0] not in GTP_COLUMNS or not v[1:].isdigit():
-        raise ValueError(f"invalid vertex {vertex!r}")
+        raise BadValue(f"invalid vertex {vertex!r}")
     c, row = GTP_COLUMNS.index(v[0]), int(v[1:])
     if c >= size or not 1 <= row <= size:
-        raise ValueError(f"vertex {vertex!r} is off the {size}x{size} board")
+        raise BadValue(f"vertex {vertex!r} is off the {size}x{size} board")
     return (size - row) * size + c
 
 
 def from_rc(row: int, col: int, size: int) -> int:
     if not (0 <= row < size and 0 <= col < size):
-        raise ValueError(f"({row}, {col}) is off the {size}x{size} board")
+        raise BadValue(f"({row}, {col}) is off the {size}x{size} board")
     return row * size + col
 
 
@@ -62,7 +63,7 @@ def colour_from_str(s: str) -> int:
         return BLACK
     if t in ("w", "white"):
         return WHITE
-    raise ValueError(f"invalid colour {s!r}")
+    raise BadValue(f"invalid colour {s!r}")
 
 
 def colour_to_str(c: int) -> str:
@@ -89,7 +90,7 @@ def board_from_ascii(text: str, to_play: int = BLACK, komi: float = 7.5, superko
     rows = [ln.replace(" ", "") for ln in text.strip().splitlines() if ln.strip()]
     n = len(rows)
     if any(len(r) != n for r in rows):
-        raise ValueError(f"ASCII board is not square: {[len(r) for r in rows]} columns in {n} rows")
+        raise BadValue(f"ASCII board is not square: {[len(r) for r in rows]} columns in {n} rows")
     black, white = [], []
     for r, line in enumerate(rows):
         for c, ch in enumerate(line):
@@ -98,7 +99,7 @@ def board_from_ascii(text: str, to_play: int = BLACK, komi: float = 7.5, superko
             elif ch in "Oo":
                 white.append(r * n + c)
             elif ch not in ".+":
-                raise ValueError(f"ASCII board row {r + 1}: unexpected character {ch!r}")
+                raise BadValue(f"ASCII board row {r + 1}: unexpected character {ch!r}")
     board = Board(n, komi=komi, superko=superko, to_play=to_play)
     board.setup(black, white)
     return board

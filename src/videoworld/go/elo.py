@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import torch
 
+from ..errors import BadValue
+
 LN10_400 = math.log(10) / 400
 
 
@@ -63,6 +65,66 @@ def _neg_log_post(r, adv, draw, first, second, outcome, weight):
     return -(ll * weight).sum()
 
 
+def _observations(games, idx: dict, prior: float, draw_elo: float | None) -> tuple[torch.Tensor, ...]:
+    """(first, second, outcome, weight) per game, then the prior's virtual games: between every pair that
+    met, ``prior`` virtual draws, half with each colour (at drawElo 0, where a draw cannot happen, half a
+    win and half a loss instead)."""
+    first, second, outcome, weight = [], [], [], []
+    for b, w, win in games:
+        if win not in ("B", "W", None):
+            raise BadValue(f"winner must be 'B', 'W' or None, got {win!r}")
+        first.append(idx[b])
+        second.append(idx[w])
+        outcome.append({"B": 1, "W": 2, None: 0}[win])
+        weight.append(1.0)
+    pairs = {tuple(sorted((idx[b], idx[w]))) for b, w, _ in games if b != w}
+    for i, j in sorted(pairs):
+        for a, c in ((i, j), (j, i)):
+            if draw_elo == 0.0:
+                first += [a, a]
+                second += [c, c]
+                outcome += [1, 2]
+                weight += [prior / 4, prior / 4]
+            else:
+                first.append(a)
+                second.append(c)
+                outcome.append(0)
+                weight.append(prior / 2)
+    return (torch.tensor(first), torch.tensor(second), torch.tensor(outcome),
+            torch.tensor(weight, dtype=torch.float64))
+
+
+def _minimise(objective, size: int, iters: int) -> torch.Tensor:
+    theta = torch.zeros(size, dtype=torch.float64, requires_grad=True)
+    opt = torch.optim.LBFGS([theta], lr=1, max_iter=iters, tolerance_grad=1e-10, tolerance_change=1e-12,
+                            line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        loss = objective(theta)
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+    return theta.detach()
+
+
+def _covariance(objective, theta: torch.Tensor, n: int, fixed: int) -> torch.Tensor:
+    """Laplace approximation: the inverse Hessian over the free ratings (``fixed`` held) at the optimum."""
+    free = [i for i in range(n) if i != fixed]
+
+    def obj_free(x):
+        return objective(theta.clone().index_put((torch.tensor(free),), x))
+
+    h = torch.autograd.functional.hessian(obj_free, theta[free].clone())
+    cov = torch.zeros(n, n, dtype=torch.float64)
+    try:
+        cov[torch.tensor(free)[:, None], torch.tensor(free)[None]] = torch.linalg.inv(h)
+    except RuntimeError:
+        cov[free, free] = float("inf")
+    return cov
+
+
 def fit_ratings(games: list[tuple[str, str, str | None]], anchor: tuple[str, float] | None = None,
                 prior: float = 2.0, adv: float | None = None, draw_elo: float | None = None,
                 iters: int = 200) -> Ratings:
@@ -73,37 +135,14 @@ def fit_ratings(games: list[tuple[str, str, str | None]], anchor: tuple[str, flo
     """
     names = sorted({g[0] for g in games} | {g[1] for g in games})
     if len(names) < 2:
-        raise ValueError("need games between at least two players")
+        raise BadValue("need games between at least two players")
     idx = {n: i for i, n in enumerate(names)}
-    first, second, outcome, weight = [], [], [], []
-    for b, w, win in games:
-        if win not in ("B", "W", None):
-            raise ValueError(f"winner must be 'B', 'W' or None, got {win!r}")
-        first.append(idx[b])
-        second.append(idx[w])
-        outcome.append({"B": 1, "W": 2, None: 0}[win])
-        weight.append(1.0)
-    real_draws = any(win is None for _, _, win in games)
-    if draw_elo is None and not real_draws:
+    if draw_elo is None and not any(win is None for _, _, win in games):
         draw_elo = 0.0  # no draws: the likelihood is maximal at drawElo = 0 (and the scale is 1)
-    pairs = {tuple(sorted((idx[b], idx[w]))) for b, w, _ in games if b != w}
-    for i, j in sorted(pairs):  # the prior: virtual draws, half with each colour
-        for a, c in ((i, j), (j, i)):
-            if draw_elo == 0.0:  # a draw cannot happen at drawElo 0: half a win and half a loss instead
-                first += [a, a]
-                second += [c, c]
-                outcome += [1, 2]
-                weight += [prior / 4, prior / 4]
-            else:
-                first.append(a)
-                second.append(c)
-                outcome.append(0)
-                weight.append(prior / 2)
-    first, second = torch.tensor(first), torch.tensor(second)
-    outcome, weight = torch.tensor(outcome), torch.tensor(weight, dtype=torch.float64)
+    first, second, outcome, weight = _observations(games, idx, prior, draw_elo)
     n = len(names)
     if anchor is not None and anchor[0] not in idx:
-        raise ValueError(f"anchor {anchor[0]!r} played no game (players: {', '.join(names)})")
+        raise BadValue(f"anchor {anchor[0]!r} played no game (players: {', '.join(names)})")
     ai = idx[anchor[0]] if anchor is not None else None
 
     def unpack(theta):
@@ -117,35 +156,11 @@ def fit_ratings(games: list[tuple[str, str, str | None]], anchor: tuple[str, flo
         r, a, d = unpack(theta)
         return _neg_log_post(r, a, d, first, second, outcome, weight)
 
-    theta = torch.zeros(n + 2, dtype=torch.float64, requires_grad=True)
-    opt = torch.optim.LBFGS([theta], lr=1, max_iter=iters, tolerance_grad=1e-10, tolerance_change=1e-12,
-                            line_search_fn="strong_wolfe")
-
-    def closure():
-        opt.zero_grad()
-        loss = objective(theta)
-        loss.backward()
-        return loss
-
-    opt.step(closure)
-    theta = theta.detach()
+    theta = _minimise(objective, n + 2, iters)
     r, a, d = unpack(theta)
     d_val = float(d)
     scale = elo_scale(d_val)
-    # Laplace intervals: Hessian over the free ratings (anchor or mean fixed) at the optimum
-    free = [i for i in range(n) if i != (ai if ai is not None else n - 1)]
-
-    def obj_free(x):
-        full = theta.clone()
-        full = full.index_put((torch.tensor(free),), x)
-        return objective(full)
-
-    h = torch.autograd.functional.hessian(obj_free, theta[free].clone())
-    cov = torch.zeros(n, n, dtype=torch.float64)
-    try:
-        cov[torch.tensor(free)[:, None], torch.tensor(free)[None]] = torch.linalg.inv(h)
-    except RuntimeError:
-        cov[free, free] = float("inf")
+    cov = _covariance(objective, theta, n, ai if ai is not None else n - 1)
     sd = cov.diagonal().clamp(min=0).sqrt()
     shift = anchor[1] if anchor is not None else 0.0
     elo = {nm: float(r[i]) * scale + shift for nm, i in idx.items()}

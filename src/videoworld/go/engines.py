@@ -22,6 +22,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..io import atomic_folder
 from .cache import cache_dir
 from .katanet import KATRAIN_WHEEL, find_model, install_model
 
@@ -126,15 +127,11 @@ def install_pachi(force: bool = False) -> str | None:
         if r.returncode != 0 or not (src / "pachi").exists():
             _log(f"Pachi build failed: {r.stderr.strip()[-800:]}")
             return None
-        staging = dest.with_name("pachi.tmp")
-        shutil.rmtree(staging, ignore_errors=True)
-        staging.mkdir(parents=True)
-        shutil.copy2(src / "pachi", staging / "pachi")
-        for f in ("COPYING", "README"):
-            if (src / f).exists():
-                shutil.copy2(src / f, staging / f)
-        shutil.rmtree(dest, ignore_errors=True)
-        staging.rename(dest)
+        with atomic_folder(dest) as staging:
+            shutil.copy2(src / "pachi", staging / "pachi")
+            for f in ("COPYING", "README"):
+                if (src / f).exists():
+                    shutil.copy2(src / f, staging / f)
     return find_pachi()
 
 

@@ -14,8 +14,10 @@ import threading
 import time
 from pathlib import Path
 
+from ..errors import UserError
 
-class EngineError(RuntimeError):
+
+class EngineError(UserError, RuntimeError):
     """The engine died, hung, or answered something that is not GTP."""
 
     def __init__(self, engine: str, command: str, reason: str, stderr: str = ""):

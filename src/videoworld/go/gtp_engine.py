@@ -193,7 +193,7 @@ class GTPEngine:
                 print(f"[gtp] {self.player.name} proposed illegal {to_gtp(move, self.board.size)}; passing",
                       file=self.log, flush=True)
             move = PASS
-        elif self.log and getattr(self.player, "last_fallback", False):
+        elif self.log and self.player.last_fallback:
             print(f"[gtp] {self.player.name} read no legal move from its samples; playing its reader's best legal "
                   f"move {to_gtp(move, self.board.size)}", file=self.log, flush=True)
         self.board.play(move, c)

@@ -16,9 +16,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from ..registry import Registry
+from ..specs import parse_spec
 from .board import PASS, Board
 from .coords import colour_to_str, from_gtp
-from .players import EnginePlayer, gnugo_argv, katago_argv, pachi_argv, parse_spec
+from .players import EnginePlayer, gnugo_argv, katago_argv, pachi_argv
 
 
 @dataclass
@@ -48,13 +50,23 @@ def _parse_vertex_values(text: str, size: int) -> dict:
     return vals
 
 
-class PachiOracle:
+class _EngineOracle:
+    """An oracle that asks a GTP engine (started once, closed by ``close``)."""
+
+    def __init__(self, name: str, argv: list[str], settings: dict, timeout: float):
+        self.name, self.settings = name, settings
+        self.engine = EnginePlayer(name, argv, timeout=timeout)
+
+    def close(self):
+        self.engine.close()
+
+
+class PachiOracle(_EngineOracle):
     value_kind = "winrate"
 
     def __init__(self, playouts: int = 5000, seed: int | None = 1, timeout: float = 1800.0):
-        self.name = f"pachi:{playouts}"
-        self.settings = {"engine": "pachi", "playouts": playouts, "seed": seed, "command": "pachi-evaluate"}
-        self.engine = EnginePlayer(self.name, pachi_argv(playouts, seed), timeout=timeout)
+        super().__init__(f"pachi:{playouts}", pachi_argv(playouts, seed),
+                         {"engine": "pachi", "playouts": playouts, "seed": seed, "command": "pachi-evaluate"}, timeout)
 
     def analyze(self, board: Board, colour: int) -> Analysis:
         text = self.engine.send(f"pachi-evaluate {colour_to_str(colour)}", board=board)
@@ -64,17 +76,13 @@ class PachiOracle:
         best = max(vals, key=vals.get)
         return Analysis(best, vals, value_kind="winrate")
 
-    def close(self):
-        self.engine.close()
 
-
-class GnuGoOracle:
+class GnuGoOracle(_EngineOracle):
     value_kind = "move_value"
 
     def __init__(self, level: int = 10, seed: int | None = 1, timeout: float = 600.0):
-        self.name = f"gnugo:{level}"
-        self.settings = {"engine": "gnugo", "level": level, "seed": seed, "command": "top_moves"}
-        self.engine = EnginePlayer(self.name, gnugo_argv(level, seed), timeout=timeout)
+        super().__init__(f"gnugo:{level}", gnugo_argv(level, seed),
+                         {"engine": "gnugo", "level": level, "seed": seed, "command": "top_moves"}, timeout)
 
     def analyze(self, board: Board, colour: int) -> Analysis:
         side = "black" if colour == 1 else "white"
@@ -83,28 +91,22 @@ class GnuGoOracle:
             return Analysis(PASS, {}, value_kind="move_value")
         return Analysis(max(vals, key=vals.get), vals, value_kind="move_value")
 
-    def close(self):
-        self.engine.close()
 
-
-class KataGoOracle:
+class KataGoOracle(_EngineOracle):
     """``kata-search_analyze COLOUR`` gives one search's ``info move V visits N winrate W prior P ...`` lines."""
 
     value_kind = "winrate"
 
     def __init__(self, model: str | None = None, visits: int | None = None, timeout: float = 600.0):
-        self.name = "katago" + (f":{model}" if model else "")
-        self.settings = {"engine": "katago", "model": model, "visits": visits, "command": "kata-search_analyze"}
-        self.engine = EnginePlayer(self.name, katago_argv(model=model), timeout=timeout)
+        super().__init__("katago" + (f":{model}" if model else ""), katago_argv(model=model),
+                         {"engine": "katago", "model": model, "visits": visits, "command": "kata-search_analyze"},
+                         timeout)
         if visits:
             self.engine.send(f"kata-set-param maxVisits {visits}")
 
     def analyze(self, board: Board, colour: int) -> Analysis:
         text = self.engine.send(f"kata-search_analyze {colour_to_str(colour)} ownership false", board=board)
         return parse_kata_analysis(text, board.size)
-
-    def close(self):
-        self.engine.close()
 
 
 def parse_kata_analysis(text: str, size: int) -> Analysis:
@@ -130,41 +132,34 @@ def parse_kata_analysis(text: str, size: int) -> Analysis:
     return Analysis(best, {p: v for p, v in vals.items() if not math.isnan(v)}, policy=prior)
 
 
-_REGISTRY: dict = {}  # kind -> (factory(arg, seed), describe(arg, seed))
-_LAZY = {"katanet": "videoworld.agent.katanet"}  # kinds whose module registers them when first asked for
+# kind -> (factory(arg, seed), describe(arg, seed)) beyond the engines; katanet registers itself when asked for
+ORACLES: Registry[tuple] = Registry("oracle", builtin=("pachi:PLAYOUTS", "gnugo:LEVEL", "katago[:MODEL]"),
+                                    lazy={"katanet": "videoworld.agent.katanet"})
 
 
 def register_oracle(kind: str, factory, describe) -> None:
-    """Register ``factory(arg, seed) -> Oracle`` and ``describe(arg, seed) -> dict`` under ``kind``."""
-    _REGISTRY[kind] = (factory, describe)
-
-
-def _registered(kind: str):
-    if kind not in _REGISTRY and kind in _LAZY:
-        import importlib
-
-        importlib.import_module(_LAZY[kind]).register()
-    return _REGISTRY.get(kind)
+    """``factory(arg, seed) -> Oracle`` and ``describe(arg, seed) -> dict`` (its settings) under ``kind``."""
+    ORACLES.register(kind, (factory, describe))
 
 
 def make_oracle(spec: str, seed: int | None = 1) -> Oracle:
     kind, arg = parse_spec(spec)
-    if _registered(kind):
-        return _REGISTRY[kind][0](arg, seed)
+    if (plugin := ORACLES.get(kind)) is not None:
+        return plugin[0](arg, seed)
     if kind == "pachi":
         return PachiOracle(int(arg or 5000), seed)
     if kind == "gnugo":
         return GnuGoOracle(int(arg or 10), seed)
     if kind == "katago":
         return KataGoOracle(model=arg)
-    raise ValueError(f"unknown oracle {spec!r} (known: pachi:PLAYOUTS, gnugo:LEVEL, katago[:MODEL], katanet)")
+    raise ORACLES.unknown(spec)
 
 
 def describe_oracle(spec: str, seed: int | None = 1) -> dict:
     """The settings ``make_oracle(spec, seed)`` uses, without starting an engine (for test-set metadata)."""
     kind, arg = parse_spec(spec)
-    if _registered(kind):
-        return _REGISTRY[kind][1](arg, seed)
+    if (plugin := ORACLES.get(kind)) is not None:
+        return plugin[1](arg, seed)
     if kind == "pachi":
         return {"engine": "pachi", "playouts": int(arg or 5000), "seed": seed, "threads": 1,
                 "command": "pachi-evaluate", "value": "winrate"}
@@ -173,4 +168,4 @@ def describe_oracle(spec: str, seed: int | None = 1) -> dict:
                 "command": "top_moves", "value": "move_value"}
     if kind == "katago":
         return {"engine": "katago", "model": arg, "command": "kata-search_analyze", "value": "winrate"}
-    raise ValueError(f"unknown oracle {spec!r}")
+    raise ORACLES.unknown(spec)

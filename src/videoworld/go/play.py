@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from .board import BLACK, PASS, WHITE, Board, IllegalMove
+from .board import BLACK, PASS, WHITE, Board, IllegalMove, replay
 from .coords import GTP_COLUMNS, colour_to_str, from_gtp, to_gtp
 from .players import RESIGN, EnginePlayer, Player
 from .records import GameRecord
@@ -76,11 +76,10 @@ class TerminalGame:
         self.write(f"move {len(b.history)}, {said}; captures: Black {b.captures[BLACK]}, White {b.captures[WHITE]}")
 
     def imagine(self) -> None:
-        fn = getattr(self.opponent, "imagine", None)
-        if fn is None:
+        if self.opponent.imagine is None:
             self.write(f"{self.opponent.name} has no latent codes to decode (imagine needs a videoworld player)")
             return
-        boards = fn(self.board, self.board.to_play)
+        boards = self.opponent.imagine(self.board, self.board.to_play)
         prev, drawn = self.board.array(), []
         for arr in boards:
             new = np.flatnonzero((arr.ravel() != 0) & (arr.ravel() != prev.ravel()))
@@ -91,10 +90,7 @@ class TerminalGame:
 
     # --------------------------------------------------------------------- moves
     def _replay(self, moves) -> None:
-        board = Board(self.size, komi=self.komi)
-        for colour, point in moves:
-            board.play(point, colour)
-        self.board = board
+        *_, self.board = replay(Board(self.size, komi=self.komi), moves)
 
     def undo(self) -> bool:
         hist = list(self.board.history)
@@ -160,7 +156,7 @@ class TerminalGame:
             self.result = f"{'W' if colour == BLACK else 'B'}+F"
             return False
         fallback = " (it read no legal move from its samples: its reader's best legal move)" \
-            if getattr(self.opponent, "last_fallback", False) else ""
+            if self.opponent.last_fallback else ""
         self.write(f"{self.opponent.name} plays {to_gtp(mv, self.size)}{fallback}")
         return True
 

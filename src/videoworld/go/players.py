@@ -8,8 +8,11 @@ specs registered by other packages (the neural players) through ``register_playe
 from __future__ import annotations
 
 import random
-from typing import Callable, Protocol, runtime_checkable
+from typing import Callable
 
+from ..errors import BadValue
+from ..registry import Registry
+from ..specs import parse_spec
 from .board import PASS, Board
 from .coords import colour_to_str, from_gtp, to_gtp
 from .engines import PACHI_MIN_PLAYOUTS, find_gnugo, find_katago, find_pachi
@@ -18,18 +21,28 @@ from .gtp import EngineError, GTPClient, GTPError
 RESIGN = -2
 
 
-@runtime_checkable
-class Player(Protocol):
-    name: str
+class Player:
+    """What every player provides. ``genmove`` is required; the rest has defaults that a player overrides
+    when it has the thing (engines count restarts, neural players count resamples and fall back, the
+    videoworld layouts can show what they imagine)."""
 
-    def genmove(self, board: Board, colour: int) -> int: ...
+    name: str = "player"
+    restarts: int = 0  # times the engine behind the player was restarted (engines)
+    last_fallback: bool = False  # the last move was the reader's best legal move, not a sample (neural)
+    stats: dict | None = None  # moves, first-sample legal, resamples, failures (neural); None: not counted
+    imagine = None  # ``imagine(board, colour) -> boards``: the future the player imagines, or None
 
-    def reset(self) -> None: ...
+    def genmove(self, board: Board, colour: int) -> int:
+        raise NotImplementedError
 
-    def close(self) -> None: ...
+    def reset(self) -> None:
+        """Forget per-game state (a new game starts)."""
+
+    def close(self) -> None:
+        """Release what the player holds (an engine process)."""
 
 
-class RandomPlayer:
+class RandomPlayer(Player):
     """Uniform over legal moves, never filling its own one-point eyes; passes when nothing is left."""
 
     def __init__(self, seed: int | None = None):
@@ -48,7 +61,7 @@ class RandomPlayer:
         pass
 
 
-class EnginePlayer:
+class EnginePlayer(Player):
     """A GTP engine as a player. The engine's board is kept in sync with ours move by move.
 
     If the engine dies or hangs it is restarted and the position replayed (``restarts`` counts them).
@@ -142,7 +155,7 @@ def pachi_argv(playouts: int = 1000, seed: int | None = None, threads: int = 1) 
     if path is None:
         raise EngineError("pachi", "<start>", "Pachi not found (run `videoworld engines --install`)")
     if playouts < PACHI_MIN_PLAYOUTS:
-        raise ValueError(f"pachi needs at least {PACHI_MIN_PLAYOUTS} playouts, got {playouts}")
+        raise BadValue(f"pachi needs at least {PACHI_MIN_PLAYOUTS} playouts, got {playouts}")
     argv = [path, "-t", f"={playouts}", f"threads={threads},pondering=0"]  # one comma-separated arg: reproducible
     if seed is not None:
         argv += ["-s", str(seed)]
@@ -161,19 +174,12 @@ def katago_argv(path: str | None = None, model: str | None = None, config: str |
     return argv
 
 
-_REGISTRY: dict[str, Callable[..., Player]] = {}
-_LAZY = {"katanet": "videoworld.agent.katanet",  # kinds whose module registers them when first asked for
-         **dict.fromkeys(("videoworld", "video", "state"), "videoworld.agent.players")}
-
-
-def register_player(kind: str, factory: Callable[..., Player]) -> None:
-    """Register ``factory(arg: str | None, seed: int | None) -> Player`` under ``kind``."""
-    _REGISTRY[kind] = factory
-
-
-def parse_spec(spec: str) -> tuple[str, str | None]:
-    kind, _, arg = spec.strip().partition(":")
-    return kind.lower(), (arg or None)
+# ``factory(arg: str | None, seed: int | None) -> Player`` per kind beyond the engines; the neural and
+# katanet players register themselves when first asked for
+PLAYERS: Registry[Callable[..., Player]] = Registry(
+    "player", builtin=("random", "gnugo:LEVEL", "pachi:PLAYOUTS", "katago"),
+    lazy={"katanet": "videoworld.agent.katanet", **dict.fromkeys(("videoworld", "video", "state"), "videoworld.agent.players")})
+register_player = PLAYERS.register
 
 
 def make_player(spec: str, seed: int | None = None, timeout: float = 120.0, log_path=None) -> Player:
@@ -189,16 +195,9 @@ def make_player(spec: str, seed: int | None = None, timeout: float = 120.0, log_
         if kind == "katago":
             return EnginePlayer(spec, katago_argv(model=arg), timeout, log_path)
     except ValueError as e:
-        raise ValueError(f"bad player spec {spec!r}: {e}") from None
-    if kind not in _REGISTRY and kind in _LAZY:
-        import importlib
-
-        importlib.import_module(_LAZY[kind]).register()
-    if kind in _REGISTRY:
-        return _REGISTRY[kind](arg, seed)
-    raise ValueError(f"unknown player {spec!r} (known: random, gnugo:LEVEL, pachi:PLAYOUTS, katago, "
-                     f"{', '.join(sorted(_REGISTRY)) or 'no others registered'})")
+        raise BadValue(f"bad player spec {spec!r}: {e}") from None
+    return PLAYERS.require(kind, spec)(arg, seed)
 
 
 __all__ = ["Player", "RandomPlayer", "EnginePlayer", "make_player", "register_player", "RESIGN", "PASS",
-           "EngineError", "GTPError"]
+           "EngineError", "GTPError", "PLAYERS", "parse_spec"]

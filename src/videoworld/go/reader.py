@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .board import PASS, Board
+from .render import layout
 
 
 def new_stones(before: np.ndarray, after: np.ndarray) -> int:
@@ -75,8 +76,6 @@ def move_from_pixels(current: np.ndarray, generated: np.ndarray, n: int = 9, thr
     """The authors' reader: |generated - current| -> grey -> threshold -> morphology (a closing fills the
     grid lines that cross a black stone, an opening drops specks) -> centroid of the largest blob ->
     nearest intersection. Frames are uint8 ``[S, S, 3]``; None when nothing changed."""
-    from .render import layout
-
     diff = np.abs(generated.astype(np.float32) - current.astype(np.float32)).mean(-1)  # grey (S, S)
     size = diff.shape[0]
     pos, _, _ = layout(n, size)

@@ -6,11 +6,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .board import BLACK, PASS, WHITE, Board, IllegalMove
+from ..errors import BadValue
+from .board import BLACK, PASS, WHITE, Board, IllegalMove, replay
 from .coords import colour_to_str, to_gtp
 
 
-class RecordError(ValueError):
+class RecordError(BadValue):
     """A game record that cannot be used: names the file, the move number (if any) and the reason."""
 
     def __init__(self, file: str, reason: str, move: int | None = None, line: int | None = None):
@@ -56,28 +57,19 @@ class GameRecord:
 
     def replay(self, superko: bool = False) -> np.ndarray:
         """All board states ``[T + 1, N, N]`` int8; ``RecordError`` names the first illegal move."""
-        board = self.initial_board(superko)
-        states = np.empty((len(self.moves) + 1, self.size, self.size), dtype=np.int8)
-        states[0] = board.array()
-        for i, (colour, point) in enumerate(self.moves):
-            try:
-                board.play(point, colour)
-            except IllegalMove as e:
-                raise RecordError(
-                    self.name or "<game>",
-                    f"illegal move {colour_to_str(colour)} {to_gtp(point, self.size)}: {e}",
-                    move=i + 1,
-                ) from None
-            states[i + 1] = board.array()
-        return states
+        try:
+            return np.stack([b.array() for b in replay(self.initial_board(superko), self.moves)])
+        except IllegalMove as e:
+            colour, point = self.moves[e.index]
+            raise RecordError(self.name or "<game>", f"illegal move {colour_to_str(colour)} "
+                              f"{to_gtp(point, self.size)}: {e}", move=e.index + 1) from None
 
     def branch_states(self, alternatives, superko: bool = False) -> np.ndarray:
         """``[T, N, N]``: the board after ``alternatives[t]`` (flat point, ``N*N`` or PASS = pass) is played
         instead of move ``t`` (captures applied), e.g. the oracle's best moves of ``gobench annotate``."""
-        board = self.initial_board(superko)
         n2 = self.size * self.size
         out = np.empty((len(self.moves), self.size, self.size), dtype=np.int8)
-        for t, (colour, point) in enumerate(self.moves):
+        for t, ((colour, _), board) in enumerate(zip(self.moves, replay(self.initial_board(superko), self.moves))):
             alt = int(alternatives[t])
             branch = board.copy()
             try:
@@ -86,14 +78,11 @@ class GameRecord:
                 raise RecordError(self.name or "<game>", f"alternative move {to_gtp(alt, self.size)} is illegal: {e}",
                                   move=t + 1) from None
             out[t] = branch.array()
-            board.play(point, colour)
         return out
 
     def board_at(self, t: int, superko: bool = False) -> Board:
         """The position before move ``t`` (0-based) with its history, ready to play."""
-        board = self.initial_board(superko)
-        for colour, point in self.moves[:t]:
-            board.play(point, colour)
+        *_, board = replay(self.initial_board(superko), self.moves[:t])
         board.to_play = self.moves[t][0] if t < len(self.moves) else board.to_play
         return board
 

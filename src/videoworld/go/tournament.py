@@ -19,9 +19,13 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from ..parallel import process_pool
+from ..errors import BadValue
 from ..io import drop_torn_tail, remove_stale_temporaries, write_bytes_atomic
+from ..parallel import process_pool
 from .gtp import EngineError
+from .match import play_game
+from .players import make_player
+from .sgf import write_sgf
 
 
 @dataclass(frozen=True)
@@ -42,10 +46,10 @@ def schedule(cfg: TournamentConfig) -> list[dict]:
     out = []
     ps = list(cfg.players)
     if len(set(ps)) != len(ps):
-        raise ValueError(f"players listed twice: {ps}")
+        raise BadValue(f"players listed twice: {ps}")
     missing = [v for v in cfg.versus if v not in ps]
     if missing:
-        raise ValueError(f"versus players not among the players: {missing}")
+        raise BadValue(f"versus players not among the players: {missing}")
     for i, a in enumerate(ps):
         for j in range(i + 1, len(ps)):
             b = ps[j]
@@ -73,19 +77,15 @@ def read_results(path: str | Path) -> list[dict]:
         except json.JSONDecodeError:
             if n == len(lines):
                 break
-            raise ValueError(f"{path}:{n}: not a JSON line") from None
+            raise BadValue(f"{path}:{n}: not a JSON line") from None
         for k in ("black", "white", "winner"):
             if k not in row:
-                raise ValueError(f"{path}:{n}: missing {k!r}")
+                raise BadValue(f"{path}:{n}: missing {k!r}")
         out.append(row)
     return out
 
 
 def _play(game: dict, cfg: TournamentConfig, out: str) -> dict:
-    from .match import play_game
-    from .players import make_player
-    from .sgf import write_sgf
-
     players = []
     try:
         black = make_player(game["black"], seed=game["seed"])
@@ -96,7 +96,7 @@ def _play(game: dict, cfg: TournamentConfig, out: str) -> dict:
         if scorer is not None:
             players.append(scorer)
         rec = play_game(black, white, komi=cfg.komi, max_moves=cfg.max_moves, scorer=scorer, seed=game["seed"])
-        restarts = sum(getattr(p, "restarts", 0) for p in players)
+        restarts = sum(p.restarts for p in players)
     finally:
         for p in players:
             p.close()

@@ -21,9 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import write_json_atomic
+from ..data.calvin import CalvinSplit, write_index, write_split
+from ..errors import BadValue, NotFound
+from ..io import atomic_folder, write_json_atomic
 from .experts import env_of, instruction, make_env, rollout
-
+from .language import embed
 
 
 def record_chunk(tasks: list[str], ks: list[int], seed: int, image_size: int,
@@ -60,23 +62,16 @@ def _existing(out: Path, want: dict) -> dict | None:
     if not out.exists():
         return None
     if not meta_path.is_file():
-        raise ValueError(f"{out}: exists and holds no demos.json (not a finished recording); choose another --out")
+        raise BadValue(f"{out}: exists and holds no demos.json (not a finished recording); choose another --out")
     meta = json.loads(meta_path.read_text())
     have = meta.get("settings")
     if have is None:
-        raise ValueError(f"{out}: demonstrations recorded by an older version (no settings in demos.json); "
+        raise BadValue(f"{out}: demonstrations recorded by an older version (no settings in demos.json); "
                          "record them again in a new folder")
     if have != want:
         diff = ", ".join(f"{k} {have.get(k)!r} (asked {want[k]!r})" for k in want if have.get(k) != want[k])
-        raise ValueError(f"{out}: already holds demonstrations with other settings: {diff}")
+        raise BadValue(f"{out}: already holds demonstrations with other settings: {diff}")
     return meta
-
-
-def _publish(tmp: Path, out: Path, meta: dict) -> None:
-    """``demos.json`` into the finished temporary folder, then the folder renamed to ``out``."""
-    write_json_atomic(tmp / "demos.json", meta)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    os.replace(tmp, out)
 
 
 def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int = 64, seed: int = 0,
@@ -84,12 +79,9 @@ def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int =
     """Expert demonstrations of ``tasks`` (of one or both environments), ``episodes`` per task (this
     shard's share of them), written as one CALVIN split with ``demos.json``; ``workers`` processes
     (None: every core). Failed rollouts are dropped (counted in ``failed_dropped``)."""
-    from ..data.calvin import write_split
-    from .language import embed
-
     out, (i, n) = Path(out), shard
     if not 0 <= i < n:
-        raise ValueError(f"shard {i}/{n}: need 0 <= i < n")
+        raise BadValue(f"shard {i}/{n}: need 0 <= i < n")
     tasks = list(tasks)
     want = {"tasks": tasks, "episodes_per_task": int(episodes), "seed": int(seed), "image_size": int(image_size),
             "labelled": int(labelled), "shard": [i, n]}
@@ -116,12 +108,11 @@ def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int =
     results.sort(key=lambda r: r[0])
     episodes_out = [ep for _, eps, _ in results for ep in eps]
     envs = list(dict.fromkeys(env_of(t) for t in tasks))
-    tmp = out.with_name(f".{out.name}.partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    meta = write_split(tmp, episodes_out, scene="videoworld_" + "+".join(envs), labelled=labelled, embed=embed)
-    meta.update(settings=want, envs=envs, failed_dropped=sum(f for _, _, f in results),
-                keys=[k for k, eps, _ in results for _ in eps], out=str(out))
-    _publish(tmp, out, meta)
+    with atomic_folder(out) as tmp:  # demos.json last: a folder without it is not a finished recording
+        meta = write_split(tmp, episodes_out, scene="videoworld_" + "+".join(envs), labelled=labelled, embed=embed)
+        meta.update(settings=want, envs=envs, failed_dropped=sum(f for _, _, f in results),
+                    keys=[k for k, eps, _ in results for _ in eps], out=str(out))
+        write_json_atomic(tmp / "demos.json", meta)
     return {**meta, "recorded_now": len(episodes_out)}
 
 
@@ -129,25 +120,23 @@ def merge_demos(out, shards) -> dict:
     """One split from the folders of shards 0..n-1 of one recording, episodes in ``k`` order (= the
     unsharded recording); the labelled subset is the first ``labelled`` episodes of the merged order.
     Step files are hard-linked where the file system allows, else copied."""
-    from ..data.calvin import CalvinSplit, write_index
-
     out, metas = Path(out), []
     for d in map(Path, shards):
         if not (d / "demos.json").is_file():
-            raise FileNotFoundError(f"{d}: no demos.json (not a finished `videoworld robot demos` folder)")
+            raise NotFound(f"{d}: no demos.json (not a finished `videoworld robot demos` folder)")
         metas.append((d, json.loads((d / "demos.json").read_text())))
         if "settings" not in metas[-1][1]:
-            raise ValueError(f"{d}: recorded by an older version (no settings in demos.json)")
+            raise BadValue(f"{d}: recorded by an older version (no settings in demos.json)")
     first = metas[0][1]["settings"]
     n = first["shard"][1]
     for d, m in metas:
         bad = [k for k in first if k != "shard" and m["settings"].get(k) != first[k]]
         if bad or m["settings"]["shard"][1] != n:
-            raise ValueError(f"{d}: a shard of another recording (differs in {', '.join(bad) or 'shard count'})")
+            raise BadValue(f"{d}: a shard of another recording (differs in {', '.join(bad) or 'shard count'})")
     have = sorted(m["settings"]["shard"][0] for _, m in metas)
     if have != list(range(n)):
         missing = sorted(set(range(n)) - set(have))
-        raise ValueError(f"shards of {n}: missing {missing}, repeated {sorted({i for i in have if have.count(i) > 1})}")
+        raise BadValue(f"shards of {n}: missing {missing}, repeated {sorted({i for i in have if have.count(i) > 1})}")
     want = {**first, "shard": [0, 1]}
     done = _existing(out, want)
     if done is not None:
@@ -157,31 +146,29 @@ def merge_demos(out, shards) -> dict:
         split = CalvinSplit(d)
         notes = split.annotations()
         if len(m["keys"]) != len(split) or len(notes) != len(split):
-            raise ValueError(f"{d}: demos.json and the split disagree on the episodes (a damaged shard)")
+            raise BadValue(f"{d}: demos.json and the split disagree on the episodes (a damaged shard)")
         rows += [(k, m["settings"]["shard"][0], j, split, notes) for j, k in enumerate(m["keys"])]
     rows.sort(key=lambda r: r[:3])
-    tmp = out.with_name(f".{out.name}.partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    ids, anns, tasks, embs, idx, scene = [], [], [], [], 0, {}
-    for _, _, j, split, notes in rows:
-        s, e = (int(v) for v in split.ep_ids[j])
-        for t in range(s, e + 1):
-            src, dst = split.folder / f"episode_{t:07d}.npz", tmp / f"episode_{idx + t - s:07d}.npz"
-            try:
-                os.link(src, dst)
-            except OSError:
-                shutil.copyfile(src, dst)
-        ids.append((idx, idx + e - s))
-        idx += e - s + 1
-        a = notes[j]
-        anns.append(a["instruction"])
-        tasks.append(a["task"])
-        embs.append(np.zeros(0, np.float32) if a["emb"] is None else a["emb"])
-        scene.update({name: [0, idx - 1] for name in split.scene_info})
-    emb = np.stack(embs).astype(np.float32)[:, None, :] if embs else np.zeros((0, 1, 0), np.float32)
-    meta = write_index(tmp, ids, anns, tasks, emb, scene, first["labelled"])
-    meta.update(settings=want, envs=metas[0][1]["envs"], failed_dropped=sum(m["failed_dropped"] for _, m in metas),
-                keys=[r[0] for r in rows], merged_from=[str(d) for d, _ in metas], out=str(out))
-    _publish(tmp, out, meta)
+    with atomic_folder(out) as tmp:
+        ids, anns, tasks, embs, idx, scene = [], [], [], [], 0, {}
+        for _, _, j, split, notes in rows:
+            s, e = (int(v) for v in split.ep_ids[j])
+            for t in range(s, e + 1):
+                src, dst = split.folder / f"episode_{t:07d}.npz", tmp / f"episode_{idx + t - s:07d}.npz"
+                try:
+                    os.link(src, dst)
+                except OSError:
+                    shutil.copyfile(src, dst)
+            ids.append((idx, idx + e - s))
+            idx += e - s + 1
+            a = notes[j]
+            anns.append(a["instruction"])
+            tasks.append(a["task"])
+            embs.append(np.zeros(0, np.float32) if a["emb"] is None else a["emb"])
+            scene.update({name: [0, idx - 1] for name in split.scene_info})
+        emb = np.stack(embs).astype(np.float32)[:, None, :] if embs else np.zeros((0, 1, 0), np.float32)
+        meta = write_index(tmp, ids, anns, tasks, emb, scene, first["labelled"])
+        meta.update(settings=want, envs=metas[0][1]["envs"], failed_dropped=sum(m["failed_dropped"] for _, m in metas),
+                    keys=[r[0] for r in rows], merged_from=[str(d) for d, _ in metas], out=str(out))
+        write_json_atomic(tmp / "demos.json", meta)
     return meta

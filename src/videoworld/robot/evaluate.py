@@ -20,6 +20,9 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from ..io import atomic_path
+from ..registry import Registry
+from ..specs import parse_spec
 from ..stats import wilson
 from .experts import env_tasks, expert_for, instruction, make_env
 
@@ -61,37 +64,27 @@ class RandomPolicy:
         return a
 
 
-_POLICIES: dict[str, Callable] = {}
-_LAZY = {k: "videoworld.robot.policy" for k in ("videoworld", "video", "actions")}  # register when first asked for
-
-
-def register_policy(kind: str, factory: Callable) -> None:
-    """``factory(arg, env, env_name, seed) -> Policy`` under ``kind`` (spec ``kind[:arg]``)."""
-    _POLICIES[kind] = factory
+# ``factory(arg, env, env_name, seed) -> Policy`` per learned kind (spec ``kind[:RUN@...]``); the learned
+# policies register themselves when first asked for
+POLICIES: Registry[Callable] = Registry("policy", builtin=("expert", "random"),
+                                        lazy=dict.fromkeys(("videoworld", "video", "actions"), "videoworld.robot.policy"))
+register_policy = POLICIES.register
 
 
 def make_policy(spec: str, env, env_name: str, seed: int = 0) -> Policy:
-    kind, _, arg = spec.partition(":")
+    kind, arg = parse_spec(spec)
     if kind == "expert":
         return ExpertPolicy(env, env_name)
     if kind == "random":
         return RandomPolicy(seed)
-    if kind not in _POLICIES and kind in _LAZY:
-        import importlib
-
-        importlib.import_module(_LAZY[kind]).register()
-    if kind in _POLICIES:
-        return _POLICIES[kind](arg or None, env, env_name, seed)
-    raise ValueError(f"unknown policy {spec!r} (known: expert, random, {', '.join(sorted(_POLICIES)) or 'no others'})")
+    return POLICIES.require(kind, spec)(arg, env, env_name, seed)
 
 
 def _save_video(frames: list, path: Path) -> None:
     import imageio.v3 as iio
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    iio.imwrite(tmp, np.stack(frames), duration=1000 / 15, loop=0)
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        iio.imwrite(tmp, np.stack(frames), extension=path.suffix, duration=1000 / 15, loop=0)
 
 
 def run_episode(env, policy: Policy, task: str, goal: str, seed: int, frames: list | None = None) -> tuple[bool, int]:

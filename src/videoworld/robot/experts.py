@@ -10,6 +10,9 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..errors import BadValue
+from .metaworld_env import TASKS as MW
+from .metaworld_env import MetaWorld, available
 from .tabletop import INSTRUCTIONS, POS_SCALE, TASKS, Tabletop, TabletopConfig
 
 ENVS = ("tabletop", "metaworld")
@@ -21,26 +24,20 @@ def make_env(name: str, image_size: int = 96, max_steps: int | None = None):
         cfg = TabletopConfig(image_size=image_size)
         return Tabletop(cfg if max_steps is None else replace(cfg, max_steps=max_steps))
     if name == "metaworld":
-        from .metaworld_env import MetaWorld, available
-
         if not available():
             raise RuntimeError("Meta-World is not installed: pip install metaworld packaging mujoco==3.3.0")
         return MetaWorld(image_size=image_size, **({} if max_steps is None else {"max_steps": max_steps}))
-    raise ValueError(f"unknown environment {name!r} (known: {', '.join(ENVS)})")
+    raise BadValue(f"unknown environment {name!r} (known: {', '.join(ENVS)})")
 
 
 def env_tasks(name: str) -> tuple:
     if name == "metaworld":
-        from .metaworld_env import TASKS as MW
-
         return tuple(MW)
     return TASKS
 
 
 def instruction(env_name: str, task: str) -> str:
     if env_name == "metaworld":
-        from .metaworld_env import TASKS as MW
-
         return MW[task][2]
     return INSTRUCTIONS[task]
 
@@ -156,5 +153,5 @@ def env_of(task: str) -> str:
     for name in ENVS:
         if task in env_tasks(name):
             return name
-    raise ValueError(f"unknown robot task {task!r} (tabletop: {', '.join(TASKS)}; metaworld: "
+    raise BadValue(f"unknown robot task {task!r} (tabletop: {', '.join(TASKS)}; metaworld: "
                      f"{', '.join(env_tasks('metaworld'))})")

@@ -16,6 +16,8 @@ import os
 
 import numpy as np
 
+from ..errors import BadValue
+
 TASKS = {
     "drawer-open": ("drawer-open-v3", "SawyerDrawerOpenV3Policy", "open the drawer"),
     "drawer-close": ("drawer-close-v3", "SawyerDrawerCloseV3Policy", "close the drawer"),
@@ -66,7 +68,7 @@ class MetaWorld:
         import mujoco
 
         if task not in TASKS:
-            raise ValueError(f"unknown Meta-World task {task!r} (known: {', '.join(TASKS)})")
+            raise BadValue(f"unknown Meta-World task {task!r} (known: {', '.join(TASKS)})")
         env_name, policy_name, _ = TASKS[task]
         self.close()
         self.env = gym.make("Meta-World/MT1", env_name=env_name, seed=seed, max_episode_steps=self.max_steps)

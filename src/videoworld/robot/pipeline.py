@@ -19,12 +19,19 @@ set of models, evaluated in each environment on its own tasks.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from ..data.robot_tokens import tokenize_split
 from ..io import write_json_atomic, write_text_atomic
+from ..models.checkpoint import load_model, resolve_checkpoint
+from ..train.recipes import get_recipe, run
+from .demos import record_demos
+from .evaluate import evaluate
+from .experts import env_of
 
 POLICIES = ("videoworld", "video", "actions")
 LABELS = {"expert": "scripted expert (upper bound)", "random": "random actions (floor)",
@@ -47,63 +54,50 @@ class RobotPipelineConfig:
 
 
 def _train(task: str, preset: str, data: Path, out: Path, steps, ldm=None, layout=None, progress=True) -> dict:
-    from ..train.recipes import get_recipe, run
-
     recipe = get_recipe(task, preset, data={"layout": layout}, steps=steps,
                         ckpt_every=steps, eval_every=steps)
     return run(task, recipe, str(data), str(out), resume=out.exists(), preset=preset, ldm=ldm, progress=progress)
 
 
-def run_pipeline(cfg: RobotPipelineConfig, out, progress: bool = True, log=print) -> dict:
-    from ..data.robot_tokens import tokenize_split
-    from ..train.checkpoint import load_model, resolve_checkpoint
-    from .evaluate import evaluate
-    from .demos import record_demos
-    from .experts import env_of
+class _Stages:
+    """Wall time per named stage, announced through ``log``."""
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    times: dict[str, float] = {}
+    def __init__(self, log):
+        self.log, self.seconds = log, {}
 
-    def stage(name):
-        times[name] = time.time()
-        log(f"[robot] {name}")
+    @contextlib.contextmanager
+    def __call__(self, name: str):
+        self.log(f"[robot] {name}")
+        t0 = time.time()
+        yield
+        self.seconds[name] = round(time.time() - t0, 1)
 
-    def done(name):
-        times[name] = round(time.time() - times[name], 1)
 
-    demos = out / "demos"
-    stage("demos")
-    record_demos(demos, cfg.tasks, cfg.episodes, labelled=cfg.labelled, image_size=cfg.image_size, seed=cfg.seed,
-                 workers=None)  # a no-op when done; written under a temporary name, renamed when complete
-    demo_meta = json.loads((demos / "demos.json").read_text())
-    done("demos")
-    log(f"[robot] {demo_meta['episodes']} demonstrations, {demo_meta['steps']} steps, {demo_meta['labelled']} labelled")
-
+def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progress: bool) -> dict:
+    """Tokenizer and LDM on every demo, tokens, the three transformers, the two IDMs (labelled episodes)."""
     summaries = {}
     for name, task in (("tokenizer", "robot_tokenizer"), ("ldm", "robot_ldm")):
-        stage(name)
-        summaries[name] = _train(task, cfg.preset, demos, out / name, cfg.steps, progress=progress)
-        done(name)
-    stage("tokens")
-    tok, ldm = (load_model(out / n, kind=k)[0] for n, k in (("tokenizer", "tokenizer"), ("ldm", "ldm")))
-    sources = {"tokenizer": str(resolve_checkpoint(out / "tokenizer")), "ldm": str(resolve_checkpoint(out / "ldm"))}
-    tokenize_split(tok, ldm, demos, out / "tokens", sources, progress=progress)
-    done("tokens")
+        with stage(name):
+            summaries[name] = _train(task, cfg.preset, demos, out / name, cfg.steps, progress=progress)
+    with stage("tokens"):
+        tok, ldm = (load_model(out / n, kind=k)[0] for n, k in (("tokenizer", "tokenizer"), ("ldm", "ldm")))
+        sources = {"tokenizer": str(resolve_checkpoint(out / "tokenizer")), "ldm": str(resolve_checkpoint(out / "ldm"))}
+        tokenize_split(tok, ldm, demos, out / "tokens", sources, progress=progress)
     for lay in POLICIES:
-        stage(f"transformer-{lay}")
-        summaries[f"transformer-{lay}"] = _train("robot_transformer", cfg.preset, out / "tokens",
-                                                 out / f"transformer-{lay}", cfg.steps, layout=lay, progress=progress)
-        done(f"transformer-{lay}")
-    stage("idm")
-    summaries["idm"] = _train("robot_idm", cfg.preset, demos, out / "idm", cfg.steps, ldm=str(out / "ldm"),
-                              progress=progress)
-    done("idm")
-    stage("idm-video")
-    summaries["idm-video"] = _train("robot_idm", f"{cfg.preset}-video", demos, out / "idm-video", cfg.steps,
-                                    progress=progress)
-    done("idm-video")
+        with stage(f"transformer-{lay}"):
+            summaries[f"transformer-{lay}"] = _train("robot_transformer", cfg.preset, out / "tokens",
+                                                     out / f"transformer-{lay}", cfg.steps, layout=lay, progress=progress)
+    with stage("idm"):
+        summaries["idm"] = _train("robot_idm", cfg.preset, demos, out / "idm", cfg.steps, ldm=str(out / "ldm"),
+                                  progress=progress)
+    with stage("idm-video"):
+        summaries["idm-video"] = _train("robot_idm", f"{cfg.preset}-video", demos, out / "idm-video", cfg.steps,
+                                        progress=progress)
+    return summaries
 
+
+def _evaluate_policies(cfg: RobotPipelineConfig, out: Path, log) -> dict:
+    """Closed-loop success of expert, random and the three learned policies, per environment."""
     specs = {"expert": "expert", "random": "random",
              "videoworld": f"videoworld:{out / 'transformer-videoworld'}@idm={out / 'idm'}",
              "video": f"video:{out / 'transformer-video'}@idm={out / 'idm-video'}",
@@ -114,15 +108,30 @@ def run_pipeline(cfg: RobotPipelineConfig, out, progress: bool = True, log=print
     for t in cfg.tasks:
         by_env.setdefault(env_of(t), []).append(t)
     results: dict = {}
-    stage("eval")
     for env_name, tasks in by_env.items():
         for pol, spec in specs.items():
             log(f"[robot] eval {pol} on {env_name}: {', '.join(tasks)} x {cfg.eval_episodes}")
             results.setdefault(env_name, {})[pol] = evaluate(env_name, spec, cfg.eval_episodes, tasks,
                                                              videos=str(out / "eval" / env_name / pol),
                                                              image_size=cfg.image_size, max_steps=cfg.eval_max_steps)
-    done("eval")
-    report = {"config": asdict(cfg), "demos": demo_meta, "results": results, "seconds": times,
+    return results
+
+
+def run_pipeline(cfg: RobotPipelineConfig, out, progress: bool = True, log=print) -> dict:
+    """Demos -> tokenizer, LDM, tokens, transformers, IDMs -> closed-loop evaluation; every stage resumes."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stage = _Stages(log)
+    demos = out / "demos"
+    with stage("demos"):
+        record_demos(demos, cfg.tasks, cfg.episodes, labelled=cfg.labelled, image_size=cfg.image_size, seed=cfg.seed,
+                     workers=None)  # a no-op when done; written under a temporary name, renamed when complete
+        demo_meta = json.loads((demos / "demos.json").read_text())
+    log(f"[robot] {demo_meta['episodes']} demonstrations, {demo_meta['steps']} steps, {demo_meta['labelled']} labelled")
+    summaries = _train_models(cfg, out, demos, stage, progress)
+    with stage("eval"):
+        results = _evaluate_policies(cfg, out, log)
+    report = {"config": asdict(cfg), "demos": demo_meta, "results": results, "seconds": stage.seconds,
               "training": {k: {m: v for m, v in s.items() if not isinstance(v, (dict, list))}
                            for k, s in summaries.items()}}
     write_json_atomic(out / "results.json", report)

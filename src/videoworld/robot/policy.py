@@ -25,29 +25,30 @@ import torch
 
 from ..data.robot_tokens import ActionBins, preprocess
 from ..data.sequences import Vocab, encode_window
+from ..errors import BadValue
+from ..models.checkpoint import load_model
 from ..models.sampling import Slot, generate
+from ..specs import parse_options as parse
+from .evaluate import register_policy
+from .language import embed
 
 KINDS = ("videoworld", "video", "actions")
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
     """``PATH[@idm=IDM][@temperature=T][@device=D]`` -> (path, options)."""
-    from ..specs import parse_options as parse
-
     if not arg:
-        raise ValueError("a learned robot policy needs a transformer run: KIND:RUN[@idm=IDM][@temperature=T]")
+        raise BadValue("a learned robot policy needs a transformer run: KIND:RUN[@idm=IDM][@temperature=T]")
     return parse(arg, {"idm": str, "temperature": float, "device": str}, "robot policy")
 
 
 class TransformerPolicy:
     def __init__(self, transformer: str, layout: str, idm: str | None = None, temperature: float = 0.0,
                  device: str = "cpu", seed: int = 0):
-        from ..train.checkpoint import load_model
-
         self.model, meta = load_model(transformer, kind="transformer", device=device)
         got = json.loads(meta["layout"])
         if got != layout:
-            raise ValueError(f"{transformer}: a transformer of layout {got!r}, not {layout!r}")
+            raise BadValue(f"{transformer}: a transformer of layout {got!r}, not {layout!r}")
         self.layout, self.device, self.temperature = layout, device, temperature
         self.vocab = Vocab.from_dict(json.loads(meta["vocab"]))
         self.context = int(json.loads(meta["context"]))
@@ -60,10 +61,10 @@ class TransformerPolicy:
         self.idm = None
         if layout != "actions":
             if idm is None:
-                raise ValueError(f"the {layout} policy turns imagined frames into actions: pass @idm=RUN (robot_idm)")
+                raise BadValue(f"the {layout} policy turns imagined frames into actions: pass @idm=RUN (robot_idm)")
             self.idm = load_model(idm, kind="robot_idm", device=device)[0]
             if self.idm.cfg.use_codes != (layout == "videoworld"):
-                raise ValueError(f"{idm}: an IDM {'with' if self.idm.cfg.use_codes else 'without'} latent codes "
+                raise BadValue(f"{idm}: an IDM {'with' if self.idm.cfg.use_codes else 'without'} latent codes "
                                  f"does not fit the {layout} policy")
         self.cond = self.model.cfg.cond_dim > 0
         self.gen = torch.Generator(device=device).manual_seed(seed)
@@ -79,8 +80,6 @@ class TransformerPolicy:
         if not self.cond:
             return None
         if goal not in self._goals:
-            from .language import embed
-
             self._goals[goal] = torch.from_numpy(embed([goal])[0]).to(self.device)[None]  # (1, D)
         return self._goals[goal]
 
@@ -146,8 +145,6 @@ class TransformerPolicy:
 
 
 def register() -> None:
-    from .evaluate import register_policy
-
     for kind in KINDS:
         def make(arg, env, env_name, seed, kind=kind):
             path, kw = parse_options(arg)

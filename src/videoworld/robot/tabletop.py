@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import BadValue
+
 TASKS = ("push_block_left", "push_block_right", "open_drawer", "close_drawer", "turn_on_light", "turn_off_light")
 INSTRUCTIONS = {
     "push_block_left": "push the red block to the left",
@@ -45,7 +47,7 @@ COLOURS = {"red": (0.85, 0.1, 0.1, 1), "green": (0.1, 0.7, 0.2, 1), "blue": (0.1
 
 def _check_task(task: str) -> None:
     if task not in TASKS:
-        raise ValueError(f"unknown task {task!r} (known: {', '.join(TASKS)})")
+        raise BadValue(f"unknown task {task!r} (known: {', '.join(TASKS)})")
 
 
 @dataclass

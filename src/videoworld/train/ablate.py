@@ -23,7 +23,12 @@ import json
 import typing
 from pathlib import Path
 
+from ..agent.players import NeuralPlayer
+from ..data.tokens import tokenize
+from ..errors import BadValue
+from ..eval.gobench import evaluate_player
 from ..io import write_json_atomic, write_text_atomic
+from ..models.checkpoint import load_model
 from .recipes import get_recipe, run
 
 STAGES = ("tokenizer", "ldm", "transformer")
@@ -45,18 +50,18 @@ def parse_vary(text: str) -> tuple[str, list[str]]:
     """``ldm.horizon=1,3,5`` -> (``ldm.horizon``, [``1``, ``3``, ``5``])."""
     key, sep, vals = text.partition("=")
     if not sep or not vals:
-        raise ValueError(f"--vary wants KEY=V1,V2,..., got {text!r}")
+        raise BadValue(f"--vary wants KEY=V1,V2,..., got {text!r}")
     key = key.strip()
     stage = key.split(".")[0]
     if key != "data" and (stage not in STAGES or "." not in key):
-        raise ValueError(f"--vary {key}: the key is data or STAGE.FIELD with STAGE in {STAGES}")
+        raise BadValue(f"--vary {key}: the key is data or STAGE.FIELD with STAGE in {STAGES}")
     return key, [v.strip() for v in vals.split(",") if v.strip()]
 
 
 def _typed(cls, field: str, value: str):
     hint = typing.get_type_hints(cls).get(field)
     if hint is None:
-        raise ValueError(f"{cls.__name__} has no field {field!r}")
+        raise BadValue(f"{cls.__name__} has no field {field!r}")
     if hint is bool:
         return value.lower() in ("1", "true", "yes")
     if hint is int:
@@ -81,7 +86,7 @@ def stage_recipe(stage: str, preset: str, settings: dict, steps: int | None):
                 out[field] = _typed(type(cfg), field, value)
                 break
         else:
-            raise ValueError(f"{stage}.{field}: not a field of the {stage} model, train or data config")
+            raise BadValue(f"{stage}.{field}: not a field of the {stage} model, train or data config")
     if stage == "ldm" and "horizon" in model:
         data.setdefault("horizon", model["horizon"])
     return dataclasses.replace(r, model=dataclasses.replace(r.model, **model), train=dataclasses.replace(r.train, **train),
@@ -102,11 +107,6 @@ def _train(stage, recipe, data, out: Path, val_data=None, **kw) -> Path:
 
 def run_variant(cfg: AblationConfig, settings: dict, out: Path) -> dict:
     """Train (or reuse) every stage for one variant and evaluate it; ``settings``: {stage: {field: value}}."""
-    from ..agent.players import NeuralPlayer
-    from ..data.tokens import tokenize
-    from ..eval.gobench import evaluate_player
-    from .checkpoint import load_model
-
     gb = Path(cfg.gobench)
     data = settings.get("data", {}).get("", str(gb / "train"))
     steps = dict(cfg.steps)

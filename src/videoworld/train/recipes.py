@@ -9,7 +9,10 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
 
+from ..errors import BadValue
 from ..models import idm, ldm, robot_idm, tokenizer, transformer
+from ..models.checkpoint import model_kinds
+from ..registry import Registry
 from .robot_tasks import ROBOT_TASKS
 from .tasks import TASKS, DataConfig
 from .trainer import TrainConfig, fit
@@ -130,9 +133,9 @@ def get_recipe(task: str, preset: str, data: dict | None = None, **overrides) ->
     """The recipe ``task/preset`` with train-config overrides (``steps=``, ``batch_size=``, ``lr=``...)
     and data-config overrides in ``data`` (``layout``, ``context``, ``vocab``)."""
     if task not in RECIPES:
-        raise KeyError(f"unknown task {task!r}; choose from {sorted(RECIPES)}")
+        raise BadValue(f"unknown task {task!r}; choose from {sorted(RECIPES)}")
     if preset not in RECIPES[task]:
-        raise KeyError(f"unknown {task} preset {preset!r}; choose from {sorted(RECIPES[task])}")
+        raise BadValue(f"unknown {task} preset {preset!r}; choose from {sorted(RECIPES[task])}")
     r = RECIPES[task][preset]
     over = {k: v for k, v in overrides.items() if v is not None}
     dover = {k: v for k, v in (data or {}).items() if v is not None}
@@ -141,8 +144,6 @@ def get_recipe(task: str, preset: str, data: dict | None = None, **overrides) ->
 
 def describe_presets() -> list[str]:
     """One line per recipe with the model's parameter count."""
-    from .checkpoint import model_kinds
-
     lines = []
     for task, presets in RECIPES.items():
         for name, r in presets.items():
@@ -155,9 +156,8 @@ def describe_presets() -> list[str]:
     return lines
 
 
-def all_tasks() -> dict:
-    """Every trainable task: the Go ones (``train.tasks``) and the robot ones (``train.robot_tasks``)."""
-    return {**TASKS, **ROBOT_TASKS}
+# every trainable task: the Go ones (``train.tasks``) and the robot ones (``train.robot_tasks``)
+ALL_TASKS: Registry[type] = Registry("task", entries={**TASKS, **ROBOT_TASKS})
 
 
 def run(task: str, recipe: Recipe, data: str, out: str, val_data: str | None = None, resume: bool = False,
@@ -165,7 +165,7 @@ def run(task: str, recipe: Recipe, data: str, out: str, val_data: str | None = N
         ldm: str | None = None) -> dict:
     """Train one task under a recipe: the plain function behind ``videoworld train TASK``."""
     kw = {"ldm": str(ldm) if ldm else None} if task in ("idm", "robot_idm") else {}
-    t = all_tasks()[task](recipe.model, data=str(data), val_data=None if val_data is None else str(val_data),
+    t = ALL_TASKS.require(task)(recipe.model, data=str(data), val_data=None if val_data is None else str(val_data),
                     dcfg=recipe.data, **kw)
     meta = {"preset": preset, "data": str(data), "val_data": val_data, "data_config": asdict(recipe.data)}
     return fit(t, recipe.train, out, resume=resume, device=device, meta=meta, progress=progress, callback=callback)

@@ -14,32 +14,16 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader
 
-from ..data.robot_clips import RobotClipDataset
-from ..io import write_json_atomic
 from ..data.calvin import CalvinSplit
-from .tasks import FrozenLDM, Task, TransformerTask
-
-
-def _episode_split(split: CalvinSplit, val_fraction: float) -> tuple[list, list]:
-    n = len(split)
-    if n < 2:
-        raise ValueError(f"{split.folder}: need at least 2 episodes to hold some out, found {n}")
-    k = max(1, int(round(n * val_fraction)))
-    return list(range(n - k)), list(range(n - k, n))
-
-
-class _Only(Dataset):
-    def __init__(self, ds, keys):
-        self.ds, self.keys = ds, keys
-
-    def __len__(self):
-        return len(self.ds)
-
-    def __getitem__(self, i):
-        it = self.ds[i]
-        return {k: it[k] for k in self.keys}
+from ..data.robot_clips import RobotClipDataset
+from ..data.robot_sequences import ROBOT_LAYOUTS, RobotSequenceDataset, collate_robot, robot_vocab
+from ..data.robot_tokens import ActionBins, RobotTokens
+from ..errors import BadValue
+from ..eval.frames import spaced_subset, usage_stats
+from ..io import write_json_atomic
+from .tasks import Only, Task, TransformerTask, frozen_ldm, holdout
 
 
 def _clips(task, horizon: int, labelled_only: bool = False):
@@ -49,7 +33,7 @@ def _clips(task, horizon: int, labelled_only: bool = False):
         train = RobotClipDataset(split, labelled_only=labelled_only, **kw)
         val = RobotClipDataset(task.val_data, all_actions=True, **kw)
     else:
-        tr, va = _episode_split(split, task.dcfg.val_fraction)
+        tr, va = (list(r) for r in holdout(len(split), task.dcfg.val_fraction, split.folder, "episodes"))
         train = RobotClipDataset(split, episodes=tr, labelled_only=labelled_only, **kw)
         val = RobotClipDataset(split, episodes=va, all_actions=True, **kw)
     return train, val
@@ -63,8 +47,6 @@ def _finish(task, model, val, out: Path, device, name: str, batch_size: int) -> 
 
 
 def _batches(val, batches: int, batch_size: int):
-    from ..eval.frames import spaced_subset
-
     return DataLoader(spaced_subset(val, batches * batch_size), batch_size=batch_size)
 
 
@@ -76,7 +58,7 @@ class RobotTokenizerTask(Task):
 
     def datasets(self):
         train, val = _clips(self, 0)
-        return _Only(train, ("frames",)), _Only(val, ("frames",))
+        return Only(train, ("frames",)), Only(val, ("frames",))
 
     def loss(self, model, batch, device):
         _, _, loss = model(batch["frames"][:, 0].to(device, non_blocking=True))  # (B, 3, S, S)
@@ -84,8 +66,6 @@ class RobotTokenizerTask(Task):
 
     @torch.no_grad()
     def validate(self, model, val, batches, batch_size, device):
-        from ..eval.frames import usage_stats
-
         se, n, toks = 0.0, 0, []
         for batch in _batches(val, batches, batch_size):
             x = batch["frames"][:, 0].to(device)
@@ -106,7 +86,7 @@ class RobotLDMTask(Task):
 
     def datasets(self):
         train, val = _clips(self, self.model_config.horizon)
-        return _Only(train, ("frames",)), _Only(val, ("frames",))
+        return Only(train, ("frames",)), Only(val, ("frames",))
 
     def loss(self, model, batch, device):
         _, _, loss = model(batch["frames"].to(device, non_blocking=True))  # clip (B, H+1, 3, S, S)
@@ -135,16 +115,13 @@ class RobotIDMTask(Task):
     ldm: str | None = None
 
     def __post_init__(self):
-        self._ldm = None
-        if self.model_config.use_codes:
-            if self.ldm is None:
-                raise ValueError("the robot IDM reads latent codes: pass --ldm RUN (a robot LDM), or use_codes=False")
-            self._ldm = FrozenLDM(self.ldm, self.model_config.horizon)
+        self._ldm = frozen_ldm(self.ldm, self.model_config.horizon, self.model_config.use_codes,
+                               "the robot IDM reads latent codes: pass --ldm RUN (a robot LDM), or use_codes=False")
 
     def datasets(self):
         keys = ("frames", "actions", "action_mask")
         train, val = _clips(self, self.model_config.horizon, labelled_only=True)
-        return _Only(train, keys), _Only(val, keys)
+        return Only(train, keys), Only(val, keys)
 
     def _predict(self, model, batch, device):
         clip = batch["frames"].to(device, non_blocking=True)  # (B, H+1, 3, S, S)
@@ -186,24 +163,18 @@ class RobotTransformerTask(TransformerTask):
     def __post_init__(self):
         from dataclasses import replace
 
-        from ..data.robot_sequences import ROBOT_LAYOUTS, RobotSequenceDataset, robot_vocab
-        from ..data.robot_tokens import RobotTokens
-
         lay = self.dcfg.layout
         if lay not in ROBOT_LAYOUTS:
-            raise ValueError(f"unknown robot layout {lay!r}; choose from {ROBOT_LAYOUTS}")
+            raise BadValue(f"unknown robot layout {lay!r}; choose from {ROBOT_LAYOUTS}")
         store = RobotTokens(self.data)
         if self.val_data is not None:
             val_store, train_eps, val_eps = RobotTokens(self.val_data), range(len(store)), None
         else:
-            n = len(store)
-            if n < 2:
-                raise ValueError(f"{self.data}: need at least 2 episodes to hold some out, found {n}")
-            k = max(1, int(round(n * self.dcfg.val_fraction)))
-            val_store, train_eps, val_eps = store, range(n - k), range(n - k, n)
+            train_eps, val_eps = holdout(len(store), self.dcfg.val_fraction, self.data, "episodes")
+            val_store = store
         self._store = store
         if self.dcfg.vocab not in ("compact", "full"):
-            raise ValueError(f"unknown vocab {self.dcfg.vocab!r} (compact or full)")
+            raise BadValue(f"unknown vocab {self.dcfg.vocab!r} (compact or full)")
         self.vocab = robot_vocab(store, lay, train_eps, self.bins, full=self.dcfg.vocab == "full")
         self._train = RobotSequenceDataset(store, lay, self.vocab, self.dcfg.context, train_eps, self.bins)
         self._val_ds = RobotSequenceDataset(val_store, lay, self.vocab, self.dcfg.context, val_eps, self.bins)
@@ -213,13 +184,9 @@ class RobotTransformerTask(TransformerTask):
 
     @property
     def bins(self):
-        from ..data.robot_tokens import ActionBins
-
         return ActionBins()
 
     def collate(self, items):
-        from ..data.robot_sequences import collate_robot
-
         return collate_robot(items, self.vocab.special("<pad>"))
 
     def checkpoint_extra(self, run: Path) -> dict:

@@ -14,11 +14,18 @@ import numpy as np
 import torch
 from torch.utils.data import ConcatDataset, Dataset
 
+from ..agent.generator import Generator
 from ..data.clips import GoClipDataset, frames_to_tensor
+from ..data.sequences import SequenceDataset, Vocab, collate_sequences, state_vocab
 from ..data.store import GameStore
+from ..data.tokens import TokenStore
+from ..errors import BadValue
+from ..eval.figures import ldm_reconstruction_figure
+from ..eval.frames import evaluate_ldm, evaluate_tokenizer, spaced_subset
+from ..eval.generation import next_step_stats, spaced_positions
 from ..go.render import render_boards
 from ..io import write_json_atomic
-from .checkpoint import relative_dependency, with_dependencies
+from ..models.checkpoint import load_model, model_kinds, relative_dependency, with_dependencies
 
 
 @dataclass(frozen=True)
@@ -37,13 +44,17 @@ class DataConfig:
     loss_balance: str = "tokens"  # transformer: tokens (every loss token alike) | parts (codes and frame alike)
 
 
-def split_games(store: GameStore, val_fraction: float) -> tuple[range, range]:
-    """Hold out the last games (at least one) as the validation split."""
-    n = len(store)
+def holdout(n: int, val_fraction: float, where, items: str = "games") -> tuple[range, range]:
+    """Hold out the last of ``n`` items (at least one) as the validation split; ``where`` names the data."""
     if n < 2:
-        raise ValueError(f"{store.folder}: need at least 2 games to hold some out, found {n}")
+        raise BadValue(f"{where}: need at least 2 {items} to hold some out, found {n}")
     k = max(1, int(round(n * val_fraction)))
     return range(0, n - k), range(n - k, n)
+
+
+def split_games(store: GameStore, val_fraction: float) -> tuple[range, range]:
+    """Hold out the last games (at least one) as the validation split."""
+    return holdout(len(store), val_fraction, store.folder)
 
 
 class RandomBoards(Dataset):
@@ -77,18 +88,21 @@ def _clip_sets(data, val_data, dcfg: DataConfig, horizon: int):
     return train, val
 
 
-class _FramesOnly(Dataset):
-    """Clip items reduced to what the frame models read (frames, boards), so they batch with RandomBoards."""
+FRAME_KEYS = ("boards", "frames")  # what the frame tokenizer and the LDM read of a clip
 
-    def __init__(self, ds):
-        self.ds = ds
+
+class Only(Dataset):
+    """Items of ``ds`` reduced to ``keys`` (what a model reads), e.g. so clips batch with RandomBoards."""
+
+    def __init__(self, ds, keys: tuple[str, ...]):
+        self.ds, self.keys = ds, keys
 
     def __len__(self):
         return len(self.ds)
 
     def __getitem__(self, i):
         it = self.ds[i]
-        return {"boards": it["boards"], "frames": it["frames"]}
+        return {k: it[k] for k in self.keys}
 
 
 @dataclass
@@ -104,8 +118,6 @@ class Task:
     collate = None  # the DataLoader's collate_fn for this task's items (None: torch's default)
 
     def build_model(self):
-        from .checkpoint import model_kinds
-
         return model_kinds()[self.kind][1](self.model_config)
 
     def checkpoint_extra(self, run: Path) -> dict:
@@ -119,7 +131,7 @@ class TokenizerTask(Task):
 
     def datasets(self):
         train, val = _clip_sets(self.data, self.val_data, self.dcfg, horizon=0)
-        train = _FramesOnly(train)
+        train = Only(train, FRAME_KEYS)
         if self.dcfg.synthetic:
             train = ConcatDataset([train, RandomBoards(self.dcfg.synthetic, self.dcfg.image_size)])
         return train, val
@@ -130,14 +142,10 @@ class TokenizerTask(Task):
         return loss, {}
 
     def validate(self, model, val, batches, batch_size, device):
-        from ..eval.frames import evaluate_tokenizer
-
         r = evaluate_tokenizer(model, val, batch_size, device, limit=batches * batch_size)
         return {"val_loss": r["mse"], "board_recovery": r["board_recovery"], "code_usage": r["code_usage"]}
 
     def finish(self, model, val, out: Path, device):
-        from ..eval.frames import evaluate_tokenizer
-
         r = evaluate_tokenizer(model, val, 64, device, limit=4096)
         write_json_atomic(Path(out) / "eval_tokenizer.json", r)
         return {k: r[k] for k in ("board_recovery", "code_usage", "mse")}
@@ -149,23 +157,18 @@ class LDMTask(Task):
 
     def datasets(self):
         train, val = _clip_sets(self.data, self.val_data, self.dcfg, horizon=self.model_config.horizon)
-        return _FramesOnly(train), val
+        return Only(train, FRAME_KEYS), val
 
     def loss(self, model, batch, device):
         _, _, loss = model(batch["frames"].to(device, non_blocking=True))  # clip (B, H+1, 3, S, S)
         return loss, {}
 
     def validate(self, model, val, batches, batch_size, device):
-        from ..eval.frames import evaluate_ldm
-
         r = evaluate_ldm(model, val, batch_size, device, limit=batches * batch_size)
         return {"val_loss": r["mse"], "board_recovery": r["board_recovery"], "code_usage": r["code_usage"],
                 "perplexity": r["perplexity"]}
 
     def finish(self, model, val, out: Path, device):
-        from ..eval.frames import evaluate_ldm
-        from ..eval.figures import ldm_reconstruction_figure
-
         r = evaluate_ldm(model, val, 16, device, limit=1024)
         write_json_atomic(Path(out) / "code_usage.json", r)
         ldm_reconstruction_figure(model, val, Path(out) / "ldm_samples.png", device)
@@ -177,7 +180,7 @@ def _sequence_losses(model, batch, device, balance: str = "tokens"):
     its frame weighing the same (``parts``: the mean of each part's mean; the state layout's one move token
     would otherwise be 1 of ~84 loss tokens, 81 of them the next board)."""
     if balance not in ("tokens", "parts"):
-        raise ValueError(f"loss_balance must be tokens or parts, got {balance!r}")
+        raise BadValue(f"loss_balance must be tokens or parts, got {balance!r}")
     toks, tgt, kind = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "kind"))
     cond = batch["cond"].to(device, non_blocking=True) if "cond" in batch else None  # robots: the instruction
     ce = model(toks, cond=cond, targets=tgt) if cond is not None else model(toks, targets=tgt)  # (B*T,)
@@ -196,13 +199,11 @@ def _sequence_losses(model, batch, device, balance: str = "tokens"):
 
 def _frame_levels(meta: dict) -> tuple:
     """The FSQ levels of the frame tokenizer that made a token folder."""
-    from .checkpoint import load_model
-
     if not meta.get("tokenizer"):
-        raise ValueError("vocab digits needs the tokens' frame tokenizer (recorded by videoworld tokenize)")
+        raise BadValue("vocab digits needs the tokens' frame tokenizer (recorded by videoworld tokenize)")
     levels = tuple(load_model(meta["tokenizer"], kind="tokenizer")[0].cfg.levels)
     if int(np.prod(levels)) != int(meta["frame_codebook"]):
-        raise ValueError(f"tokenizer levels {levels} do not make the tokens' {meta['frame_codebook']} codes")
+        raise BadValue(f"tokenizer levels {levels} do not make the tokens' {meta['frame_codebook']} codes")
     return levels
 
 
@@ -214,9 +215,6 @@ class TransformerTask(Task):
 
     def __post_init__(self):
         from dataclasses import replace
-
-        from ..data.sequences import SequenceDataset, Vocab, state_vocab
-        from ..data.tokens import TokenStore
 
         store = TokenStore(self.data)
         if self.val_data is not None:
@@ -243,7 +241,7 @@ class TransformerTask(Task):
             if digits:
                 self.model_config = replace(self.model_config, frame_levels=_frame_levels(store.meta))
         else:
-            raise ValueError(f"unknown vocab {self.dcfg.vocab!r} (compact, digits or full)")
+            raise BadValue(f"unknown vocab {self.dcfg.vocab!r} (compact, digits or full)")
         kw = {"target": self.dcfg.target, "dedup": self.dcfg.dedup, "context_codes": self.dcfg.context_codes}
         self._train = SequenceDataset(store, lay, self.vocab, self.dcfg.context, self._train_games, **kw)
         self._val_ds = SequenceDataset(self._val, lay, self.vocab, self.dcfg.context, val_games, **kw)
@@ -253,8 +251,6 @@ class TransformerTask(Task):
         return self._train, self._val_ds
 
     def collate(self, items):
-        from ..data.sequences import collate_sequences
-
         return collate_sequences(items, self.vocab.special("<pad>"))
 
     def checkpoint_extra(self, run: Path) -> dict:
@@ -268,8 +264,6 @@ class TransformerTask(Task):
         return loss, logs
 
     def validate(self, model, val, batches, batch_size, device):
-        from ..eval.frames import spaced_subset
-
         sub = spaced_subset(val, batches * batch_size)
         tot, n, parts = 0.0, 0, {}
         for i in range(0, len(sub), batch_size):
@@ -293,9 +287,6 @@ class TransformerTask(Task):
         r = self.validate(model, val, 10**9, 64, device)
         r["val_unknown_frame_tokens"] = self.unknown_frame_tokens()
         if self.dcfg.layout == "state" or self._store.meta.get("tokenizer"):
-            from ..agent.generator import Generator
-            from ..eval.generation import next_step_stats, spaced_positions
-
             gen = Generator(model, self.vocab, self.dcfg.layout, self.dcfg.context, self._store.meta, device)
             games = self._val_ds.index[:, 0]
             r.update(next_step_stats(gen, self._val, spaced_positions(self._val, sorted(set(games.tolist())), 64)))
@@ -307,13 +298,11 @@ class FrozenLDM:
     """A trained LDM whose codes another model reads: eval mode, no gradients, moved to the batch's device once."""
 
     def __init__(self, path: str, horizon: int):
-        from .checkpoint import load_model
-
         self.model = load_model(path, kind="ldm")[0]
         for p in self.model.parameters():
             p.requires_grad_(False)
         if self.model.cfg.horizon != horizon:
-            raise ValueError(f"IDM horizon {horizon} != LDM horizon {self.model.cfg.horizon} ({path})")
+            raise BadValue(f"IDM horizon {horizon} != LDM horizon {self.model.cfg.horizon} ({path})")
         self.device = "cpu"
 
     def on(self, device):
@@ -321,6 +310,15 @@ class FrozenLDM:
             self.model.to(device)
             self.device = device
         return self.model
+
+
+def frozen_ldm(path: str | None, horizon: int, reads_codes: bool, missing: str) -> FrozenLDM | None:
+    """The frozen LDM an IDM reads codes from (None when it reads none); ``missing`` is the error without one."""
+    if not reads_codes:
+        return None
+    if path is None:
+        raise BadValue(missing)
+    return FrozenLDM(path, horizon)
 
 
 @dataclass
@@ -331,11 +329,8 @@ class IDMTask(Task):
     ldm: str | None = None
 
     def __post_init__(self):
-        self._ldm = None
-        if self.model_config.horizon:
-            if self.ldm is None:
-                raise ValueError("the IDM reads latent codes: pass --ldm (or use a config with horizon 0)")
-            self._ldm = FrozenLDM(self.ldm, self.model_config.horizon)
+        self._ldm = frozen_ldm(self.ldm, self.model_config.horizon, bool(self.model_config.horizon),
+                               "the IDM reads latent codes: pass --ldm (or use a config with horizon 0)")
 
     def datasets(self):
         store = GameStore(self.data)
@@ -366,8 +361,6 @@ class IDMTask(Task):
     def validate(self, model, val, batches, batch_size, device):
         import torch.nn.functional as F
         from torch.utils.data import DataLoader
-
-        from ..eval.frames import spaced_subset
 
         ok = n = 0
         tot = 0.0

@@ -24,11 +24,14 @@ from pathlib import Path
 
 import torch
 import torch.distributed as dist
+from safetensors.torch import load_file
 from torch.utils.data import DataLoader, Sampler
 from tqdm.auto import tqdm
 
-from ..io import write_json_atomic, write_text_atomic
-from .checkpoint import latest_checkpoint, load_train_state, remove_partial_checkpoints, save_checkpoint
+from ..errors import AlreadyExists, BadValue
+from ..io import write_figure_atomic, write_json_atomic, write_text_atomic
+from ..models.checkpoint import latest_checkpoint
+from .checkpoint import load_train_state, remove_partial_checkpoints, save_checkpoint
 
 
 @dataclass(frozen=True)
@@ -71,7 +74,7 @@ class StepSampler(Sampler):
 
     def __init__(self, n: int, batch_size: int, seed: int, start: int, steps: int, rank: int = 0, world: int = 1):
         if n <= 0:
-            raise ValueError("the training set is empty")
+            raise BadValue("the training set is empty")
         self.n, self.bs, self.seed, self.start, self.steps = n, batch_size, seed, start, steps
         self.rank, self.world = rank, world
         self._perm_epoch, self._perm = -1, None
@@ -166,10 +169,7 @@ def plot_losses(out: Path) -> Path | None:
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    path = out / "loss.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return write_figure_atomic(out / "loss.png", fig, dpi=120)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -238,6 +238,185 @@ class StopTraining(Exception):
     """Raised by a callback to stop a run (tests use it to simulate a crash)."""
 
 
+def _open_run(task, cfg: TrainConfig, out: Path, resume: bool, d: Dist, meta: dict | None) -> tuple[Path | None, dict]:
+    """The run folder: refuse to overwrite a run without ``resume``; clear what a killed run was writing."""
+    run_meta = {"task": task.kind, "train": asdict(cfg), "model": asdict(task.model_config), **(meta or {})}
+    last = latest_checkpoint(out)
+    if last is not None and not resume:
+        raise AlreadyExists(f"{out} already holds a run (latest {last.name}); pass --resume to continue it "
+                            "or choose another --out")
+    if d.main:
+        out.mkdir(parents=True, exist_ok=True)
+        remove_partial_checkpoints(out)  # what a killed run was writing: never read, now removed
+        if last is None:
+            write_json_atomic(out / "config.json", run_meta)
+    return last, run_meta
+
+
+def _optimizer(raw: torch.nn.Module, cfg: TrainConfig, dev: torch.device) -> torch.optim.Optimizer:
+    """AdamW with weight decay on matrices only (not on norms and biases)."""
+    decay = [p for p in raw.parameters() if p.ndim >= 2]
+    no_decay = [p for p in raw.parameters() if p.ndim < 2]
+    return torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
+                              {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=tuple(cfg.betas),
+                             fused=dev.type == "cuda" or None)
+
+
+def _resume(model, opt, last: Path, dev: torch.device, d: Dist) -> int:
+    """Weights, optimizer and RNG state of checkpoint ``last``; returns its step."""
+    st = load_train_state(last)
+    _load_state_dicts(model, opt, load_file(str(last / "model.safetensors")), st["optimizer"])
+    torch.set_rng_state(st["rng_cpu"])
+    if dev.type == "cuda" and "rng_cuda" in st:
+        torch.cuda.set_rng_state(st["rng_cuda"], dev)
+    if d.main:
+        print(f"[train] resumed from {last} at step {int(st['step'])}")
+    return int(st["step"])
+
+
+def _loader(task, train_ds, cfg: TrainConfig, d: Dist, dev: torch.device, start: int) -> DataLoader:
+    """Batches for steps ``start .. cfg.steps``, this rank's share of each (a resumed run continues the order)."""
+    if cfg.batch_size % d.world:
+        raise BadValue(f"batch size {cfg.batch_size} does not split over {d.world} ranks")
+    workers = cfg.workers if cfg.workers >= 0 else (0 if dev.type == "cpu" else 4)
+    sampler = StepSampler(len(train_ds), cfg.batch_size, cfg.seed, start, cfg.steps, d.rank, d.world)
+    return DataLoader(train_ds, batch_sampler=sampler, num_workers=workers, collate_fn=task.collate,
+                      pin_memory=dev.type == "cuda", persistent_workers=False)
+
+
+class _Logs:
+    """train.csv, eval.csv and TensorBoard, written by rank 0 only."""
+
+    def __init__(self, out: Path, start: int, resumed: bool, main: bool):
+        self.main = main
+        self.train = CSVLog(out / "train.csv", start if resumed else None) if main else None
+        self.eval = CSVLog(out / "eval.csv", start if resumed else None) if main else None
+        self.tb = _tensorboard(out, start) if main else None
+
+    def write(self, kind: str, step: int, row: dict) -> None:
+        if not self.main:
+            return
+        (self.train if kind == "train" else self.eval).write({"step": step, **row})
+        if self.tb is not None:
+            for k, v in row.items():
+                self.tb.add_scalar(f"{kind}/{k}", v, step)
+
+    def close(self) -> None:
+        if self.tb is not None:
+            self.tb.close()
+
+
+def _global_loss(loss: torch.Tensor, d: Dist) -> float:
+    """The loss of the global batch (the mean over ranks), not this rank's share."""
+    if d.world == 1:
+        return loss.item()
+    total = loss.detach().clone()
+    dist.all_reduce(total)
+    return total.item() / d.world
+
+
+def _shown(summary: dict) -> str:
+    return ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items()
+                     if not isinstance(v, (dict, list)))
+
+
+@dataclass
+class _Run:
+    """One training run's parts, so that each step of ``fit`` is a named method."""
+
+    task: object
+    cfg: TrainConfig
+    out: Path
+    d: Dist
+    dev: torch.device
+    raw: torch.nn.Module  # the model itself (``model`` may wrap it for DDP/FSDP)
+    model: torch.nn.Module
+    opt: torch.optim.Optimizer
+    val_ds: object
+    run_meta: dict
+    logs: _Logs
+
+    def __post_init__(self):
+        cuda = self.dev.type == "cuda"
+        self.amp = torch.autocast("cuda", dtype=torch.bfloat16) if cuda else contextlib.nullcontext()
+        self.fwd = torch.compile(self.model) if self.cfg.compile else self.model
+
+    def evaluate(self, step: int) -> dict:
+        if self.val_ds is None or len(self.val_ds) == 0:
+            return {}
+        self.raw.eval()
+        with torch.no_grad(), self.amp:
+            res = self.task.validate(self.raw, self.val_ds, self.cfg.eval_batches, self.cfg.batch_size, self.dev)
+        self.raw.train()
+        self.logs.write("val", step, res)
+        return res
+
+    def checkpoint(self, step: int) -> None:
+        msd, osd = _state_dicts(self.model, self.opt)  # every rank takes part (FSDP gathers the shards)
+        if not self.d.main:
+            return
+        state = {"step": step, "optimizer": osd, "rng_cpu": torch.get_rng_state()}
+        if self.dev.type == "cuda":
+            state["rng_cuda"] = torch.cuda.get_rng_state(self.dev)
+        save_checkpoint(self.out, step, self.task.kind, self.task.model_config, msd, state, self.run_meta,
+                        self.cfg.keep_checkpoints, extra=self.task.checkpoint_extra(self.out))
+
+    def step(self, batch, step: int) -> tuple[float, float, dict]:
+        """One optimizer step at learning rate ``lr_at(step)``: (global loss, gradient norm, task logs)."""
+        for g in self.opt.param_groups:
+            g["lr"] = lr_at(self.cfg, step)
+        with self.amp:
+            loss, extra = self.task.loss(self.fwd, batch, self.dev)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        clip = self.cfg.grad_clip if self.cfg.grad_clip > 0 else float("inf")
+        gnorm = torch.nn.utils.clip_grad_norm_(self.model.parameters(), clip)
+        self.opt.step()
+        return _global_loss(loss, self.d), float(gnorm), extra
+
+    def train(self, loader, start: int, callback, progress: bool) -> int:
+        """Steps ``start .. cfg.steps``: log, validate and checkpoint on their schedules; returns the last step."""
+        cfg, main = self.cfg, self.d.main
+        bar = tqdm(total=cfg.steps, initial=start, desc=f"train {self.task.kind}", disable=not (main and progress),
+                   dynamic_ncols=True, mininterval=1.0)
+        self.model.train()
+        t_last, n_last, ema, step = time.time(), 0, None, start
+        for batch in loader:
+            lv, gnorm, extra = self.step(batch, step)
+            step += 1
+            ema = lv if ema is None else 0.9 * ema + 0.1 * lv
+            n_last += cfg.batch_size
+            if main:
+                bar.update(1)
+                bar.set_postfix(loss=f"{ema:.4g}", lr=f"{self.opt.param_groups[0]['lr']:.2e}", refresh=False)
+            if main and (step % cfg.log_every == 0 or step == cfg.steps):
+                now = time.time()
+                self.logs.write("train", step, {"loss": lv, "lr": self.opt.param_groups[0]["lr"], "grad_norm": gnorm,
+                                                "samples_per_s": n_last / max(now - t_last, 1e-9), **extra})
+                t_last, n_last = now, 0
+            if cfg.eval_every and step % cfg.eval_every == 0 and step != cfg.steps:
+                self.evaluate(step)
+            if step % cfg.ckpt_every == 0 or step == cfg.steps:
+                self.checkpoint(step)
+            if callback is not None and main:
+                callback(step, lv)
+        bar.close()
+        return step
+
+    def finish(self, step: int, nparams: int) -> dict:
+        """Final validation, the task's end-of-training measures, summary.json and the loss plot."""
+        summary = {"task": self.task.kind, "steps": step, "parameters": nparams, **self.evaluate(step)}
+        if self.d.main:
+            self.raw.eval()
+            with torch.no_grad(), self.amp:
+                summary.update(self.task.finish(self.raw, self.val_ds, self.out, self.dev))
+            write_json_atomic(self.out / "summary.json", summary)
+            plot_losses(self.out)
+            self.logs.close()
+            print(f"[train] done: {_shown(summary)}; run folder {self.out}")
+        return summary
+
+
 def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: str | None = None,
         meta: dict | None = None, callback=None, progress: bool = True) -> dict:
     """Train ``task`` under ``cfg`` into the run folder ``out``; returns the summary dict.
@@ -246,145 +425,27 @@ def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: s
     """
     out = Path(out)
     d, dev = init_distributed(device)
-    run_meta = {"task": task.kind, "train": asdict(cfg), "model": asdict(task.model_config), **(meta or {})}
-    last = latest_checkpoint(out)
-    if last is not None and not resume:
-        raise FileExistsError(f"{out} already holds a run (latest {last.name}); pass --resume to continue it "
-                              "or choose another --out")
-    if d.main:
-        out.mkdir(parents=True, exist_ok=True)
-        remove_partial_checkpoints(out)  # what a killed run was writing: never read, now removed
-        if last is None:
-            write_json_atomic(out / "config.json", run_meta)
-
+    last, run_meta = _open_run(task, cfg, out, resume, d, meta)
     torch.manual_seed(cfg.seed)
-    model = task.build_model().to(dev)
+    raw = task.build_model().to(dev)
     train_ds, val_ds = task.datasets()
-    raw = model
     nparams = sum(p.numel() for p in raw.parameters())
-    decay, no_decay = [], []
-    for p in raw.parameters():
-        (decay if p.ndim >= 2 else no_decay).append(p)
-    model = _wrap(model, cfg, d, dev)
-    opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
-                             {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=tuple(cfg.betas),
-                            fused=dev.type == "cuda" or None)
-
-    start = 0
-    if last is not None:
-        st = load_train_state(last)
-        from safetensors.torch import load_file
-
-        _load_state_dicts(model, opt, load_file(str(last / "model.safetensors")), st["optimizer"])
-        torch.set_rng_state(st["rng_cpu"])
-        if dev.type == "cuda" and "rng_cuda" in st:
-            torch.cuda.set_rng_state(st["rng_cuda"], dev)
-        start = int(st["step"])
-        if d.main:
-            print(f"[train] resumed from {last} at step {start}")
-    fwd = torch.compile(model) if cfg.compile else model
-
-    workers = cfg.workers if cfg.workers >= 0 else (0 if dev.type == "cpu" else 4)
-    if cfg.batch_size % d.world:
-        raise ValueError(f"batch size {cfg.batch_size} does not split over {d.world} ranks")
-    sampler = StepSampler(len(train_ds), cfg.batch_size, cfg.seed, start, cfg.steps, d.rank, d.world)
-    loader = DataLoader(train_ds, batch_sampler=sampler, num_workers=workers,
-                        collate_fn=task.collate, pin_memory=dev.type == "cuda", persistent_workers=False)
-    amp = torch.autocast("cuda", dtype=torch.bfloat16) if dev.type == "cuda" else contextlib.nullcontext()
-
-    tlog = CSVLog(out / "train.csv", start if last is not None else None) if d.main else None
-    elog = CSVLog(out / "eval.csv", start if last is not None else None) if d.main else None
-    tb = _tensorboard(out, start) if d.main else None
+    model = _wrap(raw, cfg, d, dev)
+    opt = _optimizer(raw, cfg, dev)  # after the wrap: FSDP replaces the parameters by their shards
+    start = _resume(model, opt, last, dev, d) if last is not None else 0
+    loader = _loader(task, train_ds, cfg, d, dev, start)
+    run = _Run(task, cfg, out, d, dev, raw, model, opt, val_ds, run_meta, _Logs(out, start, last is not None, d.main))
     if d.main:
         print(f"[train] {task.kind}: {nparams / 1e6:.2f}M parameters, {len(train_ds)} training items, "
               f"{len(val_ds) if val_ds is not None else 0} validation; steps {start}->{cfg.steps}, "
               f"batch {cfg.batch_size}, device {dev}, world {d.world}")
-
-    def evaluate(step: int) -> dict:
-        res = {}
-        if val_ds is None or len(val_ds) == 0:
-            return res
-        raw.eval()
-        with torch.no_grad(), amp:
-            res = task.validate(raw, val_ds, cfg.eval_batches, cfg.batch_size, dev)
-        raw.train()
-        if d.main:
-            elog.write({"step": step, **res})
-            if tb is not None:
-                for k, v in res.items():
-                    tb.add_scalar(f"val/{k}", v, step)
-        return res
-
-    def checkpoint(step: int):
-        msd, osd = _state_dicts(model, opt)
-        if not d.main:
-            return
-        state = {"step": step, "optimizer": osd, "rng_cpu": torch.get_rng_state()}
-        if dev.type == "cuda":
-            state["rng_cuda"] = torch.cuda.get_rng_state(dev)
-        save_checkpoint(out, step, task.kind, task.model_config, msd, state, run_meta, cfg.keep_checkpoints,
-                        extra=task.checkpoint_extra(out))
-
-    bar = tqdm(total=cfg.steps, initial=start, desc=f"train {task.kind}", disable=not (d.main and progress),
-               dynamic_ncols=True, mininterval=1.0)
-    model.train()
-    t_last, n_last, ema = time.time(), 0, None
-    step = start
-    for batch in loader:
-        for g in opt.param_groups:
-            g["lr"] = lr_at(cfg, step)
-        with amp:
-            loss, logs = task.loss(fwd, batch, dev)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip if cfg.grad_clip > 0 else float("inf"))
-        opt.step()
-        step += 1
-        if d.world > 1:  # log the global batch's loss, not this rank's half
-            lsum = loss.detach().clone()
-            dist.all_reduce(lsum)
-            lv = lsum.item() / d.world
-        else:
-            lv = loss.item()
-        ema = lv if ema is None else 0.9 * ema + 0.1 * lv
-        n_last += cfg.batch_size
-        if d.main:
-            bar.update(1)
-            bar.set_postfix(loss=f"{ema:.4g}", lr=f"{opt.param_groups[0]['lr']:.2e}", refresh=False)
-            if step % cfg.log_every == 0 or step == cfg.steps:
-                now = time.time()
-                row = {"step": step, "loss": lv, "lr": opt.param_groups[0]["lr"], "grad_norm": float(gnorm),
-                       "samples_per_s": n_last / max(now - t_last, 1e-9), **logs}
-                t_last, n_last = now, 0
-                tlog.write(row)
-                if tb is not None:
-                    for k, v in row.items():
-                        if k != "step":
-                            tb.add_scalar(f"train/{k}", v, step)
-        if cfg.eval_every and step % cfg.eval_every == 0 and step != cfg.steps:
-            evaluate(step)
-        if step % cfg.ckpt_every == 0 or step == cfg.steps:
-            checkpoint(step)
-        if callback is not None and d.main:
-            callback(step, lv)
-    bar.close()
+    step = run.train(loader, start, callback, progress)
     if step == start and last is not None:  # resumed a finished run: nothing to do
         if d.main:
             print(f"[train] {out} is already complete at step {start}")
         prev = out / "summary.json"
         return json.loads(prev.read_text()) if prev.exists() else {"task": task.kind, "steps": step}
-    summary = {"task": task.kind, "steps": step, "parameters": nparams, **evaluate(step)}
-    if d.main:
-        raw.eval()
-        with torch.no_grad(), amp:
-            summary.update(task.finish(raw, val_ds, out, dev))
-        write_json_atomic(out / "summary.json", summary)
-        plot_losses(out)
-        if tb is not None:
-            tb.close()
-        shown = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items()
-                          if not isinstance(v, (dict, list)))
-        print(f"[train] done: {shown}; run folder {out}")
+    summary = run.finish(step, nparams)
     if d.world > 1:
         dist.barrier()
     return summary

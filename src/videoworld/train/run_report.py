@@ -20,7 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .curve import curve_figure
+from ..agent.players import NeuralPlayer
+from ..data.clips import GoClipDataset
+from ..data.testset import Testset
+from ..errors import NotFound
+from ..eval import probes
+from ..eval.curve import curve_figure
+from ..eval.figures import image_grid, save_png
+from ..eval.gobench import evaluate_player
+from ..go.engines import find_gnugo
+from ..go.oracle import make_oracle
+from ..go.render import render_boards
 from ..io import write_text_atomic
 
 
@@ -101,19 +111,7 @@ figcaption{font-size:13px;color:#555}pre{background:#f7f7f7;padding:.5em;overflo
 h1{border-bottom:2px solid #e8a33d}"""
 
 
-def write_run_report(root: str | Path, probes: bool = True, oracle: str | None = "auto", positions: int = 12,
-                     progress: bool = True, maps: str = "auto") -> dict:
-    """Write ``root/report.html`` and ``root/report.md``; returns their paths and what was measured."""
-    root = Path(root)
-    if not root.is_dir():
-        raise FileNotFoundError(f"run folder not found: {root}")
-    files = root / "report_files"
-    files.mkdir(exist_ok=True)
-    page = Page(root, files)
-    measured: dict = {}
-    page.h(f"videoworld run: {root.name}", 1)
-    page.p(f"{root.resolve()} - report written {time.strftime('%Y-%m-%d %H:%M')}")
-
+def _data_section(page: Page, root: Path) -> None:
     gb = root / "gobench"
     if (gb / "build.json").exists():
         page.h("Video-GoBench data")
@@ -121,40 +119,44 @@ def write_run_report(root: str | Path, probes: bool = True, oracle: str | None =
     page.img(root / "train_game0.gif", "the first training game as board video")
     page.img(root / "stats.png", "dataset statistics: positions and unique states by move number; repetition")
 
-    runs = _runs(root)
-    if runs:
-        page.h("Models")
-        rows = []
-        for r in runs:
-            s = json.loads((r / "summary.json").read_text())
-            c = json.loads((r / "config.json").read_text())
-            keys = [k for k in s if k not in ("task", "steps", "parameters")]
-            rows.append([_rel(r, root), s.get("task"), c.get("preset"), s.get("parameters"), s.get("steps"),
-                         ", ".join(f"{k} {_fmt(s[k])}" for k in keys[:6])])
-        page.table(["run", "task", "preset", "parameters", "steps", "final metrics"], rows)
-        for r in runs:
-            page.h(_rel(r, root), 3)
-            page.img(r / "loss.png", f"{r.name}: loss curves")
-            for fig in sorted(r.glob("*.png")):
-                if fig.name != "loss.png":
-                    page.img(fig, f"{r.name}: {fig.stem}")
-            page.pre((r / "config.json").read_text(), "config.json")
 
+def _models_section(page: Page, root: Path, runs: list[Path]) -> None:
+    if not runs:
+        return
+    page.h("Models")
+    rows = []
+    for r in runs:
+        s = json.loads((r / "summary.json").read_text())
+        c = json.loads((r / "config.json").read_text())
+        keys = [k for k in s if k not in ("task", "steps", "parameters")]
+        rows.append([_rel(r, root), s.get("task"), c.get("preset"), s.get("parameters"), s.get("steps"),
+                     ", ".join(f"{k} {_fmt(s[k])}" for k in keys[:6])])
+    page.table(["run", "task", "preset", "parameters", "steps", "final metrics"], rows)
+    for r in runs:
+        page.h(_rel(r, root), 3)
+        page.img(r / "loss.png", f"{r.name}: loss curves")
+        for fig in sorted(r.glob("*.png")):
+            if fig.name != "loss.png":
+                page.img(fig, f"{r.name}: {fig.stem}")
+        page.pre((r / "config.json").read_text(), "config.json")
+
+
+def _curves_section(page: Page, root: Path, runs: list[Path], files: Path) -> None:
     curves = {_rel(r, root): json.loads((r / "curve.json").read_text())["rows"] for r in runs
               if (r / "curve.json").exists()}
-    if curves:
-        page.h("Learning curves")
-        page.img(curve_figure(curves, files / "learning-curves.png"),
-                 "best-action accuracy and first-sample legal rate on the first test positions against training "
-                 "tokens, per layout (95% intervals shaded)")
-        page.table(["run", "step", "tokens", "legal (first sample)", "best-action acc", "action-value"],
-                   [[n, r["step"], r["tokens"], r.get("legal_rate_first_sample"), r.get("action_accuracy"),
-                     r.get("action_value")] for n, rows in curves.items() for r in rows])
+    if not curves:
+        return
+    page.h("Learning curves")
+    page.img(curve_figure(curves, files / "learning-curves.png"),
+             "best-action accuracy and first-sample legal rate on the first test positions against training "
+             "tokens, per layout (95% intervals shaded)")
+    page.table(["run", "step", "tokens", "legal (first sample)", "best-action acc", "action-value"],
+               [[n, r["step"], r["tokens"], r.get("legal_rate_first_sample"), r.get("action_accuracy"),
+                 r.get("action_value")] for n, rows in curves.items() for r in rows])
 
-    testset = gb / "testset"
-    if probes and (testset / "testset.json").exists():
-        measured.update(_probe_sections(page, root, runs, testset, oracle, positions, files, maps))
 
+def _tables_sections(page: Page, root: Path) -> None:
+    """The metrics of ``eval/*/metrics.json``, every ``ablation.md`` and the tournament's report."""
     evals = sorted((root / "eval").glob("*/metrics.json")) if (root / "eval").is_dir() else []
     if evals:
         page.h("Video-GoBench metrics (test set)")
@@ -165,13 +167,11 @@ def write_run_report(root: str | Path, probes: bool = True, oracle: str | None =
                          d.get("action_accuracy"), d.get("action_value"), d.get("oracle")])
         page.table(["player", "positions", "legal", "legal (first sample)", "best-action acc", "action-value", "oracle"],
                    rows)
-
     for abl in sorted(root.rglob("ablation.md")):
         page.h(f"Ablation: {_rel(abl.parent, root)}")
         t = _md_table(abl.read_text())
         if t:
             page.table(*t)
-
     tour = root / "tournament"
     if (tour / "report.md").exists():
         page.h("Tournament: Table 1 rows")
@@ -185,6 +185,27 @@ def write_run_report(root: str | Path, probes: bool = True, oracle: str | None =
         page.img(tour / "winrate.png", "win rate of row against column")
         page.links(sorted((tour / "games").glob("*.sgf")))
 
+
+def write_run_report(root: str | Path, probes: bool = True, oracle: str | None = "auto", positions: int = 12,
+                     progress: bool = True, maps: str = "auto") -> dict:
+    """Write ``root/report.html`` and ``root/report.md``; returns their paths and what was measured."""
+    root = Path(root)
+    if not root.is_dir():
+        raise NotFound(f"run folder not found: {root}")
+    files = root / "report_files"
+    files.mkdir(exist_ok=True)
+    page = Page(root, files)
+    measured: dict = {}
+    page.h(f"videoworld run: {root.name}", 1)
+    page.p(f"{root.resolve()} - report written {time.strftime('%Y-%m-%d %H:%M')}")
+    _data_section(page, root)
+    runs = _runs(root)
+    _models_section(page, root, runs)
+    _curves_section(page, root, runs, files)
+    testset = root / "gobench" / "testset"
+    if probes and (testset / "testset.json").exists():
+        measured.update(_probe_sections(page, root, runs, testset, oracle, positions, files, maps))
+    _tables_sections(page, root)
     out_html, out_md = root / "report.html", root / "report.md"
     write_text_atomic(out_html, "<!doctype html><html><head><meta charset='utf-8'><title>videoworld report</title>"
                       f"<style>{CSS}</style></head><body>" + "\n".join(page.html) + "</body></html>\n")
@@ -192,16 +213,8 @@ def write_run_report(root: str | Path, probes: bool = True, oracle: str | None =
     return {"html": str(out_html), "markdown": str(out_md), **measured}
 
 
-def _probe_sections(page: Page, root: Path, runs: list[Path], testset: Path, oracle_spec, n: int, files: Path,
-                    maps: str) -> dict:
-    from ..agent.players import NeuralPlayer
-    from ..data.testset import Testset
-    from . import probes
-    from .figures import image_grid, save_png
-    from .gobench import evaluate_player
-
-    measured = {}
-    ts = Testset(testset)
+def _players(page: Page, runs: list[Path]) -> dict:
+    """The transformer runs that load as players (the others are named on the page)."""
     players = {}
     for r in runs:
         c = json.loads((r / "config.json").read_text())
@@ -210,14 +223,14 @@ def _probe_sections(page: Page, root: Path, runs: list[Path], testset: Path, ora
                 players[r] = NeuralPlayer(str(r), seed=0, retries=3)
             except (ValueError, FileNotFoundError) as e:
                 page.p(f"{r.name}: not loadable as a player ({e})")
-    if not players:
-        return measured
+    return players
+
+
+def _generated_section(page: Page, players: dict, ts: Testset, files: Path) -> None:
     page.h("Generated next frames next to the truth")
     page.p("Per test position: the current frame, the game's next frame, then three sampled next frames.")
     games = ts.games()
     idx = np.linspace(0, len(ts) - 1, min(4, len(ts))).round().astype(int)
-    from ..go.render import render_boards
-
     for r, pl in players.items():
         rows = []
         for i in idx:
@@ -230,15 +243,10 @@ def _probe_sections(page: Page, root: Path, runs: list[Path], testset: Path, ora
         fig = save_png(files / f"generated-{r.name}.png", image_grid(rows), max(1, 96 // rows[0].shape[1]))
         page.img(fig, f"{r.name}: current | truth | 3 samples")
 
-    vw = {r: p for r, p in players.items() if p.ldm is not None}
-    if not vw:
-        return measured
-    r, pl = next(iter(vw.items()))
+
+def _imagination_section(page: Page, pl, ts: Testset, oracle_spec, n: int, files: Path) -> dict:
     oracle = None
     if oracle_spec:
-        from ..go.engines import find_gnugo
-        from ..go.oracle import make_oracle
-
         spec = ("gnugo:10" if find_gnugo() else None) if oracle_spec == "auto" else oracle_spec
         oracle = make_oracle(spec) if spec else None
     try:
@@ -246,7 +254,6 @@ def _probe_sections(page: Page, root: Path, runs: list[Path], testset: Path, ora
     finally:
         if oracle is not None:
             oracle.close()
-    measured["imagination"] = im
     page.h("Decoded latent codes: the model's imagination")
     page.img(files / "imagination.png", "per row: the current frame, then the H predicted codes decoded by the LDM "
              "(new stones ringed)")
@@ -254,9 +261,10 @@ def _probe_sections(page: Page, root: Path, runs: list[Path], testset: Path, ora
                 "reply action-value", "oracle"],
                [[im["positions"], im["first_readable_rate"], im["reply_readable_rate"], im["reply_accuracy"],
                  im["reply_action_value"], im["oracle"]]])
+    return im
 
-    from ..data.clips import GoClipDataset
 
+def _code_maps_section(page: Page, root: Path, pl, ts: Testset, files: Path, maps: str) -> None:
     ldm = pl.ldm
     train = root / "gobench" / "train"
     if train.is_dir():
@@ -269,15 +277,36 @@ def _probe_sections(page: Page, root: Path, runs: list[Path], testset: Path, ora
     page.img(probes.code_map_figure(zp, lp, files / "codes-predicted.png", "codes predicted by the transformer", maps),
              "FSQ vectors of the codes the transformer samples at test positions")
 
+
+def _intervention_section(page: Page, pl, ts: Testset) -> dict:
+    """Paper Table 4c: the player's ``intervene`` option, none, code 1 and all codes random."""
     page.h("Intervention on the predicted codes (paper Table 4c)")
-    rows = []
+    rows, measured = [], {}
     for label, opt in (("as predicted", None), ("code 1 random", "1"), ("all codes random", "all")):
-        pl.random_codes = () if opt is None else ((0,) if opt == "1" else tuple(range(pl.gen.horizon)))
+        pl.set_intervention(opt)
         pl.reset()
         m = evaluate_player(pl, ts, progress=False)
         rows.append([label, m["positions"], m["legal_rate"], m.get("legal_rate_first_sample"), m["action_accuracy"],
                      m["action_value"]])
-        measured.setdefault("intervention", {})[label] = m
-    pl.random_codes = ()
+        measured[label] = m
+    pl.set_intervention(None)
     page.table(["codes", "positions", "legal", "legal (first sample)", "best-action acc", "action-value"], rows)
+    return measured
+
+
+def _probe_sections(page: Page, root: Path, runs: list[Path], testset: Path, oracle_spec, n: int, files: Path,
+                    maps: str) -> dict:
+    """What the report computes from the models it finds: samples, imagination, code maps, intervention."""
+    ts = Testset(testset)
+    players = _players(page, runs)
+    if not players:
+        return {}
+    _generated_section(page, players, ts, files)
+    vw = {r: p for r, p in players.items() if p.ldm is not None}
+    if not vw:
+        return {}
+    pl = next(iter(vw.values()))
+    measured = {"imagination": _imagination_section(page, pl, ts, oracle_spec, n, files)}
+    _code_maps_section(page, root, pl, ts, files, maps)
+    measured["intervention"] = _intervention_section(page, pl, ts)
     return measured
