@@ -73,13 +73,38 @@ def test_policy_replans_every_h_steps(pipeline):
     pol = make_policy(f"videoworld:{out / 'transformer-videoworld'}@idm={out / 'idm'}", None, "tabletop")
     plans = []
     real = pol._plan
-    pol._plan = lambda x, goal: plans.append(len(pol.history)) or real(x, goal)
+    pol._plan = lambda goal: plans.append(len(pol.prompt_context()[0])) or real(goal)
     obs = {"rgb_static": np.zeros((64, 64, 3), np.uint8)}
     pol.reset()
     acts = [pol.step(obs, "press the button to turn on the light") for _ in range(25)]
-    assert len(plans) == 3 and plans == [0, 1, 2]  # steps 0, 10, 20; the executed steps join the history
+    assert len(plans) == 3 and plans == [1, 2, min(3, pol.context)]  # steps 0, 10, 20: the context grows
     assert all(a.shape == (7,) and np.all(np.abs(a) <= 1) for a in acts)
-    assert pol.history[0][1].shape == (10,)  # codes of the executed step, re-encoded by the LDM
+    assert pol.prompt_context()[1].shape[1:] == (10,)  # codes of each executed interval, re-encoded by the LDM
+
+
+def test_the_prompt_is_a_training_window_however_many_actions_run(pipeline):
+    """Executing 1 action per plan (the paper's loop) or all 10, the prompt is frames 10 steps apart that end
+    at the current frame, with the LDM's codes of the frames seen between them: the same prompt gives the
+    same plan (greedy), so both policies act alike at steps 0, 10 and 20 on the same observations."""
+    from videoworld.robot.evaluate import make_policy
+
+    out, *_ = pipeline
+    spec, goal = f"videoworld:{out / 'transformer-videoworld'}@idm={out / 'idm'}", "press the button"
+    every, full = make_policy(spec + "@execute=1", None, "tabletop"), make_policy(spec, None, "tabletop")
+    sizes = []
+    real = every._plan
+    every._plan = lambda g: sizes.append(len(every.prompt_context()[0])) or real(g)
+    rng = np.random.default_rng(0)
+    obs = [{"rgb_static": rng.integers(0, 256, (64, 64, 3), dtype=np.uint8)} for _ in range(21)]
+    a1, a10 = [every.step(o, goal) for o in obs], [full.step(o, goal) for o in obs]
+    assert len(sizes) == 21 and sizes[:10] == [1] * 10 and sizes[10] == 2
+    frames, codes = every.prompt_context()
+    np.testing.assert_array_equal(frames, np.stack([every._frame_tokens(s) for s in range(20 - 10 * (len(frames) - 1), 21, 10)]))
+    assert codes.shape == (len(frames) - 1, 10)
+    for t in (0, 10, 20):
+        np.testing.assert_allclose(a1[t], a10[t])
+    with pytest.raises(ValueError, match="execute must be 1..10"):
+        make_policy(spec + "@execute=11", None, "tabletop")
 
 
 def test_tokenize_command_matches_the_pipeline(pipeline, tmp_path, capsys):

@@ -80,3 +80,27 @@ def test_idle_robot_does_not_succeed(env):
 def test_unknown_task(env):
     with pytest.raises(ValueError, match="unknown task"):
         env.reset("fly_away", 0)
+
+
+def test_layouts_randomise_per_seed_within_reach_and_reproduce(env):
+    """The arm's start and the drawer's and button's places change with the seed (no task is one memorised
+    trajectory); the same seed gives the same scene; ``randomize=False`` keeps the fixed places and HOME."""
+    starts, buttons = [], []
+    for seed in range(4):
+        env.reset("turn_on_light", seed)
+        starts.append(env.tcp()[0].copy())
+        buttons.append(env.layout.button)
+        knob = np.array(env.pb.getLinkState(env.drawer, 1, physicsClientId=env.cid)[0])
+        assert np.linalg.norm(knob[:2]) < 0.75 and np.hypot(*env.layout.button) < 0.65  # within the arm's reach
+        assert np.linalg.norm(starts[-1] - np.array(env.layout.tcp_start)) < 0.03  # the arm went to its start
+    assert len({tuple(np.round(s, 3)) for s in starts}) == 4 and len(set(buttons)) == 4
+    env.reset("turn_on_light", 2)
+    assert env.layout.button == buttons[2] and np.allclose(env.tcp()[0], starts[2], atol=1e-6)
+    fixed = Tabletop(TabletopConfig(image_size=64, randomize=False))
+    try:
+        fixed.reset("turn_on_light", 0)
+        a = fixed.tcp()[0].copy()
+        fixed.reset("turn_on_light", 1)
+        assert fixed.layout.button == TabletopConfig().button_xy and np.allclose(fixed.tcp()[0], a, atol=1e-3)
+    finally:
+        fixed.close()

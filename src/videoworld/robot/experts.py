@@ -85,7 +85,7 @@ class ScriptedExpert:
             side = 1.0 if t == "open_drawer" else -1.0  # open: behind the knob, pull; close: in front, push
             return [lambda: (k[0] + side * 0.035, k[1], 0.17), lambda: (k[0] + side * 0.035, k[1], 0.085),
                     lambda: (k[0] - side * 0.16, k[1], 0.085), lambda: (k[0] - side * 0.16, k[1], 0.17)]
-        bx, by = e.cfg.button_xy
+        bx, by = e.layout.button
         return [lambda: (bx, by, 0.12), lambda: (bx, by, 0.015), lambda: (bx, by, 0.12)]
 
     def act(self) -> np.ndarray:

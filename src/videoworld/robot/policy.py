@@ -11,8 +11,12 @@ generates the next step:
   ``*-video``) reads the two frames;
 - ``actions:RUN``: the action-oracle baseline, H x 7 action tokens, executed directly.
 
-The H actions run one by one in closed loop (the scene's response is observed at every control step;
-the plan is remade every H steps). Options: ``@temperature=T`` (0: greedy, the default), ``@device=D``.
+The plan's actions run one by one in closed loop (the scene's response is observed at every control step);
+``@execute=N`` runs the first N of the H planned actions before planning again (default H; 1 is the
+paper's "predict, execute one action, observe, predict again", at H times the policy compute). Whatever N,
+the prompt is what training saw: the frames H control steps apart that end at the current frame, and per
+layout the codes of each H-step interval between them (re-encoded by the LDM from the frames the policy
+observed, or the actions it executed). Options: ``@temperature=T`` (0: greedy, the default), ``@device=D``.
 The policies implement CALVIN's ``reset()`` / ``step(obs, goal)`` (``robot.evaluate``).
 """
 
@@ -36,15 +40,15 @@ KINDS = ("videoworld", "video", "actions")
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
-    """``PATH[@idm=IDM][@temperature=T][@device=D]`` -> (path, options)."""
+    """``PATH[@idm=IDM][@temperature=T][@execute=N][@device=D]`` -> (path, options)."""
     if not arg:
         raise BadValue("a learned robot policy needs a transformer run: KIND:RUN[@idm=IDM][@temperature=T]")
-    return parse(arg, {"idm": str, "temperature": float, "device": str}, "robot policy")
+    return parse(arg, {"idm": str, "temperature": float, "execute": int, "device": str}, "robot policy")
 
 
 class TransformerPolicy:
     def __init__(self, transformer: str, layout: str, idm: str | None = None, temperature: float = 0.0,
-                 device: str = "cpu", seed: int = 0):
+                 device: str = "cpu", seed: int = 0, execute: int | None = None):
         self.model, meta = load_model(transformer, kind="transformer", device=device)
         got = json.loads(meta["layout"])
         if got != layout:
@@ -55,6 +59,9 @@ class TransformerPolicy:
         tmeta = json.loads(meta["robot_tokens"])
         self.H, self.G = int(tmeta["horizon"]), int(tmeta["grid_tokens"])
         self.bins = ActionBins(int(json.loads(meta["action_bins"])))
+        self.execute = self.H if execute is None else int(execute)
+        if not 1 <= self.execute <= self.H:
+            raise BadValue(f"execute must be 1..{self.H} (the plan's length), got {execute}")
         self.tokenizer = load_model(tmeta["tokenizer"], kind="tokenizer", device=device)[0]
         self.size = self.tokenizer.cfg.image_size
         self.ldm = load_model(tmeta["ldm"], kind="ldm", device=device)[0] if layout == "videoworld" else None
@@ -72,8 +79,9 @@ class TransformerPolicy:
         self.reset()
 
     def reset(self) -> None:
-        self.history: list[tuple[np.ndarray, np.ndarray]] = []  # executed steps: (frame values, code values)
-        self.pending = None  # the step being executed: (frame values, frames seen since, actions)
+        self.frames: list[torch.Tensor] = []  # every frame observed this episode, (3, S, S)
+        self.actions: list[np.ndarray] = []  # every action executed this episode, (7,)
+        self._tokens: dict[int, np.ndarray] = {}  # frame tokens by control step, made when first needed
         self.queue: list[np.ndarray] = []
 
     def _goal(self, goal: str) -> torch.Tensor | None:
@@ -84,21 +92,29 @@ class TransformerPolicy:
         return self._goals[goal]
 
     @torch.no_grad()
-    def _close_step(self, x: torch.Tensor) -> None:
-        """The step that just ended joins the history, with codes of what really happened."""
-        fvals, seen, acts = self.pending
+    def _frame_tokens(self, i: int) -> np.ndarray:
+        if i not in self._tokens:
+            self._tokens[i] = self.tokenizer.encode(self.frames[i][None].to(self.device))[1][0].cpu().numpy().reshape(-1)
+        return self._tokens[i]  # (G,)
+
+    @torch.no_grad()
+    def _interval_codes(self, a: int) -> np.ndarray:
+        """The codes of the H control steps from ``a``: the LDM's codes of the frames seen, or the actions done."""
         if self.layout == "videoworld":
-            clip = torch.stack(seen + [x])  # (k+1, 3, S, S), k <= H frames seen
-            rows = torch.minimum(torch.arange(self.H + 1), torch.tensor(len(clip) - 1))
-            codes = self.ldm.encode(clip[rows][None].to(self.device))[0].cpu().numpy()  # (H,)
-        elif self.layout == "actions":
-            a = np.zeros((self.H, 7), np.float32)
-            a[: len(acts)] = acts
-            a[len(acts):, 6] = acts[-1][6] if len(acts) else 0.0
-            codes = self.bins.encode(a).reshape(-1)  # (7H,)
-        else:
-            codes = np.zeros(0, np.int64)
-        self.history = (self.history + [(fvals, codes)])[-(self.context - 1) :] if self.context > 1 else []
+            clip = torch.stack(self.frames[a : a + self.H + 1])  # (H+1, 3, S, S)
+            return self.ldm.encode(clip[None].to(self.device))[0].cpu().numpy()  # (H,)
+        if self.layout == "actions":
+            return self.bins.encode(np.stack(self.actions[a : a + self.H])).reshape(-1)  # (7H,)
+        return np.zeros(0, np.int64)
+
+    def prompt_context(self) -> tuple[np.ndarray, np.ndarray]:
+        """The prompt's steps: frame tokens ``(k, G)`` of the control steps ``t - (k-1)H, ..., t - H, t`` (``t``
+        the current one, ``k <= context``) and the codes ``(k-1, ...)`` of each interval between them."""
+        t = len(self.frames) - 1
+        steps = [s for s in range(t - (self.context - 1) * self.H, t + 1, self.H) if s >= 0]
+        frames = np.stack([self._frame_tokens(s) for s in steps])
+        codes = [self._interval_codes(s) for s in steps[:-1]]
+        return frames, (np.stack(codes) if codes and self.layout != "video" else np.zeros((0, 1)))
 
     def _template(self) -> list[Slot]:
         v = self.vocab
@@ -110,15 +126,14 @@ class TransformerPolicy:
         return {"videoworld": act + frame, "video": frame, "actions": act[:-1]}[self.layout]
 
     @torch.no_grad()
-    def _plan(self, x: torch.Tensor, goal: str) -> list[np.ndarray]:
-        fvals = self.tokenizer.encode(x[None].to(self.device))[1][0].cpu().numpy().reshape(-1)  # (G,)
-        frames = np.stack([h[0] for h in self.history] + [fvals])  # (k+1, G)
-        codes = np.stack([h[1] for h in self.history]) if self.history and self.layout != "video" else np.zeros((0, 1))
+    def _plan(self, goal: str) -> list[np.ndarray]:
+        """The next H actions from the current frame and the context."""
+        x = self.frames[-1]
+        frames, codes = self.prompt_context()
         lay = "video" if self.layout == "video" else "videoworld"
         prompt, _ = encode_window(self.vocab, lay, frames, codes)
         out = generate(self.model, [torch.from_numpy(prompt)], self._template(), self.vocab.special("<pad>"),
                        self.temperature, generator=self.gen, cond=self._goal(goal))[0].cpu().numpy()
-        self.pending = (fvals, [x], [])
         if self.layout == "actions":
             return list(self.bins.decode(self.vocab.tokens_to_codes(out[1:]).reshape(self.H, 7)))
         f_tok = out[-self.G :]
@@ -132,15 +147,11 @@ class TransformerPolicy:
         return list(np.clip(acts, -1.0, 1.0))
 
     def step(self, obs: dict, goal: str) -> np.ndarray:
-        x = preprocess(np.asarray(obs["rgb_static"])[None], self.size)[0]  # (3, S, S)
+        self.frames.append(preprocess(np.asarray(obs["rgb_static"])[None], self.size)[0])  # (3, S, S)
         if not self.queue:
-            if self.pending is not None:
-                self._close_step(x)
-            self.queue = self._plan(x, goal)
-        else:
-            self.pending[1].append(x)
+            self.queue = self._plan(goal)[: self.execute]
         a = np.asarray(self.queue.pop(0), np.float32)
-        self.pending[2].append(a)
+        self.actions.append(a)
         return a
 
 

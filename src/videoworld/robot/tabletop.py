@@ -6,7 +6,9 @@ The scene (metres; the robot's base at the origin, x forward, y left, the table 
 - a drawer: a box on a prismatic joint along x (0 = closed, 0.14 = fully open), pulled toward the
   robot by a knob on its top;
 - a push button on a vertical prismatic joint held up by a position motor (a spring); each press
-  toggles the lamp (a sphere drawn yellow when on, grey when off).
+  toggles the lamp (a sphere drawn yellow when on, grey when off);
+- per seed (``TabletopConfig.randomize``, the default) the drawer and the button stand at places drawn
+  within reach and the arm starts from a drawn tool position, so that a policy must look where things are.
 
 Tasks (CALVIN's families): ``push_block_left`` / ``push_block_right`` (the red block, along +y / -y),
 ``open_drawer`` / ``close_drawer``, ``turn_on_light`` / ``turn_off_light``. Success follows CALVIN: a
@@ -57,6 +59,27 @@ class TabletopConfig:
     drawer_x: float = 0.62  # front face of the closed drawer's box centre
     drawer_y: float = 0.28
     button_xy: tuple = (0.45, -0.32)
+    randomize: bool = True  # per seed: the arm's start pose, the drawer's and the button's places (within
+    # reach), so that no task is one memorised trajectory; False: the fixed places above, the arm at HOME
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where the movable furniture stands and where the tool starts, for one episode."""
+
+    drawer: tuple[float, float]
+    button: tuple[float, float]
+    tcp_start: tuple[float, float, float] | None  # None: the arm stays at HOME
+
+
+def sample_layout(cfg: TabletopConfig, rng: np.random.Generator) -> Layout:
+    """The episode's layout: the configured places, or with ``cfg.randomize`` places drawn per seed."""
+    if not cfg.randomize:
+        return Layout((cfg.drawer_x, cfg.drawer_y), tuple(cfg.button_xy), None)
+    drawer = (cfg.drawer_x + rng.uniform(-0.03, 0.03), rng.uniform(0.25, 0.31))
+    button = (rng.uniform(0.40, 0.52), rng.uniform(-0.36, -0.27))
+    tcp = (rng.uniform(0.30, 0.45), rng.uniform(-0.12, 0.12), rng.uniform(0.15, 0.25))
+    return Layout(drawer, button, tcp)
 
 
 class Tabletop:
@@ -71,6 +94,7 @@ class Tabletop:
         self.cid = pb.connect(pb.DIRECT)
         pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.cid)
         self.task, self.steps = None, 0
+        self.layout = sample_layout(TabletopConfig(randomize=False), np.random.default_rng(0))
 
     # ------------------------------------------------------------------ scene
     def _box(self, half, pos, rgba, mass=0.0, friction=0.8):
@@ -103,7 +127,7 @@ class Tabletop:
         return body
 
     def _build(self):
-        pb, c, cfg = self.pb, self.cid, self.cfg
+        pb, c = self.pb, self.cid
         pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
         pb.setTimeStep(1 / 240, physicsClientId=c)
@@ -114,12 +138,12 @@ class Tabletop:
         for j in FINGERS:
             pb.resetJointState(self.robot, j, 0.04, physicsClientId=c)
         # drawer: cabinet (base) behind, the drawer box slides toward the robot (-x) on its joint
-        dx, dy = cfg.drawer_x, cfg.drawer_y
+        dx, dy = self.layout.drawer
         self.drawer = self._slider((0.1, 0.1, 0.005), (dx + 0.02, dy, 0.005), (0.08, 0.09, 0.03), (0.0, 0.0, 0.035),
                                    (-1, 0, 0), 0.0, DRAWER_OPEN, (0.6, 0.45, 0.3, 1),
                                    extra=((0.012, 0.012, 0.02), (0.0, 0.0, 0.085), (0.2, 0.2, 0.2, 1)))
         pb.setJointMotorControl2(self.drawer, 0, pb.VELOCITY_CONTROL, force=1.0, physicsClientId=c)
-        bx, by = cfg.button_xy
+        bx, by = self.layout.button
         self.button = self._slider((0.04, 0.04, 0.01), (bx, by, 0.01), (0.025, 0.025, 0.01), (0, 0, 0.025),
                                    (0, 0, 1), -0.015, 0.0, (0.9, 0.9, 0.9, 1))
         pb.setJointMotorControl2(self.button, 0, pb.POSITION_CONTROL, targetPosition=0.0, force=4.0,
@@ -150,6 +174,7 @@ class Tabletop:
     def reset(self, task: str, seed: int = 0) -> dict:
         _check_task(task)
         rng = np.random.default_rng(seed)
+        self.layout = sample_layout(self.cfg, rng)
         self._build()
         pb, c = self.pb, self.cid
         placed = []
@@ -168,8 +193,9 @@ class Tabletop:
         self.pressed = False
         self.target_orn = np.array([math.pi, 0.0, 0.0])
         self.gripper = 1.0
-        for _ in range(30):
-            self._actuate(self.tcp()[0])
+        start = self.tcp()[0] if self.layout.tcp_start is None else np.array(self.layout.tcp_start)
+        for _ in range(30 if self.layout.tcp_start is None else 45):
+            self._actuate(start)
         self.begin_task(task)
         return self.observation()
 
