@@ -13,11 +13,11 @@ import videoworld
 
 ROOT = Path(videoworld.__file__).parent
 LAYER = {"errors": 0, "io": 0, "parallel": 0, "registry": 0, "specs": 0, "stats": 0, "go": 1, "models": 1, "data": 2, "eval": 3,
-         "agent": 4, "pretrained": 4, "train": 5, "robot": 6, "cli": 7, "cli_gobench": 7, "cli_robot": 7, "": 7}
+         "agent": 4, "pretrained": 4, "train": 5, "robot": 6, "cli": 7, "cli_gobench": 7, "cli_robot": 7, "cli_train": 7, "": 7}
 # The CLI imports each command's modules inside the command, so that commands which need no torch
 # (engines, elo, match and gtp with an engine, --help) start without its ~1.4 s import; anywhere else a
 # function-local import of the project's own modules needs a "# lazy: <reason>" comment on its line.
-LAZY_MODULES = {"videoworld.cli", "videoworld.cli_gobench", "videoworld.cli_robot"}
+LAZY_MODULES = {"videoworld.cli", "videoworld.cli_gobench", "videoworld.cli_robot", "videoworld.cli_train"}
 
 
 def module_name(path: Path) -> str:

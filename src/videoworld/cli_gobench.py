@@ -15,6 +15,14 @@ def _print_json(obj) -> None:
     print(json.dumps(obj, indent=1, sort_keys=True))
 
 
+def _register_neural_players() -> None:
+    try:
+        from .agent.players import register
+    except ImportError:
+        return
+    register()
+
+
 def _report(args, obj, text: str) -> int:
     """A command's result: ``obj`` as JSON with ``--json``, else the one-line summary ``text``."""
     if args.json:

@@ -217,9 +217,6 @@ class KataNetPlayer(Player):
     def reset(self) -> None:
         self.rng = np.random.default_rng(self.seed)
 
-    def close(self) -> None:
-        pass
-
 
 class KataNetOracle:
     """Values = win rate of every legal move and of the pass (one batched child evaluation); best = the

@@ -115,9 +115,6 @@ class NeuralPlayer(Player):
         self.stats = {"moves": 0, "first_legal": 0, "resamples": 0, "failures": 0}
         self.last_fallback = False
 
-    def close(self) -> None:
-        pass
-
     def _context(self, states: np.ndarray, moves: list[int], n2: int) -> tuple[np.ndarray, np.ndarray]:
         return play_context(self.gen.layout, self.gen.context, self.gen.tokenizer, self.ldm, states, moves, n2,
                             self.device)
@@ -205,13 +202,11 @@ class NeuralPlayer(Player):
         m = int(logits.argmax())
         return (PASS if m == n2 else m), logits.float().softmax(-1).cpu().numpy()
 
-
 def parse_options(arg: str | None) -> tuple[str, dict]:
     if not arg:
         raise BadValue("a neural player needs a checkpoint: KIND:PATH[@key=value...]")
     return parse(arg, {"temperature": float, "retries": int, "reader": str, "device": str, "ldm": str, "idm": str,
                        "intervene": str, "passes": str}, "neural player")
-
 
 def _factory(kind: str):
     def make(arg, seed):
@@ -227,7 +222,6 @@ def _factory(kind: str):
         return p
 
     return make
-
 
 def register() -> None:
     for kind in ("videoworld", "video", "state"):

@@ -7,6 +7,7 @@ specs registered by other packages (the neural players) through ``register_playe
 
 from __future__ import annotations
 
+import abc
 import random
 from typing import Callable
 
@@ -21,7 +22,7 @@ from .gtp import EngineError, GTPClient, GTPError
 RESIGN = -2
 
 
-class Player:
+class Player(abc.ABC):
     """What every player provides. ``genmove`` is required; the rest has defaults that a player overrides
     when it has the thing (engines count restarts, neural players count resamples and fall back, the
     videoworld layouts can show what they imagine)."""
@@ -32,14 +33,17 @@ class Player:
     stats: dict | None = None  # moves, first-sample legal, resamples, failures (neural); None: not counted
     imagine = None  # ``imagine(board, colour) -> boards``: the future the player imagines, or None
 
+    @abc.abstractmethod
     def genmove(self, board: Board, colour: int) -> int:
-        raise NotImplementedError
+        """The move for ``colour`` on ``board``: a flat point, ``PASS`` or ``RESIGN``."""
 
     def reset(self) -> None:
-        """Forget per-game state (a new game starts)."""
+        """Forget per-game state (a new game starts); by default a player keeps none."""
+        return None
 
     def close(self) -> None:
-        """Release what the player holds (an engine process)."""
+        """Release what the player holds (an engine process); by default it holds nothing."""
+        return None
 
 
 class RandomPlayer(Player):
@@ -56,9 +60,6 @@ class RandomPlayer(Player):
 
     def reset(self) -> None:
         self.rng = random.Random(self.seed)
-
-    def close(self) -> None:
-        pass
 
 
 class EnginePlayer(Player):
