@@ -82,6 +82,7 @@ class TransformerPolicy:
         self.frames: list[torch.Tensor] = []  # every frame observed this episode, (3, S, S)
         self.actions: list[np.ndarray] = []  # every action executed this episode, (7,)
         self._tokens: dict[int, np.ndarray] = {}  # frame tokens by control step, made when first needed
+        self._codes: dict[int, np.ndarray] = {}  # codes of the H steps from a control step, made once
         self.queue: list[np.ndarray] = []
 
     def _goal(self, goal: str) -> torch.Tensor | None:
@@ -100,12 +101,15 @@ class TransformerPolicy:
     @torch.no_grad()
     def _interval_codes(self, a: int) -> np.ndarray:
         """The codes of the H control steps from ``a``: the LDM's codes of the frames seen, or the actions done."""
-        if self.layout == "videoworld":
-            clip = torch.stack(self.frames[a : a + self.H + 1])  # (H+1, 3, S, S)
-            return self.ldm.encode(clip[None].to(self.device))[0].cpu().numpy()  # (H,)
-        if self.layout == "actions":
-            return self.bins.encode(np.stack(self.actions[a : a + self.H])).reshape(-1)  # (7H,)
-        return np.zeros(0, np.int64)
+        if a not in self._codes:
+            if self.layout == "videoworld":
+                clip = torch.stack(self.frames[a : a + self.H + 1])  # (H+1, 3, S, S)
+                self._codes[a] = self.ldm.encode(clip[None].to(self.device))[0].cpu().numpy()  # (H,)
+            elif self.layout == "actions":
+                self._codes[a] = self.bins.encode(np.stack(self.actions[a : a + self.H])).reshape(-1)  # (7H,)
+            else:
+                self._codes[a] = np.zeros(0, np.int64)
+        return self._codes[a]
 
     def prompt_context(self) -> tuple[np.ndarray, np.ndarray]:
         """The prompt's steps: frame tokens ``(k, G)`` of the control steps ``t - (k-1)H, ..., t - H, t`` (``t``
