@@ -72,11 +72,12 @@ def main():
             specs = {"videoworld": f"videoworld:{run / 'transformer-videoworld'}@idm={run / 'idm'}",
                      "video": f"video:{run / 'transformer-video'}@idm={run / 'idm-video'}",
                      "actions": f"actions:{run / 'transformer-actions'}"}
+            specs["videoworld@execute=1"] = specs["videoworld"] + "@execute=1"  # a plan every control step
             for name, spec in specs.items():
                 pol = make_policy(spec, env, "tabletop")
                 time_policy(pol, env, 10)  # warm-up (the instruction's embedding, first allocations)
                 per = time_policy(pol, env, args.steps)
-                print(f"{name:10s} policy compute {1e3 * per:7.2f} ms per control step  "
+                print(f"{name:21s} policy compute {1e3 * per:7.2f} ms per control step  "
                       f"({per / sim:5.2f}x the simulator's step; {1e3 * per * 10:6.1f} ms per 10 steps, one plan)")
         finally:
             env.close()
