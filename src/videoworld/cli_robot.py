@@ -85,7 +85,8 @@ def cmd_eval(args) -> int:
                   f"({r['episodes']} episodes, {r['mean_steps']:.0f} steps)")
         if "chains" in res:
             c = res["chains"]
-            print(f"chains: average length {c['average_length']:.2f} of {c['length']} ({c['chains']} chains)")
+            print(f"chains: average length {c['average_length']:.2f} [{c['average_length_low']:.2f}, "
+                  f"{c['average_length_high']:.2f}] of {c['length']} ({c['chains']} chains)")
     return 0
 
 
@@ -110,7 +111,9 @@ def cmd_pipeline(args) -> int:
 
     cfg = RobotPipelineConfig(tasks=_specs(args.tasks), episodes=args.episodes, labelled=args.labelled,
                               image_size=args.image_size, preset=args.preset, steps=args.steps,
-                              eval_episodes=args.eval_episodes, seed=args.seed, temperature=args.temperature)
+                              eval_episodes=args.eval_episodes, seed=args.seed, temperature=args.temperature,
+                              eval_max_steps=args.eval_max_steps, vocab=args.vocab, view=args.view,
+                              chains=args.chains, workers=args.workers or None)
     report = run_pipeline(cfg, args.out, progress=not args.no_progress)
     if args.json:
         _print_json(report)
@@ -175,6 +178,14 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--steps", type=int, default=None, help="every training stage's steps (default: the recipes')")
     x.add_argument("--eval-episodes", type=int, default=20, help="closed-loop episodes per task and policy")
     x.add_argument("--temperature", type=float, default=0.0)
+    x.add_argument("--vocab", choices=("compact", "digits", "full"), default="compact",
+                   help="the transformers' frame tokens: those seen in training, or every code by its FSQ digits")
+    x.add_argument("--view", choices=("pixels", "tokens"), default="pixels",
+                   help="the video policies' IDM reads the camera frame, or its tokens decoded (the oracle's view)")
+    x.add_argument("--eval-max-steps", type=int, default=None,
+                   help="closed-loop episode limit (default: the environment's, tabletop 150, Meta-World 200)")
+    x.add_argument("--chains", type=int, default=0, help="CALVIN-style 5-task chains per policy (tabletop tasks)")
+    x.add_argument("--workers", type=int, default=0, help="evaluation processes (0: every core)")
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--out", required=True)
     x.add_argument("--no-progress", action="store_true")

@@ -18,14 +18,15 @@ def pipeline(tmp_path_factory):
     from videoworld.robot.metaworld_env import available
 
     tasks = ("turn_on_light", "button-press") if available() else ("turn_on_light",)  # joint training
-    cfg = RobotPipelineConfig(tasks=tasks, episodes=2, labelled=2, steps=2, eval_episodes=1, eval_max_steps=40)
+    cfg = RobotPipelineConfig(tasks=tasks, episodes=2, labelled=2, steps=2, eval_episodes=1, eval_max_steps=40,
+                              chains=1, workers=2)
     return out, cfg, run_pipeline(cfg, out, progress=False, log=lambda *a: None)
 
 
 def test_pipeline_runs_every_stage_and_policy(pipeline):
     out, cfg, report = pipeline
     envs = {"turn_on_light": "tabletop", "button-press": "metaworld"}
-    assert set(report["results"]) == {envs[t] for t in cfg.tasks}  # one set of models, evaluated in each
+    assert set(report["results"]) == {envs[t] for t in cfg.tasks} | {"chains"}  # one set of models, in each
     for task in cfg.tasks:
         res = report["results"][envs[task]]
         assert set(res) == {"expert", "random", "videoworld", "video", "actions"} and list(res["video"]) == [task]
@@ -38,6 +39,11 @@ def test_pipeline_runs_every_stage_and_policy(pipeline):
     assert json.loads((out / "results.json").read_text())["results"] == report["results"]
     md = (out / "results.md").read_text()
     assert "VideoWorld (LDM codes + IDM)" in md and "action-oracle" in md
+    chains = report["results"]["chains"]  # every policy's CALVIN-style chains on the tabletop
+    assert set(chains) == {"expert", "random", "videoworld", "video", "actions"}
+    for c in chains.values():
+        assert c["chains"] == 1 and c["average_length_low"] <= c["average_length"] <= c["average_length_high"]
+    assert "CALVIN-style chains" in md
     for run in ("tokenizer", "ldm", "transformer-videoworld", "transformer-video", "transformer-actions", "idm",
                 "idm-video"):
         assert (out / run / "summary.json").exists()
@@ -105,6 +111,36 @@ def test_the_prompt_is_a_training_window_however_many_actions_run(pipeline):
         np.testing.assert_allclose(a1[t], a10[t])
     with pytest.raises(ValueError, match="execute must be 1..10"):
         make_policy(spec + "@execute=11", None, "tabletop")
+
+
+def test_digits_vocabulary_and_the_tokens_view(pipeline, tmp_path):
+    """``vocab=digits``: every frame code has a token (none unknown on unseen frames), read by its FSQ digits;
+    ``@view=tokens``: the IDM reads the current frame as the transformer does (its tokens, decoded)."""
+    import torch
+
+    from videoworld.robot.evaluate import make_policy
+    from videoworld.train.recipes import get_recipe, run
+
+    out, *_ = pipeline
+    recipe = get_recipe("robot_transformer", "tiny", data={"layout": "videoworld", "vocab": "digits"}, steps=2,
+                        ckpt_every=2, eval_every=2)
+    run("robot_transformer", recipe, str(out / "tokens"), str(tmp_path / "tr"), progress=False)
+    spec = f"videoworld:{tmp_path / 'tr'}@idm={out / 'idm'}"
+    pixels, tokens = make_policy(spec, None, "tabletop"), make_policy(spec + "@view=tokens", None, "tabletop")
+    assert pixels.model.cfg.frame_levels == tuple(pixels.tokenizer.cfg.levels)
+    assert pixels.vocab.frame_size == int(np.prod(pixels.tokenizer.cfg.levels))  # the whole codebook
+    rng = np.random.default_rng(1)
+    obs = {"rgb_static": rng.integers(0, 256, (64, 64, 3), dtype=np.uint8)}
+    for pol in (pixels, tokens):
+        seen = []
+        real = pol.idm
+        pol.idm = lambda x, pred, z, real=real, seen=seen: seen.append(x) or real(x, pred, z)
+        pol.step(obs, "press the button")
+        want = pol.frames[0] if pol is pixels else pol._decode(pol._frame_tokens(0)[None])[0]
+        torch.testing.assert_close(seen[0][0], want)
+    assert not torch.allclose(pixels.frames[0], tokens._decode(tokens._frame_tokens(0)[None])[0])
+    with pytest.raises(ValueError, match="view must be one of"):
+        make_policy(spec + "@view=depth", None, "tabletop")
 
 
 def test_tokenize_command_matches_the_pipeline(pipeline, tmp_path, capsys):

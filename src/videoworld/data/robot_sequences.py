@@ -25,17 +25,19 @@ from .sequences import Vocab, collate_sequences, encode_window
 ROBOT_LAYOUTS = ("videoworld", "video", "actions")
 
 
-def robot_vocab(tokens: RobotTokens, layout: str, episodes, bins: ActionBins, full: bool = False) -> Vocab:
-    """Compact frame and LDM codes of the training episodes (``full``: both codebooks whole); action bins whole."""
-    if full:
-        return Vocab.build(int(tokens.meta["frame_codebook"]),
-                           bins.n if layout == "actions" else int(tokens.meta["code_codebook"]))
+def robot_vocab(tokens: RobotTokens, layout: str, episodes, bins: ActionBins, vocab: str = "compact") -> Vocab:
+    """Frame and LDM codes: ``compact`` (those of the training episodes), ``digits`` (every frame code, the
+    transformer reading and writing it by its FSQ digits; LDM codes compact) or ``full`` (both codebooks
+    whole). Action bins are always whole."""
+    if vocab not in ("compact", "digits", "full"):
+        raise BadValue(f"unknown vocab {vocab!r} (compact, digits or full)")
+    n_codes = bins.n if layout == "actions" else int(tokens.meta["code_codebook"])
+    if vocab == "full":
+        return Vocab.build(int(tokens.meta["frame_codebook"]), n_codes)
     rows = np.concatenate([np.arange(s, e + 1) for s, e in tokens.ep_ids[list(episodes)]]) if len(episodes) else []
-    frames = np.asarray(tokens.frame_tokens[rows])
-    if layout == "actions":
-        return Vocab.build(int(tokens.meta["frame_codebook"]), bins.n, frames=frames, codes=None)
-    return Vocab.build(int(tokens.meta["frame_codebook"]), int(tokens.meta["code_codebook"]), frames=frames,
-                       codes=np.asarray(tokens.codes[rows]))
+    frames = None if vocab == "digits" else np.asarray(tokens.frame_tokens[rows])
+    codes = None if layout == "actions" else np.asarray(tokens.codes[rows])
+    return Vocab.build(int(tokens.meta["frame_codebook"]), n_codes, frames=frames, codes=codes)
 
 
 def step_actions(tokens: RobotTokens, t: int, end: int, horizon: int) -> np.ndarray:

@@ -19,7 +19,7 @@ from tqdm.auto import tqdm
 
 from ..data.testset import Testset
 from ..go.board import PASS
-from ..stats import wilson
+from ..stats import mean_interval, wilson
 
 
 def _summary(rows: list[dict]) -> dict:
@@ -31,8 +31,7 @@ def _summary(rows: list[dict]) -> dict:
            "action_accuracy": best / n if n else float("nan"), "action_accuracy_ci": wilson(best, n),
            "action_value": float(np.mean(vals)) if vals else float("nan"), "value_coverage": len(vals) / n if n else 0.0}
     if len(vals) > 1:
-        h = 1.96 * float(np.std(vals, ddof=1)) / math.sqrt(len(vals))
-        out["action_value_ci"] = (out["action_value"] - h, out["action_value"] + h)
+        out["action_value_ci"] = mean_interval([float(v) for v in vals])
     return out
 
 

@@ -52,6 +52,14 @@ def left_pad(prompts: list[torch.Tensor], pad: int) -> tuple[torch.Tensor, torch
     return toks, valid
 
 
+def _rest_log_probs(model, h: torch.Tensor) -> torch.Tensor:
+    """``model.logits(h)`` where only ids past the frame codes are wanted (a code or special slot of a model
+    reading frames by digit): the same values there, the frame codes' entries -inf, without their digits."""
+    lp_rest = model.lm_head(h).float().log_softmax(-1)  # (B, V - F), id F ("some frame code") first
+    frames = torch.full((h.shape[0], model.frame_codes), float("-inf"), device=h.device)
+    return torch.cat([frames, torch.full_like(lp_rest[:, :1], float("-inf")), lp_rest[:, 1:]], -1)  # (B, V)
+
+
 @torch.no_grad()
 def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int, temperature: float = 1.0,
              top_k: int = 0, top_p: float = 1.0, use_cache: bool = True,
@@ -79,7 +87,7 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
         elif direct and (slot.lo, slot.hi) == (0, digits.codes):
             nxt = digits.sample(h, temperature, generator)
         else:
-            logits = model.logits(h)  # (B, V)
+            logits = model.logits(h) if digits is None or slot.lo < digits.codes else _rest_log_probs(model, h)
             allowed = torch.full_like(logits, float("-inf"))
             allowed[:, slot.lo : slot.hi] = 0
             nxt = sample(logits + allowed, temperature, top_k, top_p, generator)

@@ -23,7 +23,7 @@ import numpy as np
 from ..io import atomic_path
 from ..registry import Registry
 from ..specs import parse_spec
-from ..stats import wilson
+from ..stats import mean_interval, wilson
 from .experts import env_tasks, expert_for, instruction, make_env
 
 
@@ -172,6 +172,8 @@ def evaluate_chains(policy_spec: str, chains: int, length: int = 5, seed: int = 
                 progress("chain", c)
     finally:
         env.close()
+    lo, hi = mean_interval([float(c) for c in completed])
     completed = np.array(completed)
-    return {"average_length": float(completed.mean()), "chains": chains, "length": length,
+    return {"average_length": float(completed.mean()), "average_length_low": lo, "average_length_high": hi,
+            "chains": chains, "length": length,
             "success_at": {str(k): float((completed >= k).mean()) for k in range(1, length + 1)}}

@@ -13,6 +13,7 @@ Needs ``pip install metaworld packaging mujoco==3.3.0`` and ``MUJOCO_GL=egl`` (s
 from __future__ import annotations
 
 import os
+import warnings
 
 import numpy as np
 
@@ -71,7 +72,11 @@ class MetaWorld:
             raise BadValue(f"unknown Meta-World task {task!r} (known: {', '.join(TASKS)})")
         env_name, policy_name, _ = TASKS[task]
         self.close()
-        self.env = gym.make("Meta-World/MT1", env_name=env_name, seed=seed, max_episode_steps=self.max_steps)
+        # the passive checker and the scripted policies warn about Meta-World's own spaces and gains, every
+        # process: nothing a user can act on
+        warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high", category=UserWarning)
+        self.env = gym.make("Meta-World/MT1", env_name=env_name, seed=seed, max_episode_steps=self.max_steps,
+                            disable_env_checker=True)
         self.state, _ = self.env.reset(seed=seed)
         self.policy = getattr(policies, policy_name)()
         u = self.env.unwrapped

@@ -11,7 +11,8 @@ checkpoint)::
     out/transformer-actions/         ... on frames + ground-truth actions (action-oracle baseline)
     out/idm/ out/idm-video/          IDMs with and without codes, trained on the labelled subset
     out/eval/                        episode GIFs
-    out/results.json, out/results.md success rates per policy and task (95% intervals), stage times
+    out/results.json, out/results.md success rates per environment, policy and task (95% intervals), the
+                                     chains' lengths per policy (``results["chains"]``), stage times
 
 Several environments (``envs`` holding tabletop and metaworld) give joint training: one data set, one
 set of models, evaluated in each environment on its own tasks.
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,12 +30,14 @@ from pathlib import Path
 from ..data.robot_tokens import tokenize_split
 from ..io import write_json_atomic, write_text_atomic
 from ..models.checkpoint import load_model, resolve_checkpoint
+from ..parallel import process_pool
 from ..train.recipes import get_recipe, run
 from .demos import record_demos
-from .evaluate import evaluate
+from .evaluate import evaluate, evaluate_chains
 from .experts import env_of
 
 POLICIES = ("videoworld", "video", "actions")
+CHAINS = "chains"  # the results' key of the CALVIN-style chains
 LABELS = {"expert": "scripted expert (upper bound)", "random": "random actions (floor)",
           "videoworld": "VideoWorld (LDM codes + IDM)", "video": "video-only transformer + IDM",
           "actions": "action-oracle transformer (ground-truth actions)"}
@@ -51,10 +55,15 @@ class RobotPipelineConfig:
     eval_max_steps: int | None = None  # episode limit in evaluation (None: the environment's, tabletop 150)
     seed: int = 0
     temperature: float = 0.0
+    vocab: str = "compact"  # the transformers' frame vocabulary: compact (codes seen in training) or digits (all)
+    view: str = "pixels"  # what the video policies' IDM reads of the current frame: pixels or tokens (decoded)
+    chains: int = 0  # CALVIN-style chains of 5 tabletop tasks per policy (needs all 6 tabletop tasks trained)
+    workers: int | None = None  # evaluation processes (None: every core)
 
 
-def _train(task: str, preset: str, data: Path, out: Path, steps, ldm=None, layout=None, progress=True) -> dict:
-    recipe = get_recipe(task, preset, data={"layout": layout}, steps=steps,
+def _train(task: str, preset: str, data: Path, out: Path, steps, ldm=None, layout=None, vocab=None,
+           progress=True) -> dict:
+    recipe = get_recipe(task, preset, data={"layout": layout, "vocab": vocab}, steps=steps,
                         ckpt_every=steps, eval_every=steps)
     return run(task, recipe, str(data), str(out), resume=out.exists(), preset=preset, ldm=ldm, progress=progress)
 
@@ -86,7 +95,8 @@ def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progr
     for lay in POLICIES:
         with stage(f"transformer-{lay}"):
             summaries[f"transformer-{lay}"] = _train("robot_transformer", cfg.preset, out / "tokens",
-                                                     out / f"transformer-{lay}", cfg.steps, layout=lay, progress=progress)
+                                                     out / f"transformer-{lay}", cfg.steps, layout=lay, vocab=cfg.vocab,
+                                                     progress=progress)
     with stage("idm"):
         summaries["idm"] = _train("robot_idm", cfg.preset, demos, out / "idm", cfg.steps, ldm=str(out / "ldm"),
                                   progress=progress)
@@ -96,24 +106,53 @@ def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progr
     return summaries
 
 
-def _evaluate_policies(cfg: RobotPipelineConfig, out: Path, log) -> dict:
-    """Closed-loop success of expert, random and the three learned policies, per environment."""
+def policy_specs(cfg: RobotPipelineConfig, out: Path) -> dict:
+    """The evaluated policies' specs (``robot.evaluate.make_policy``) by name."""
     specs = {"expert": "expert", "random": "random",
              "videoworld": f"videoworld:{out / 'transformer-videoworld'}@idm={out / 'idm'}",
              "video": f"video:{out / 'transformer-video'}@idm={out / 'idm-video'}",
              "actions": f"actions:{out / 'transformer-actions'}"}
-    if cfg.temperature:
-        specs = {k: (v + f"@temperature={cfg.temperature}" if k in POLICIES else v) for k, v in specs.items()}
-    by_env: dict[str, list] = {}
-    for t in cfg.tasks:
-        by_env.setdefault(env_of(t), []).append(t)
+    for name in POLICIES:
+        if cfg.temperature:
+            specs[name] += f"@temperature={cfg.temperature}"
+        if cfg.view != "pixels" and name != "actions":
+            specs[name] += f"@view={cfg.view}"
+    return specs
+
+
+def _eval_job(job: tuple) -> tuple:
+    """One (environment, policy, task) evaluation, or a policy's chains (task ``CHAINS``), in a worker process."""
+    env_name, pol, spec, task, cfg, out = job
+    videos = str(out / "eval" / env_name / pol)
+    if task == CHAINS:
+        return env_name, pol, task, evaluate_chains(spec, cfg.chains, image_size=cfg.image_size, videos=videos)
+    res = evaluate(env_name, spec, cfg.eval_episodes, [task], videos=videos, image_size=cfg.image_size,
+                   max_steps=cfg.eval_max_steps)
+    return env_name, pol, task, res[task]
+
+
+def _evaluate_policies(cfg: RobotPipelineConfig, out: Path, log) -> dict:
+    """Closed-loop success of expert, random and the three learned policies, per environment and task; the
+    (environment, policy, task) evaluations run in ``cfg.workers`` processes (greedy policies give the same
+    results for any number)."""
+    specs = policy_specs(cfg, out)
+    jobs = [(env_of(t), pol, spec, t, cfg, out) for pol, spec in specs.items() for t in cfg.tasks]
+    if cfg.chains:
+        jobs += [("tabletop", pol, spec, CHAINS, cfg, out) for pol, spec in specs.items()]
+    workers = min(len(jobs), cfg.workers or os.cpu_count() or 1)
+    log(f"[robot] eval {', '.join(specs)} on {', '.join(cfg.tasks)} x {cfg.eval_episodes} episodes "
+        f"({workers} processes)")
+    if workers > 1:
+        with process_pool(workers) as pool:
+            done = list(pool.map(_eval_job, jobs))
+    else:
+        done = [_eval_job(j) for j in jobs]
     results: dict = {}
-    for env_name, tasks in by_env.items():
-        for pol, spec in specs.items():
-            log(f"[robot] eval {pol} on {env_name}: {', '.join(tasks)} x {cfg.eval_episodes}")
-            results.setdefault(env_name, {})[pol] = evaluate(env_name, spec, cfg.eval_episodes, tasks,
-                                                             videos=str(out / "eval" / env_name / pol),
-                                                             image_size=cfg.image_size, max_steps=cfg.eval_max_steps)
+    for env_name, pol, task, res in done:  # in job order: environments, then policies, then tasks
+        if task == CHAINS:
+            results.setdefault("chains", {})[pol] = res
+        else:
+            results.setdefault(env_name, {}).setdefault(pol, {})[task] = res
     return results
 
 
@@ -145,6 +184,8 @@ def results_markdown(report: dict) -> str:
              f"({report['demos']['labelled']} with actions), preset `{report['config']['preset']}`, "
              f"{report['config']['eval_episodes']} episodes per task and policy (95% Wilson intervals).", ""]
     for env_name, pols in report["results"].items():
+        if env_name == CHAINS:
+            continue
         tasks = list(next(iter(pols.values())))
         lines += [f"## {env_name}", "", "| policy | " + " | ".join(tasks) + " | mean |",
                   "|---" * (len(tasks) + 2) + "|"]
@@ -154,5 +195,21 @@ def results_markdown(report: dict) -> str:
             mean = sum(res[t]["success"] for t in tasks) / len(tasks)
             lines.append(f"| {LABELS.get(pol, pol)} | " + " | ".join(cells) + f" | {100 * mean:.0f}% |")
         lines.append("")
+    lines += _chains_markdown(report["results"].get(CHAINS, {}))
     lines += ["Stage times (s): " + ", ".join(f"{k} {v}" for k, v in report["seconds"].items()), ""]
     return "\n".join(lines)
+
+
+def _chains_markdown(chains: dict) -> list[str]:
+    """CALVIN's table: tasks completed in a row out of 5, the share of chains reaching each length."""
+    if not chains:
+        return []
+    length = next(iter(chains.values()))["length"]
+    lines = ["## CALVIN-style chains (tabletop)", "",
+             "| policy | chains | " + " | ".join(f">= {k}" for k in range(1, length + 1)) + " | average length |",
+             "|---" * (length + 3) + "|"]
+    for pol, c in chains.items():
+        at = " | ".join(f"{100 * c['success_at'][str(k)]:.0f}%" for k in range(1, length + 1))
+        lines.append(f"| {LABELS.get(pol, pol)} | {c['chains']} | {at} | {c['average_length']:.2f} "
+                     f"[{c['average_length_low']:.2f}, {c['average_length_high']:.2f}] |")
+    return lines + [""]

@@ -16,7 +16,9 @@ The plan's actions run one by one in closed loop (the scene's response is observ
 paper's "predict, execute one action, observe, predict again", at H times the policy compute). Whatever N,
 the prompt is what training saw: the frames H control steps apart that end at the current frame, and per
 layout the codes of each H-step interval between them (re-encoded by the LDM from the frames the policy
-observed, or the actions it executed). Options: ``@temperature=T`` (0: greedy, the default), ``@device=D``.
+observed, or the actions it executed). ``@view=tokens`` gives the IDM the current frame as the transformer
+sees it (its 16 tokens, decoded) instead of the camera's pixels (``pixels``, the default), so that all three
+policies see the scene alike. Options: ``@temperature=T`` (0: greedy, the default), ``@device=D``.
 The policies implement CALVIN's ``reset()`` / ``step(obs, goal)`` (``robot.evaluate``).
 """
 
@@ -37,18 +39,19 @@ from .evaluate import register_policy
 from .language import embed
 
 KINDS = ("videoworld", "video", "actions")
+VIEWS = ("pixels", "tokens")  # what the IDM reads of the current frame: the camera's, or its 16 tokens decoded
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
-    """``PATH[@idm=IDM][@temperature=T][@execute=N][@device=D]`` -> (path, options)."""
+    """``PATH[@idm=IDM][@temperature=T][@execute=N][@view=V][@device=D]`` -> (path, options)."""
     if not arg:
         raise BadValue("a learned robot policy needs a transformer run: KIND:RUN[@idm=IDM][@temperature=T]")
-    return parse(arg, {"idm": str, "temperature": float, "execute": int, "device": str}, "robot policy")
+    return parse(arg, {"idm": str, "temperature": float, "execute": int, "view": str, "device": str}, "robot policy")
 
 
 class TransformerPolicy:
     def __init__(self, transformer: str, layout: str, idm: str | None = None, temperature: float = 0.0,
-                 device: str = "cpu", seed: int = 0, execute: int | None = None):
+                 device: str = "cpu", seed: int = 0, execute: int | None = None, view: str = "pixels"):
         self.model, meta = load_model(transformer, kind="transformer", device=device)
         got = json.loads(meta["layout"])
         if got != layout:
@@ -62,6 +65,9 @@ class TransformerPolicy:
         self.execute = self.H if execute is None else int(execute)
         if not 1 <= self.execute <= self.H:
             raise BadValue(f"execute must be 1..{self.H} (the plan's length), got {execute}")
+        if view not in VIEWS:
+            raise BadValue(f"view must be one of {VIEWS}, got {view!r}")
+        self.view = view
         self.tokenizer = load_model(tmeta["tokenizer"], kind="tokenizer", device=device)[0]
         self.size = self.tokenizer.cfg.image_size
         self.ldm = load_model(tmeta["ldm"], kind="ldm", device=device)[0] if layout == "videoworld" else None
@@ -120,6 +126,11 @@ class TransformerPolicy:
         codes = [self._interval_codes(s) for s in steps[:-1]]
         return frames, (np.stack(codes) if codes and self.layout != "video" else np.zeros((0, 1)))
 
+    @torch.no_grad()
+    def _decode(self, codes: np.ndarray) -> torch.Tensor:
+        """Frame codes ``(n, G)`` -> frames ``(n, 3, S, S)`` in [-1, 1] (the tokenizer's decoder)."""
+        return self.tokenizer.decode(torch.from_numpy(np.asarray(codes)).to(self.device)).clamp(-1, 1).float()
+
     def _template(self) -> list[Slot]:
         v = self.vocab
         c_lo, c_hi = v.code_range[0], v.code_range[1] - 1  # never the unknown token
@@ -132,17 +143,15 @@ class TransformerPolicy:
     @torch.no_grad()
     def _plan(self, goal: str) -> list[np.ndarray]:
         """The next H actions from the current frame and the context."""
-        x = self.frames[-1]
         frames, codes = self.prompt_context()
+        x = self.frames[-1] if self.view == "pixels" else self._decode(frames[-1:])[0]  # (3, S, S)
         lay = "video" if self.layout == "video" else "videoworld"
         prompt, _ = encode_window(self.vocab, lay, frames, codes)
         out = generate(self.model, [torch.from_numpy(prompt)], self._template(), self.vocab.special("<pad>"),
                        self.temperature, generator=self.gen, cond=self._goal(goal))[0].cpu().numpy()
         if self.layout == "actions":
             return list(self.bins.decode(self.vocab.tokens_to_codes(out[1:]).reshape(self.H, 7)))
-        f_tok = out[-self.G :]
-        pred = self.tokenizer.decode(torch.from_numpy(self.vocab.tokens_to_frames(f_tok))[None].to(self.device))
-        pred = pred.clamp(-1, 1).float()  # (1, 3, S, S)
+        pred = self._decode(self.vocab.tokens_to_frames(out[-self.G :])[None])  # (1, 3, S, S)
         z = None
         if self.layout == "videoworld":
             idx = torch.from_numpy(self.vocab.tokens_to_codes(out[1 : 1 + self.H]))[None].to(self.device)  # (1, H)

@@ -23,7 +23,7 @@ from ..data.robot_tokens import ActionBins, RobotTokens
 from ..errors import BadValue
 from ..eval.frames import spaced_subset, usage_stats
 from ..io import write_json_atomic
-from .tasks import Only, Task, TransformerTask, frozen_ldm, holdout
+from .tasks import Only, Task, TransformerTask, frozen_ldm, holdout, tokenizer_levels
 
 
 def _clips(task, horizon: int, labelled_only: bool = False):
@@ -173,9 +173,9 @@ class RobotTransformerTask(TransformerTask):
             train_eps, val_eps = holdout(len(store), self.dcfg.val_fraction, self.data, "episodes")
             val_store = store
         self._store = store
-        if self.dcfg.vocab not in ("compact", "full"):
-            raise BadValue(f"unknown vocab {self.dcfg.vocab!r} (compact or full)")
-        self.vocab = robot_vocab(store, lay, train_eps, self.bins, full=self.dcfg.vocab == "full")
+        self.vocab = robot_vocab(store, lay, train_eps, self.bins, self.dcfg.vocab)
+        if self.dcfg.vocab == "digits":  # every frame code, read and written by its FSQ digits
+            self.model_config = replace(self.model_config, frame_levels=tokenizer_levels(store.meta))
         self._train = RobotSequenceDataset(store, lay, self.vocab, self.dcfg.context, train_eps, self.bins)
         self._val_ds = RobotSequenceDataset(val_store, lay, self.vocab, self.dcfg.context, val_eps, self.bins)
         cond = self._train.cond_dim

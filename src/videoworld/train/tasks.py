@@ -197,7 +197,7 @@ def _sequence_losses(model, batch, device, balance: str = "tokens"):
     return loss, logs, int(on.sum())
 
 
-def _frame_levels(meta: dict) -> tuple:
+def tokenizer_levels(meta: dict) -> tuple:
     """The FSQ levels of the frame tokenizer that made a token folder."""
     if not meta.get("tokenizer"):
         raise BadValue("vocab digits needs the tokens' frame tokenizer (recorded by videoworld tokenize)")
@@ -239,7 +239,7 @@ class TransformerTask(Task):
                                      np.concatenate([g[p + "codes"].ravel() for g in games for p in pre]
                                                     + [g["context_codes"][g["context_codes"] >= 0] for g in games]))
             if digits:
-                self.model_config = replace(self.model_config, frame_levels=_frame_levels(store.meta))
+                self.model_config = replace(self.model_config, frame_levels=tokenizer_levels(store.meta))
         else:
             raise BadValue(f"unknown vocab {self.dcfg.vocab!r} (compact, digits or full)")
         kw = {"target": self.dcfg.target, "dedup": self.dcfg.dedup, "context_codes": self.dcfg.context_codes}
