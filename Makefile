@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 TORCH   := torch==2.13.0
 
-.PHONY: demo test venv engines browser bench clean
+.PHONY: demo test venv engines browser bench clean calvin
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -38,6 +38,11 @@ bench: engines
 	$(BIN)/python benchmarks/train.py
 	$(BIN)/python benchmarks/generate.py
 	$(BIN)/python benchmarks/katanet.py
+
+# CALVIN's own simulator (not on the package index): make calvin CALVIN=PATH|ARCHIVE.tar.gz|GIT_URL
+calvin: $(STAMP)
+	@test -n "$(CALVIN)" || { echo "usage: make calvin CALVIN=PATH|ARCHIVE|URL (e.g. https://github.com/mees/calvin_env)"; exit 2; }
+	bash scripts/install_calvin.sh "$(CALVIN)" $(BIN)
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

@@ -36,13 +36,15 @@ def cmd_demos(args) -> int:
     from .robot.demos import record_demos
     from .robot.experts import env_tasks
 
-    tasks = _specs(args.tasks) if args.tasks else [t for e in _specs(args.env) for t in env_tasks(e)]
+    envs = _specs(args.env)
+    tasks = _specs(args.tasks) if args.tasks else [t for e in envs for t in env_tasks(e)]
     i, n = args.shard
     mine = len(range(i, args.episodes, n))
     bar, tick = _progress(len(tasks) * mine, f"demos ({args.env}, shard {i}/{n})")
     try:
         meta = record_demos(args.out, tasks, args.episodes, labelled=args.labelled, image_size=args.image_size,
-                            seed=args.seed, progress=tick, shard=args.shard, workers=args.workers or None)
+                            seed=args.seed, progress=tick, shard=args.shard, workers=args.workers or None,
+                            env="calvin" if envs == ["calvin"] else None)
     finally:
         bar.close()
     if not meta["recorded_now"]:
@@ -129,14 +131,15 @@ def add_parser(sub) -> None:
     r = sub.add_parser("robot", help="robot environments: scripted experts, demonstrations (CALVIN format)")
     rs = r.add_subparsers(dest="robot_command", required=True, metavar="WHAT")
     x = rs.add_parser("experts", help="success rate of the scripted experts on every task")
-    x.add_argument("--env", default="tabletop", choices=("tabletop", "metaworld"))
+    x.add_argument("--env", default="tabletop", choices=("tabletop", "metaworld", "calvin"))
     x.add_argument("--episodes", type=int, default=10)
     x.add_argument("--tasks", default="", help="comma list (default: all of the environment's tasks)")
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_experts)
     x = rs.add_parser("demos", help="record expert demonstrations as video, written in CALVIN's on-disk format")
-    x.add_argument("--env", default="tabletop", help="tabletop, metaworld, or both (tabletop,metaworld: joint data)")
+    x.add_argument("--env", default="tabletop",
+                   help="tabletop, metaworld, both (tabletop,metaworld: joint data), or calvin (CALVIN's simulator)")
     x.add_argument("--episodes", type=int, default=10, help="per task")
     x.add_argument("--tasks", default="")
     x.add_argument("--out", required=True)
@@ -192,7 +195,7 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_pipeline)
     x = rs.add_parser("eval", help="closed-loop success rates (95% intervals), CALVIN-style chains, episode videos")
-    x.add_argument("--env", default="tabletop", choices=("tabletop", "metaworld"))
+    x.add_argument("--env", default="tabletop", choices=("tabletop", "metaworld", "calvin"))
     x.add_argument("--policy", default="expert", help="expert | random | a registered learned policy")
     x.add_argument("--episodes", type=int, default=10, help="per task (0: chains only)")
     x.add_argument("--tasks", default="")

@@ -28,13 +28,13 @@ from .experts import env_of, instruction, make_env, rollout
 from .language import embed
 
 
-def record_chunk(tasks: list[str], ks: list[int], seed: int, image_size: int,
-                 progress=None) -> list[tuple[int, list[dict], int]]:
+def record_chunk(tasks: list[str], ks: list[int], seed: int, image_size: int, progress=None,
+                 env: str | None = None) -> list[tuple[int, list[dict], int]]:
     """Episodes ``ks``: for each ``k``, the successful rollouts of every task (in order) and the failures;
-    ``progress(task, k)`` after each rollout."""
+    ``progress(task, k)`` after each rollout. ``env``: every task's environment (default: by task name)."""
     by_env: dict[str, list] = {}
     for t in tasks:
-        by_env.setdefault(env_of(t), []).append(t)
+        by_env.setdefault(env or env_of(t), []).append(t)
     envs = {name: make_env(name, image_size=image_size) for name in by_env}
     out = []
     try:
@@ -75,28 +75,30 @@ def _existing(out: Path, want: dict) -> dict | None:
 
 
 def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int = 64, seed: int = 0,
-                 progress=None, shard: tuple[int, int] = (0, 1), workers: int | None = 1) -> dict:
-    """Expert demonstrations of ``tasks`` (of one or both environments), ``episodes`` per task (this
+                 progress=None, shard: tuple[int, int] = (0, 1), workers: int | None = 1,
+                 env: str | None = None) -> dict:
+    """Expert demonstrations of ``tasks`` (of one or several environments), ``episodes`` per task (this
     shard's share of them), written as one CALVIN split with ``demos.json``; ``workers`` processes
-    (None: every core). Failed rollouts are dropped (counted in ``failed_dropped``)."""
+    (None: every core). Failed rollouts are dropped (counted in ``failed_dropped``). ``env`` names the
+    environment of every task (needed for CALVIN's drawer tasks, whose names the tabletop shares)."""
     out, (i, n) = Path(out), shard
     if not 0 <= i < n:
         raise BadValue(f"shard {i}/{n}: need 0 <= i < n")
     tasks = list(tasks)
     want = {"tasks": tasks, "episodes_per_task": int(episodes), "seed": int(seed), "image_size": int(image_size),
-            "labelled": int(labelled), "shard": [i, n]}
+            "labelled": int(labelled), "shard": [i, n], **({"env": env} if env else {})}
     done = _existing(out, want)
     if done is not None:
         return {**done, "recorded_now": 0}
     ks = [k for k in range(episodes) if k % n == i]
     workers = max(1, min(workers or os.cpu_count() or 1, len(ks) or 1))
     if workers == 1:
-        results = record_chunk(tasks, ks, seed, image_size, progress)
+        results = record_chunk(tasks, ks, seed, image_size, progress, env)
     else:  # contiguous chunks, a few per worker (one environment start per chunk); spawn: no forked GL state
         chunks = [c.tolist() for c in np.array_split(np.array(ks), min(len(ks), 4 * workers)) if len(c)]
         results = []
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
-            pending = {ex.submit(record_chunk, tasks, c, seed, image_size) for c in chunks}
+            pending = {ex.submit(record_chunk, tasks, c, seed, image_size, None, env) for c in chunks}
             while pending:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in finished:
@@ -107,7 +109,7 @@ def record_demos(out, tasks, episodes: int, labelled: int = 0, image_size: int =
                             progress(t, k)
     results.sort(key=lambda r: r[0])
     episodes_out = [ep for _, eps, _ in results for ep in eps]
-    envs = list(dict.fromkeys(env_of(t) for t in tasks))
+    envs = [env] if env else list(dict.fromkeys(env_of(t) for t in tasks))
     with atomic_folder(out) as tmp:  # demos.json last: a folder without it is not a finished recording
         meta = write_split(tmp, episodes_out, scene="videoworld_" + "+".join(envs), labelled=labelled, embed=embed)
         meta.update(settings=want, envs=envs, failed_dropped=sum(f for _, _, f in results),

@@ -1,6 +1,6 @@
 """Scripted experts: waypoints from the true scene state on the tabletop (followed with CALVIN-style
-relative actions, at most 2 cm per step per axis, gripper closed as a pusher) and Meta-World's own
-policies. Their rollouts are the demonstrations: the frames are the unlabeled video, the actions are kept
+relative actions, at most 2 cm per step per axis, gripper closed as a pusher), Meta-World's own policies,
+and waypoints in CALVIN's own scene (``calvin_sim.CalvinExpert``). Their rollouts are the demonstrations: the frames are the unlabeled video, the actions are kept
 for the small labelled subset that trains the IDM.
 """
 
@@ -11,15 +11,18 @@ from dataclasses import replace
 import numpy as np
 
 from ..errors import BadValue
+from .calvin_sim import TASKS as CALVIN
+from .calvin_sim import Calvin, CalvinConfig
 from .metaworld_env import TASKS as MW
 from .metaworld_env import MetaWorld, available
 from .tabletop import INSTRUCTIONS, POS_SCALE, TASKS, Tabletop, TabletopConfig
 
-ENVS = ("tabletop", "metaworld")
+ENVS = ("tabletop", "metaworld", "calvin")  # task names resolve in this order (CALVIN's drawer tasks: name the env)
 
 
 def make_env(name: str, image_size: int = 96, max_steps: int | None = None):
-    """The environment ``name``; ``max_steps`` overrides its episode limit (tabletop 150, Meta-World 200)."""
+    """The environment ``name``; ``max_steps`` overrides its episode limit (tabletop 150, Meta-World 200,
+    CALVIN 360)."""
     if name == "tabletop":
         cfg = TabletopConfig(image_size=image_size)
         return Tabletop(cfg if max_steps is None else replace(cfg, max_steps=max_steps))
@@ -27,18 +30,25 @@ def make_env(name: str, image_size: int = 96, max_steps: int | None = None):
         if not available():
             raise RuntimeError("Meta-World is not installed: pip install metaworld packaging mujoco==3.3.0")
         return MetaWorld(image_size=image_size, **({} if max_steps is None else {"max_steps": max_steps}))
+    if name == "calvin":
+        cfg = CalvinConfig(image_size=image_size)
+        return Calvin(cfg if max_steps is None else replace(cfg, max_steps=max_steps))
     raise BadValue(f"unknown environment {name!r} (known: {', '.join(ENVS)})")
 
 
 def env_tasks(name: str) -> tuple:
     if name == "metaworld":
         return tuple(MW)
+    if name == "calvin":
+        return tuple(CALVIN)
     return TASKS
 
 
 def instruction(env_name: str, task: str) -> str:
     if env_name == "metaworld":
         return MW[task][2]
+    if env_name == "calvin":
+        return CALVIN[task][0]
     return INSTRUCTIONS[task]
 
 
@@ -53,6 +63,9 @@ class MetaWorldExpert:
 
 
 def expert_for(env, task: str):
+    """The expert of ``task`` in ``env`` just reset for it."""
+    if isinstance(env, Calvin):
+        return env.expert  # made by reset, from the scene's true state
     return ScriptedExpert(env, task) if isinstance(env, Tabletop) else MetaWorldExpert(env)
 
 
@@ -154,4 +167,4 @@ def env_of(task: str) -> str:
         if task in env_tasks(name):
             return name
     raise BadValue(f"unknown robot task {task!r} (tabletop: {', '.join(TASKS)}; metaworld: "
-                     f"{', '.join(env_tasks('metaworld'))})")
+                   f"{', '.join(env_tasks('metaworld'))}; calvin: {', '.join(CALVIN)})")
