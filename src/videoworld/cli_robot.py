@@ -115,7 +115,7 @@ def cmd_pipeline(args) -> int:
                               image_size=args.image_size, preset=args.preset, steps=args.steps,
                               eval_episodes=args.eval_episodes, seed=args.seed, temperature=args.temperature,
                               eval_max_steps=args.eval_max_steps, vocab=args.vocab, view=args.view,
-                              chains=args.chains, workers=args.workers or None)
+                              chains=args.chains, workers=args.workers or None, env=args.env)
     report = run_pipeline(cfg, args.out, progress=not args.no_progress)
     if args.json:
         _print_json(report)
@@ -189,6 +189,8 @@ def _add_learning_parsers(rs) -> None:
                    help="closed-loop episode limit (default: the environment's, tabletop 150, Meta-World 200)")
     x.add_argument("--chains", type=int, default=0, help="CALVIN-style 5-task chains per policy (tabletop tasks)")
     x.add_argument("--workers", type=int, default=0, help="evaluation processes (0: every core)")
+    x.add_argument("--env", default=None, choices=("tabletop", "metaworld", "calvin"),
+                   help="every task's environment (default: by task name; calvin: CALVIN's own simulator)")
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--out", required=True)
     x.add_argument("--no-progress", action="store_true")

@@ -134,6 +134,7 @@ def _commit_or_unknown(original):
             return original(path)
         except Exception:  # gitpython: not a git work tree (an unpacked archive, a plain install)
             return "unknown"
+    commit.tolerant = True
     return commit
 
 
@@ -172,6 +173,14 @@ def _compose(cfg: CalvinConfig):
     return c
 
 
+def _observation(obs: dict) -> dict:
+    """calvin_env's observation in our environments' keys (``rgb_gripper`` with the gripper camera)."""
+    out = {"rgb_static": obs["rgb_obs"]["rgb_static"], "robot_obs": obs["robot_obs"], "scene_obs": obs["scene_obs"]}
+    if "rgb_gripper" in obs["rgb_obs"]:
+        out["rgb_gripper"] = obs["rgb_obs"]["rgb_gripper"]
+    return out
+
+
 class Calvin:
     """``reset(task, seed)`` -> observation dict; ``step(action7)`` -> (observation, success, done)."""
 
@@ -184,7 +193,8 @@ class Calvin:
             import hydra
 
         self.cfg, self.max_steps, self.image_size = cfg, cfg.max_steps, cfg.image_size
-        pte.get_git_commit_hash = _commit_or_unknown(pte.get_git_commit_hash)
+        if not getattr(pte.get_git_commit_hash, "tolerant", False):
+            pte.get_git_commit_hash = _commit_or_unknown(pte.get_git_commit_hash)
         c = _compose(cfg)
         with _quiet_fds():
             self.env = hydra.utils.instantiate(c.env, scene_cfg=c.scene, robot_cfg=c.robot, cameras=c.cameras,
@@ -210,20 +220,16 @@ class Calvin:
         self.expert = CalvinExpert(self, task)
 
     def observation(self) -> dict:
-        obs = self.env.get_obs()
-        out = {"rgb_static": obs["rgb_obs"]["rgb_static"], "robot_obs": obs["robot_obs"], "scene_obs": obs["scene_obs"]}
-        if "rgb_gripper" in obs["rgb_obs"]:
-            out["rgb_gripper"] = obs["rgb_obs"]["rgb_gripper"]
-        return out
+        return _observation(self.env.get_obs())
 
     def step(self, action7) -> tuple[dict, bool, bool]:
         a = np.clip(np.asarray(action7, dtype=np.float64), -1.0, 1.0)
         a[6] = 1.0 if a[6] >= 0 else -1.0
-        self.env.step(a)
+        obs, _, _, info = self.env.step(a)  # renders the cameras once
         self.steps += 1
-        done = self.oracle.get_task_info_for_set(self.start_info, self.env.get_info(), {self.task})
+        done = self.oracle.get_task_info_for_set(self.start_info, info, {self.task})
         self.succeeded = self.succeeded or bool(done)
-        return self.observation(), self.succeeded, self.succeeded or self.steps >= self.max_steps
+        return _observation(obs), self.succeeded, self.succeeded or self.steps >= self.max_steps
 
     def expert_action(self) -> np.ndarray:
         return self.expert.act()

@@ -58,6 +58,7 @@ class RobotPipelineConfig:
     vocab: str = "compact"  # the transformers' frame vocabulary: compact (codes seen in training) or digits (all)
     view: str = "pixels"  # what the video policies' IDM reads of the current frame: pixels or tokens (decoded)
     chains: int = 0  # CALVIN-style chains of 5 tabletop tasks per policy (needs all 6 tabletop tasks trained)
+    env: str | None = None  # every task's environment (None: by task name; "calvin": CALVIN's own simulator)
     workers: int | None = None  # evaluation processes (None: every core)
 
 
@@ -136,7 +137,7 @@ def _evaluate_policies(cfg: RobotPipelineConfig, out: Path, log) -> dict:
     (environment, policy, task) evaluations run in ``cfg.workers`` processes (greedy policies give the same
     results for any number)."""
     specs = policy_specs(cfg, out)
-    jobs = [(env_of(t), pol, spec, t, cfg, out) for pol, spec in specs.items() for t in cfg.tasks]
+    jobs = [(cfg.env or env_of(t), pol, spec, t, cfg, out) for pol, spec in specs.items() for t in cfg.tasks]
     if cfg.chains:
         jobs += [("tabletop", pol, spec, CHAINS, cfg, out) for pol, spec in specs.items()]
     workers = min(len(jobs), cfg.workers or os.cpu_count() or 1)
@@ -164,7 +165,7 @@ def run_pipeline(cfg: RobotPipelineConfig, out, progress: bool = True, log=print
     demos = out / "demos"
     with stage("demos"):
         record_demos(demos, cfg.tasks, cfg.episodes, labelled=cfg.labelled, image_size=cfg.image_size, seed=cfg.seed,
-                     workers=None)  # a no-op when done; written under a temporary name, renamed when complete
+                     workers=None, env=cfg.env)  # a no-op when done; written under a temporary name, renamed when complete
         demo_meta = json.loads((demos / "demos.json").read_text())
     log(f"[robot] {demo_meta['episodes']} demonstrations, {demo_meta['steps']} steps, {demo_meta['labelled']} labelled")
     summaries = _train_models(cfg, out, demos, stage, progress)
