@@ -73,10 +73,10 @@ def cmd_eval(args) -> int:
                "tasks": evaluate(args.env, args.policy, args.episodes, tasks, seed=args.seed, videos=args.videos,
                                  image_size=args.image_size, progress=tick) if args.episodes else {}}
         if args.chains:
-            if args.env != "tabletop":
-                raise BadValue("--chains runs on the tabletop only (CALVIN's chains need one persistent scene)")
+            if args.env == "metaworld":
+                raise BadValue("--chains runs on the tabletop and in CALVIN (Meta-World's tasks are separate scenes)")
             res["chains"] = evaluate_chains(args.policy, args.chains, seed=args.seed + 1000, videos=args.videos,
-                                            image_size=args.image_size, progress=tick)
+                                            image_size=args.image_size, progress=tick, env_name=args.env)
     finally:
         bar.close()
     if args.json:
@@ -201,7 +201,7 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--policy", default="expert", help="expert | random | a registered learned policy")
     x.add_argument("--episodes", type=int, default=10, help="per task (0: chains only)")
     x.add_argument("--tasks", default="")
-    x.add_argument("--chains", type=int, default=0, help="also run this many 5-task chains (tabletop)")
+    x.add_argument("--chains", type=int, default=0, help="also run this many 5-task chains (tabletop, calvin)")
     x.add_argument("--videos", default=None, help="folder for GIFs of the first episode of each task")
     x.add_argument("--image-size", type=int, default=64)
     x.add_argument("--seed", type=int, default=1000, help="first evaluation seed (demos use 0, 1, ...)")

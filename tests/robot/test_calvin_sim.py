@@ -4,7 +4,17 @@
 import numpy as np
 import pytest
 
-from videoworld.robot.calvin_sim import BLOCK_SLIDER, BLOCK_TABLE, TASKS, available, scene_state, start_conditions
+from videoworld.robot.calvin_sim import (
+    BLOCK_SLIDER,
+    BLOCK_TABLE,
+    CATEGORIES,
+    TASKS,
+    available,
+    chain_after,
+    sample_chain,
+    scene_state,
+    start_conditions,
+)
 
 
 def test_start_conditions_are_calvins_and_fit_the_task():
@@ -29,6 +39,27 @@ def test_scene_state_places_blocks_where_the_condition_says():
     for yaw in s[[11, 17, 23]]:
         assert abs(yaw - np.pi / 2) <= np.pi / 8
     np.testing.assert_array_equal(s, scene_state(cond, np.random.default_rng(0)))
+
+
+def test_chains_are_drawn_as_calvin_draws_them():
+    """Five distinct categories, each task doable when its turn comes, the lift (which leaves a block in
+    the hand) only last; the same seed gives the same chain."""
+    rng = np.random.default_rng(0)
+    seen = set()
+    for _ in range(30):
+        start, chain = sample_chain(rng)
+        assert len(chain) == 5 and len({CATEGORIES[t] for t in chain}) == 5
+        assert chain_after(start, chain) is not None and start in start_conditions(None)
+        assert "lift_red_block_table" not in chain[:-1]
+        seen.update(chain)
+    assert len(seen) >= 8  # every family turns up
+    assert sample_chain(np.random.default_rng(4)) == sample_chain(np.random.default_rng(4))
+    start = {"led": 0, "lightbulb": 0, "slider": "right", "drawer": "closed", "red_block": "table",
+             "blue_block": "table", "pink_block": "slider_left"}
+    assert chain_after(start, ["open_drawer", "close_drawer"]) is None  # one category twice
+    assert chain_after(start, ["close_drawer"]) is None  # already closed
+    assert chain_after(start, ["lift_red_block_table", "open_drawer"]) is None  # the block still in hand
+    assert chain_after(start, ["open_drawer", "turn_on_led"])["drawer"] == "open"
 
 
 needs_calvin = pytest.mark.skipif(not available(), reason="calvin_env is not installed (make calvin CALVIN=...)")
@@ -79,3 +110,11 @@ def test_demos_are_written_in_calvins_format_and_read_back(tmp_path):
     ep = split.episode(0)
     assert ep["rgb_static"].shape[1:] == (32, 32, 3) and ep["rel_actions"].shape[1] == 7
     assert ep["scene_obs"].shape[1] == 24
+
+
+@needs_calvin
+def test_expert_chains_follow_calvins_protocol():
+    from videoworld.robot.evaluate import evaluate_chains
+
+    res = evaluate_chains("expert", 2, image_size=32, env_name="calvin")
+    assert res["chains"] == 2 and res["average_length"] == 5.0 and res["success_at"]["5"] == 1.0

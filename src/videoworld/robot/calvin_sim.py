@@ -52,6 +52,16 @@ TASKS = {
     "push_red_block_right": ("go push the red block right", {"red_block": "table"}),
     "lift_red_block_table": ("grasp and lift the red block", {"red_block": "table"}),
 }
+# what each task does to the scene's condition, and CALVIN's task categories (a chain never repeats one)
+EFFECTS = {"open_drawer": {"drawer": "open"}, "close_drawer": {"drawer": "closed"},
+           "move_slider_left": {"slider": "left"}, "move_slider_right": {"slider": "right"},
+           "turn_on_lightbulb": {"lightbulb": 1}, "turn_off_lightbulb": {"lightbulb": 0},
+           "turn_on_led": {"led": 1}, "turn_off_led": {"led": 0},
+           "push_red_block_left": {}, "push_red_block_right": {},
+           "lift_red_block_table": {"red_block": "grasped", "grasped": 1}}
+CATEGORIES = {"push_red_block_left": 1, "push_red_block_right": 1, "move_slider_left": 2, "move_slider_right": 2,
+              "open_drawer": 3, "close_drawer": 3, "lift_red_block_table": 4, "turn_on_lightbulb": 8,
+              "turn_off_lightbulb": 8, "turn_on_led": 8, "turn_off_led": 8}
 CONDITIONS = {"led": (0, 1), "lightbulb": (0, 1), "slider": ("right", "left"), "drawer": ("closed", "open"),
               "red_block": ("table", "slider_right", "slider_left"),
               "blue_block": ("table", "slider_right", "slider_left"),
@@ -72,10 +82,10 @@ def available() -> bool:
     return all(importlib.util.find_spec(m) is not None for m in ("calvin_env", "hydra", "omegaconf", "gym"))
 
 
-def start_conditions(task: str) -> list[dict]:
+def start_conditions(task: str | None) -> list[dict]:
     """CALVIN's possible start conditions (one or two blocks on the table, at most one per cabinet, nothing
-    grasped) in which ``task`` can be done."""
-    need = TASKS[task][1]
+    grasped) in which ``task`` can be done (None: all of them)."""
+    need = TASKS[task][1] if task else {}
     out = []
     for vals in product(*CONDITIONS.values()):
         c = dict(zip(CONDITIONS, vals))
@@ -85,6 +95,45 @@ def start_conditions(task: str) -> list[dict]:
         if all(c[k] == v for k, v in need.items()):
             out.append(c)
     return out
+
+
+def chain_after(state: dict, chain) -> dict | None:
+    """The condition after doing ``chain`` from ``state``, or None where a task cannot be done in turn (its
+    condition unmet, something grasped) or two tasks share a category (CALVIN's ``check_sequence``)."""
+    if len({CATEGORIES[t] for t in chain}) != len(chain):
+        return None
+    for t in chain:
+        if state.get("grasped", 0) or any(state[k] != v for k, v in TASKS[t][1].items()):
+            return None
+        state = {**state, **EFFECTS[t]}
+    return state
+
+
+def _admits_chain(state: dict, length: int, done: tuple = ()) -> bool:
+    """Whether some chain of ``length`` more tasks can be done from ``state`` (depth-first)."""
+    if length == 0:
+        return True
+    for t in TASKS:
+        after = chain_after(state, [*done, t]) if t not in done else None
+        if after is not None and _admits_chain(state, length - 1, (*done, t)):
+            return True
+    return False
+
+
+def sample_chain(rng: np.random.Generator, length: int = 5) -> tuple[dict, list[str]]:
+    """A start condition and a chain of ``length`` tasks, drawn as CALVIN draws its evaluation sequences:
+    a start condition uniformly (among those from which our tasks make a chain: with CALVIN's 34 tasks every
+    one does; with these 11 the red block must start on the table), then distinct tasks uniformly until a
+    chain can be done in turn."""
+    starts = [c for c in start_conditions(None) if _admits_chain(c, length)]
+    if not starts:
+        raise BadValue(f"no chain of {length} tasks of distinct categories exists among {', '.join(TASKS)}")
+    start = starts[int(rng.integers(len(starts)))]
+    names = list(TASKS)
+    while True:
+        chain = [names[i] for i in rng.choice(len(names), size=length, replace=False)]
+        if chain_after(start, chain) is not None:
+            return start, chain
 
 
 def scene_state(cond: dict, rng: np.random.Generator) -> np.ndarray:
@@ -208,10 +257,14 @@ class Calvin:
             raise BadValue(f"unknown CALVIN task {task!r} (known: {', '.join(TASKS)})")
         rng = np.random.default_rng(seed)
         options = start_conditions(task)
-        self.condition = options[int(rng.integers(len(options)))]
-        self.env.reset(robot_obs=np.array(NEUTRAL_ROBOT), scene_obs=scene_state(self.condition, rng))
+        self.reset_condition(options[int(rng.integers(len(options)))], rng)
         self.begin_task(task)
         return self.observation()
+
+    def reset_condition(self, condition: dict, rng: np.random.Generator) -> None:
+        """The scene in a start condition (``start_conditions``), the robot in its neutral pose."""
+        self.condition = condition
+        self.env.reset(robot_obs=np.array(NEUTRAL_ROBOT), scene_obs=scene_state(condition, rng))
 
     def begin_task(self, task: str) -> None:
         """Start ``task`` from the scene as it is (CALVIN's chains: the next instruction, no reset)."""
@@ -247,6 +300,10 @@ class Calvin:
     def block_position(self, name: str = "block_red") -> np.ndarray:
         return np.asarray(self.env.get_info()["scene_info"]["movable_objects"][name]["current_pos"])
 
+    def block_yaw(self, name: str = "block_red") -> float:
+        orn = self.env.get_info()["scene_info"]["movable_objects"][name]["current_orn"]
+        return float(self.env.p.getEulerFromQuaternion(orn)[2])
+
     def close(self):
         if getattr(self, "env", None) is not None:
             with _quiet_fds():
@@ -256,7 +313,8 @@ class Calvin:
 
 
 class CalvinExpert:
-    """Waypoints ``(x, y, z, gripper, dwell)`` from the true scene at the task's start, followed in straight
+    """Waypoints ``(x, y, z, gripper, dwell)`` (or functions giving one at every step) from the true scene at
+    the task's start, followed in straight
     lines with relative actions (the arm's target moves at most 2 cm per step and axis; the orientation stays
     the neutral pose's).
     A waypoint is reached when the tool is within ``tol`` of it, or when the arm has stopped short of it
@@ -264,8 +322,8 @@ class CalvinExpert:
 
     def __init__(self, env: Calvin, task: str, tol: float = 0.01):
         self.env, self.task, self.tol = env, task, tol
-        self.roll = 0.0  # the tool's roll from the neutral pose's, reached while moving to the first waypoint
-        self.plan = self._plan()
+        self.roll = self.yaw = 0.0  # the tool's roll and yaw from the neutral pose's, reached on the way
+        self.plan = self._leave() + self._plan()
         self.k, self.still, self.held, self.last = 0, 0, 0, None
 
     def _plan(self) -> list:
@@ -300,12 +358,38 @@ class CalvinExpert:
         if t in ("push_red_block_left", "push_red_block_right"):
             x, y, z = e.block_position("block_red")
             d = -1.0 if t == "push_red_block_left" else 1.0  # CALVIN: right is +x
+            # CALVIN counts 0.1 m; to the right, a longer push sends a block at the table's end out of reach
+            end = x + (0.10 if d > 0 else -0.15)
             return [(x - d * 0.07, y, up, -1, 0), (x - d * 0.07, y, z + 0.02, -1, 0),
-                    (x + d * 0.16, y, z + 0.02, -1, 0), (x + d * 0.16, y, up, -1, 0)]
-        if t == "lift_red_block_table":
+                    (end, y, z + 0.02, -1, 0), (end, y, up, -1, 0)]
+        if t == "lift_red_block_table":  # the block's place read at every step until the fingers close on it
+            self.yaw = self._grasp_yaw()                     # (a block pushed just before may still slide)
+            b = lambda dz, g, n=0: lambda: (*(e.block_position("block_red") + (0, 0, dz)), g, n)  # noqa: E731
             x, y, z = e.block_position("block_red")
-            return [(x, y, up, 1, 0), (x, y, z + 0.02, 1, 0), (x, y, z + 0.02, -1, 8), (x, y, z + 0.15, -1, 0)]
+            return [b(up - z, 1), b(0.02, 1), b(0.02, -1, 8), (x, y, z + 0.15, -1, 0)]
         raise BadValue(f"no scripted expert for {t!r}")
+
+    def _leave(self) -> list:
+        """Where the last task of a chain ended (its success can come before the tool withdraws): out from
+        under the shelves, then up to travel height, before anything else."""
+        x, y, z = self.env.tcp()
+        if z >= 0.55:
+            return []
+        return ([(x, y - 0.08, z, -1, 0)] if y > -0.08 else []) + [(x, min(y, -0.08), 0.60, -1, 0)]
+
+    def _grasp_yaw(self) -> float:
+        """The tool's yaw from neutral for grasping the red block: the fingers square to its faces (a push
+        turns it), and of the two square ways the one whose fingers open away from the nearest other block."""
+        e = self.env
+        square = (e.block_yaw("block_red") - np.pi / 2 + np.pi / 4) % (np.pi / 2) - np.pi / 4
+        options = (square, square - np.pi / 2 if square > 0 else square + np.pi / 2)
+        here = e.block_position("block_red")[:2]
+        others = [e.block_position(b)[:2] - here for b in ("block_blue", "block_pink")]
+        near = min(others, key=np.linalg.norm)
+        if np.linalg.norm(near) > 0.10:
+            return options[0]
+        # the fingers open along x at the neutral yaw: turned by a, along (cos a, sin a)
+        return min(options, key=lambda a: abs(np.dot((np.cos(a), np.sin(a)), near / np.linalg.norm(near))))
 
     def act(self) -> np.ndarray:
         tcp = self.env.tcp()
@@ -313,20 +397,23 @@ class CalvinExpert:
         self.still = 0 if moved else self.still + 1
         self.last = tcp
         while self.k < len(self.plan):
-            wp = np.asarray(self.plan[self.k], dtype=np.float64)
+            step = self.plan[self.k]
+            wp = np.asarray(step() if callable(step) else step, dtype=np.float64)
             if np.linalg.norm(wp[:3] - tcp) > self.tol and self.still < 6:
                 break
             if self.held < wp[4]:
                 self.held += 1
                 break
             self.k, self.still, self.held = self.k + 1, 0, 0
-        if self.k >= len(self.plan):
-            return np.array([0, 0, 0, 0, 0, 0, self.plan[-1][3]], dtype=np.float64)
+        if self.k >= len(self.plan):  # done: hold still, the gripper as the plan left it
+            last = self.plan[-1]
+            return np.array([0, 0, 0, 0, 0, 0, (last() if callable(last) else last)[3]], dtype=np.float64)
         robot = self.env.env.robot
         delta = (wp[:3] - np.asarray(robot.target_pos)) / POS_SCALE
         delta /= max(1.0, float(np.abs(delta).max()))  # along the straight line to the waypoint
-        turn = np.clip((NEUTRAL_ROBOT[3] + self.roll - float(robot.target_orn[0])) / ORN_SCALE, -1.0, 1.0)
-        return np.concatenate([delta, [turn, 0.0, 0.0, wp[3]]])
+        roll = np.clip((NEUTRAL_ROBOT[3] + self.roll - float(robot.target_orn[0])) / ORN_SCALE, -1.0, 1.0)
+        yaw = np.clip((NEUTRAL_ROBOT[5] + self.yaw - float(robot.target_orn[2])) / ORN_SCALE, -1.0, 1.0)
+        return np.concatenate([delta, [roll, 0.0, yaw, wp[3]]])
 
     @property
     def finished(self) -> bool:

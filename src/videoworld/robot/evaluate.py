@@ -24,6 +24,7 @@ from ..io import atomic_path
 from ..registry import Registry
 from ..specs import parse_spec
 from ..stats import mean_interval, wilson
+from .calvin_sim import sample_chain
 from .experts import env_tasks, expert_for, instruction, make_env
 
 
@@ -139,25 +140,37 @@ def feasible_tasks(env) -> list[str]:
     return out
 
 
+def _chain(env_name: str, env, seed: int, length: int):
+    """Set the scene for a chain and yield its tasks in turn: on the tabletop each drawn among those that
+    make sense in the scene as it is; in CALVIN the whole chain drawn first, as CALVIN's evaluation does."""
+    rng = np.random.default_rng(seed)
+    if env_name == "calvin":
+        start, tasks = sample_chain(rng, length)
+        env.reset_condition(start, rng)
+        yield from tasks
+        return
+    env.reset("open_drawer", seed)
+    for _ in range(length):
+        yield str(rng.choice(feasible_tasks(env)))
+
+
 def evaluate_chains(policy_spec: str, chains: int, length: int = 5, seed: int = 2000, image_size: int = 64,
-                    videos: str | None = None, progress=None) -> dict:
-    """CALVIN-style chains on the tabletop: average number of consecutive tasks completed (0..length)."""
-    env = make_env("tabletop", image_size=image_size)
-    policy = make_policy(policy_spec, env, "tabletop", seed)
+                    videos: str | None = None, progress=None, env_name: str = "tabletop") -> dict:
+    """CALVIN's long-horizon evaluation: chains of ``length`` instructions in one scene, each given the
+    environment's episode limit, the policy reset between them; the average number completed in a row."""
+    env = make_env(env_name, image_size=image_size)
+    policy = make_policy(policy_spec, env, env_name, seed)
     completed = []
     try:
         for c in range(chains):
-            rng = np.random.default_rng(seed + c)
-            env.reset("open_drawer", seed + c)
             frames = [] if videos and c == 0 else None
             done_tasks = 0
-            for _ in range(length):
-                task = str(rng.choice(feasible_tasks(env)))
+            for task in _chain(env_name, env, seed + c, length):
                 env.begin_task(task)
                 policy.reset()
                 obs, ok = env.observation(), False
                 while True:
-                    obs, ok, done = env.step(policy.step(obs, instruction("tabletop", task)))
+                    obs, ok, done = env.step(policy.step(obs, instruction(env_name, task)))
                     if frames is not None:
                         frames.append(obs["rgb_static"])
                     if done:
