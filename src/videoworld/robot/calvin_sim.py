@@ -26,6 +26,7 @@ unpacked archive); the wrapper answers ``"unknown"`` there instead.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import importlib.util
 import os
 import sys
@@ -169,8 +170,9 @@ def _quiet_fds():
             os.dup2(null.fileno(), 2)
             yield
         finally:
-            sys.stdout.flush()  # what Python printed meanwhile goes to the null device too
-            sys.stderr.flush()
+            sys.stdout.flush()  # what Python and C printed meanwhile goes to the null device too (C's stdout
+            sys.stderr.flush()  # is buffered when it is a file or a pipe)
+            ctypes.CDLL(None).fflush(None)
             os.dup2(saved[0], 1)
             os.dup2(saved[1], 2)
             for fd in saved:
@@ -248,7 +250,6 @@ class Calvin:
         with _quiet_fds():
             self.env = hydra.utils.instantiate(c.env, scene_cfg=c.scene, robot_cfg=c.robot, cameras=c.cameras,
                                                show_gui=False, use_vr=False, use_scene_info=True)
-            self.env.get_camera_obs()  # the EGL plugin prints about its GL vendor at its first frame
         self.oracle = hydra.utils.instantiate(c.tasks)
         self.task = self.start_info = None
 
@@ -264,7 +265,9 @@ class Calvin:
     def reset_condition(self, condition: dict, rng: np.random.Generator) -> None:
         """The scene in a start condition (``start_conditions``), the robot in its neutral pose."""
         self.condition = condition
-        self.env.reset(robot_obs=np.array(NEUTRAL_ROBOT), scene_obs=scene_state(condition, rng))
+        with _quiet_fds():  # the EGL plugin reports its GL vendor at a frame after the first reset
+            self.env.reset(robot_obs=np.array(NEUTRAL_ROBOT), scene_obs=scene_state(condition, rng))
+            self.env.get_camera_obs()
 
     def begin_task(self, task: str) -> None:
         """Start ``task`` from the scene as it is (CALVIN's chains: the next instruction, no reset)."""
