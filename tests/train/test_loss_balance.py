@@ -16,7 +16,7 @@ def test_parts_balance_is_the_mean_of_the_code_and_frame_means():
     kind = torch.tensor([[0, 0, 0, 1, 2, 2, 2, 2, 2, 2, 2, 2]] * 2)  # one code, eight frame tokens per row
     ce = model(toks, targets=tgt)
     on = tgt.flatten() != -100
-    code, frame = ce[on & (kind.flatten() == 1)].mean(), ce[on & (kind.flatten() == 2)].mean()
+    code, frame = (ce[on & (kind.flatten() == k)].mean().detach() for k in (1, 2))
     batch = {"tokens": toks, "targets": tgt, "kind": kind}
     by_token, logs, n = _sequence_losses(model, batch, "cpu")
     assert n == 18 and torch.allclose(by_token, ce[on].mean())
