@@ -186,6 +186,7 @@ def evaluate_chains(policy_spec: str, chains: int, length: int = 5, seed: int = 
     finally:
         env.close()
     lo, hi = mean_interval([float(c) for c in completed])
+    lo, hi = max(0.0, lo), min(float(length), hi)  # the normal interval clamped to the possible lengths
     completed = np.array(completed)
     return {"average_length": float(completed.mean()), "average_length_low": lo, "average_length_high": hi,
             "chains": chains, "length": length,
