@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import importlib.util
 import os
 import sys
@@ -121,12 +122,18 @@ def _admits_chain(state: dict, length: int, done: tuple = ()) -> bool:
     return False
 
 
+@functools.lru_cache(maxsize=None)
+def _chain_starts(length: int) -> list[dict]:
+    """The start conditions from which some chain of ``length`` tasks can be done (computed once)."""
+    return [c for c in start_conditions(None) if _admits_chain(c, length)]
+
+
 def sample_chain(rng: np.random.Generator, length: int = 5) -> tuple[dict, list[str]]:
     """A start condition and a chain of ``length`` tasks, drawn as CALVIN draws its evaluation sequences:
     a start condition uniformly (among those from which our tasks make a chain: with CALVIN's 34 tasks every
     one does; with these 11 the red block must start on the table), then distinct tasks uniformly until a
     chain can be done in turn."""
-    starts = [c for c in start_conditions(None) if _admits_chain(c, length)]
+    starts = _chain_starts(length)
     if not starts:
         raise BadValue(f"no chain of {length} tasks of distinct categories exists among {', '.join(TASKS)}")
     start = starts[int(rng.integers(len(starts)))]
