@@ -44,6 +44,12 @@ def test_pipeline_runs_every_stage_and_policy(pipeline):
     for c in chains.values():
         assert c["chains"] == 1 and c["average_length_low"] <= c["average_length"] <= c["average_length_high"]
     assert "CALVIN-style chains" in md
+    for task in cfg.tasks:  # one strip per environment and learned policy, on its first task, in the report
+        strips = report["strips"][envs[task]]
+        assert set(strips) == {"videoworld", "video", "actions"}
+        for pol, r in strips.items():
+            assert (out / r["path"]).exists() and f"]({r['path']})" in md and r["task"] == task
+            assert (r["mean_mse"] is None) == (pol == "actions")  # the oracle imagines no frames
     for run in ("tokenizer", "ldm", "transformer-videoworld", "transformer-video", "transformer-actions", "idm",
                 "idm-video"):
         assert (out / run / "summary.json").exists()
@@ -56,6 +62,51 @@ def test_pipeline_resumes_without_redoing_work(pipeline):
                          log=lambda *a: None)
     assert {p: p.stat().st_mtime_ns for p in out.glob("*/checkpoints/step_*/model.safetensors")} == before
     assert again["demos"]["episodes"] == 2 * len(cfg.tasks)
+    kept = sorted((out / "eval" / "results").glob("*.json"))
+    assert len(kept) == 5 * (len(cfg.tasks) + 1)  # every (environment, policy, task) and each policy's chains
+    assert again["results"] == json.loads((out / "results.json").read_text())["results"]
+
+
+def test_evaluation_results_are_kept_for_the_question_asked(pipeline):
+    from videoworld.robot.pipeline import _eval_job
+
+    out, cfg, report = pipeline
+    path = out / "eval" / "results" / "tabletop-expert-turn_on_light.json"
+    stamp = path.stat().st_mtime_ns
+    job = ("tabletop", "expert", "expert", "turn_on_light", cfg, out)
+    assert _eval_job(job)[3] == report["results"]["tabletop"]["expert"]["turn_on_light"]
+    assert path.stat().st_mtime_ns == stamp  # the kept result, not a new evaluation
+    twice = RobotPipelineConfig(**{**cfg.__dict__, "eval_episodes": 2})
+    assert _eval_job(("tabletop", "expert", "expert", "turn_on_light", twice, out))[3]["episodes"] == 2
+    assert json.loads(path.read_text())["asked"]["episodes"] == 2
+
+
+def test_strip_puts_imagined_above_observed(pipeline, tmp_path):
+    """The strip's top row is each imagined frame, the bottom row the frame observed at the same step."""
+    import imageio.v3 as iio
+
+    from videoworld.robot.evaluate import make_policy, run_episode
+    from videoworld.robot.experts import instruction, make_env
+    from videoworld.robot.strip import frame_strip, strip_image
+
+    out, *_ = pipeline
+    spec = f"video:{out / 'transformer-video'}@idm={out / 'idm-video'}"
+    r = frame_strip("tabletop", spec, "turn_on_light", tmp_path / "s.png", max_steps=25)
+    assert r["frames"] == [10, 20] and len(r["mse"]) == 2 and r["steps"] == 25
+    env = make_env("tabletop", image_size=64, max_steps=25)
+    pol = make_policy(spec, env, "tabletop")
+    run_episode(env, pol, "turn_on_light", instruction("tabletop", "turn_on_light"), 1000)  # greedy: the same episode
+    env.close()
+    pairs = pol.imagined_vs_seen()
+    assert [t for t, *_ in pairs] == [10, 20] and pairs[0][1].shape == pairs[0][2].shape == (3, 32, 32)
+    np.testing.assert_array_equal(pairs[1][2], pol.frames[20].numpy())
+    np.testing.assert_allclose(r["mse"], [np.mean((a - b) ** 2) for _, a, b in pairs], rtol=1e-5)
+    img = iio.imread(tmp_path / "s.png")
+    np.testing.assert_array_equal(img, strip_image(pairs, []))
+    assert img.shape == (2 * 128 + 2, 2 * 128 + 2, 3)
+    oracle = frame_strip("tabletop", f"actions:{out / 'transformer-actions'}", "turn_on_light", tmp_path / "o.png",
+                         max_steps=25)
+    assert oracle["mean_mse"] is None and iio.imread(tmp_path / "o.png").shape == (128, 2 * 128 + 2, 3)
 
 
 def test_policy_checks_its_parts(pipeline):

@@ -10,7 +10,8 @@ checkpoint)::
     out/transformer-video/           ... on frames only (video-only baseline)
     out/transformer-actions/         ... on frames + ground-truth actions (action-oracle baseline)
     out/idm/ out/idm-video/          IDMs with and without codes, trained on the labelled subset
-    out/eval/                        episode GIFs
+    out/eval/                        episode GIFs; results/ per (environment, policy, task), kept for resuming
+    out/eval/strips/                 per environment and learned policy: imagined vs observed frames (PNG)
     out/results.json, out/results.md success rates per environment, policy and task (95% intervals), the
                                      chains' lengths per policy (``results["chains"]``), stage times
 
@@ -35,6 +36,7 @@ from ..train.recipes import get_recipe, run
 from .demos import record_demos
 from .evaluate import evaluate, evaluate_chains
 from .experts import env_of
+from .strip import frame_strip
 
 POLICIES = ("videoworld", "video", "actions")
 CHAINS = "chains"  # the results' key of the CALVIN-style chains
@@ -57,7 +59,7 @@ class RobotPipelineConfig:
     temperature: float = 0.0
     vocab: str = "compact"  # the transformers' frame vocabulary: compact (codes seen in training) or digits (all)
     view: str = "pixels"  # what the video policies' IDM reads of the current frame: pixels or tokens (decoded)
-    chains: int = 0  # CALVIN-style chains of 5 tabletop tasks per policy (needs all 6 tabletop tasks trained)
+    chains: int = 0  # CALVIN-style chains of 5 tasks per policy (tabletop: all 6 trained; calvin: CALVIN's own draw)
     env: str | None = None  # every task's environment (None: by task name; "calvin": CALVIN's own simulator)
     workers: int | None = None  # evaluation processes (None: every core)
 
@@ -121,15 +123,40 @@ def policy_specs(cfg: RobotPipelineConfig, out: Path) -> dict:
     return specs
 
 
+def _workers(cfg: RobotPipelineConfig, jobs: list) -> int:
+    return min(len(jobs), cfg.workers or os.cpu_count() or 1)
+
+
+def _map_jobs(fn, jobs: list, cfg: RobotPipelineConfig) -> list:
+    """``fn`` over ``jobs`` in ``cfg.workers`` processes (one thread each), results in job order."""
+    workers = _workers(cfg, jobs)
+    if workers > 1:
+        with process_pool(workers) as pool:
+            return list(pool.map(fn, jobs))
+    return [fn(j) for j in jobs]
+
+
 def _eval_job(job: tuple) -> tuple:
-    """One (environment, policy, task) evaluation, or a policy's chains (task ``CHAINS``), in a worker process."""
+    """One (environment, policy, task) evaluation, or a policy's chains (task ``CHAINS``), in a worker process.
+
+    Its result is kept in ``out/eval/results/`` with what it was asked (spec, episodes, limits): a killed
+    evaluation resumes at the jobs it had not finished, a changed question is asked again."""
     env_name, pol, spec, task, cfg, out = job
     videos = str(out / "eval" / env_name / pol)
+    asked = {"spec": spec, "episodes": cfg.chains if task == CHAINS else cfg.eval_episodes,
+             "image_size": cfg.image_size, "max_steps": cfg.eval_max_steps}
+    path = out / "eval" / "results" / f"{env_name}-{pol}-{task}.json"
+    if path.exists():
+        kept = json.loads(path.read_text())
+        if kept["asked"] == asked:
+            return env_name, pol, task, kept["result"]
     if task == CHAINS:
-        return env_name, pol, task, evaluate_chains(spec, cfg.chains, image_size=cfg.image_size, videos=videos)
-    res = evaluate(env_name, spec, cfg.eval_episodes, [task], videos=videos, image_size=cfg.image_size,
-                   max_steps=cfg.eval_max_steps)
-    return env_name, pol, task, res[task]
+        res = evaluate_chains(spec, cfg.chains, image_size=cfg.image_size, videos=videos, env_name=env_name)
+    else:
+        res = evaluate(env_name, spec, cfg.eval_episodes, [task], videos=videos, image_size=cfg.image_size,
+                       max_steps=cfg.eval_max_steps)[task]
+    write_json_atomic(path, {"asked": asked, "result": res})
+    return env_name, pol, task, res
 
 
 def _evaluate_policies(cfg: RobotPipelineConfig, out: Path, log) -> dict:
@@ -139,22 +166,42 @@ def _evaluate_policies(cfg: RobotPipelineConfig, out: Path, log) -> dict:
     specs = policy_specs(cfg, out)
     jobs = [(cfg.env or env_of(t), pol, spec, t, cfg, out) for pol, spec in specs.items() for t in cfg.tasks]
     if cfg.chains:
-        jobs += [("tabletop", pol, spec, CHAINS, cfg, out) for pol, spec in specs.items()]
-    workers = min(len(jobs), cfg.workers or os.cpu_count() or 1)
+        chains_env = "calvin" if cfg.env == "calvin" else "tabletop"
+        jobs += [(chains_env, pol, spec, CHAINS, cfg, out) for pol, spec in specs.items()]
     log(f"[robot] eval {', '.join(specs)} on {', '.join(cfg.tasks)} x {cfg.eval_episodes} episodes "
-        f"({workers} processes)")
-    if workers > 1:
-        with process_pool(workers) as pool:
-            done = list(pool.map(_eval_job, jobs))
-    else:
-        done = [_eval_job(j) for j in jobs]
+        f"({_workers(cfg, jobs)} processes)")
     results: dict = {}
-    for env_name, pol, task, res in done:  # in job order: environments, then policies, then tasks
+    for env_name, pol, task, res in _map_jobs(_eval_job, jobs, cfg):  # in job order: environments, then policies, then tasks
         if task == CHAINS:
             results.setdefault("chains", {})[pol] = res
         else:
             results.setdefault(env_name, {}).setdefault(pol, {})[task] = res
     return results
+
+
+def _strip_job(job: tuple) -> tuple:
+    """One learned policy's strip of imagined vs observed frames on an environment's first task (kept)."""
+    env_name, pol, spec, task, cfg, out = job
+    path = out / "eval" / "strips" / f"{env_name}-{pol}.png"
+    kept = path.with_suffix(".json")
+    if kept.exists() and path.exists() and json.loads(kept.read_text())["spec"] == spec:
+        return env_name, pol, json.loads(kept.read_text())["result"]
+    res = frame_strip(env_name, spec, task, path, image_size=cfg.image_size, max_steps=cfg.eval_max_steps)
+    res["path"] = str(path.relative_to(out))
+    write_json_atomic(kept, {"spec": spec, "result": res})
+    return env_name, pol, res
+
+
+def _strips(cfg: RobotPipelineConfig, out: Path) -> dict:
+    """Per environment (its first task) and learned policy: the strip's file, its error, the episode."""
+    specs, first = policy_specs(cfg, out), {}
+    for t in cfg.tasks:
+        first.setdefault(cfg.env or env_of(t), t)
+    jobs = [(e, pol, specs[pol], t, cfg, out) for e, t in first.items() for pol in POLICIES]
+    strips: dict = {}
+    for env_name, pol, res in _map_jobs(_strip_job, jobs, cfg):
+        strips.setdefault(env_name, {})[pol] = res
+    return strips
 
 
 def run_pipeline(cfg: RobotPipelineConfig, out, progress: bool = True, log=print) -> dict:
@@ -171,7 +218,10 @@ def run_pipeline(cfg: RobotPipelineConfig, out, progress: bool = True, log=print
     summaries = _train_models(cfg, out, demos, stage, progress)
     with stage("eval"):
         results = _evaluate_policies(cfg, out, log)
-    report = {"config": asdict(cfg), "demos": demo_meta, "results": results, "seconds": stage.seconds,
+    with stage("strips"):
+        strips = _strips(cfg, out)
+    report = {"config": asdict(cfg), "demos": demo_meta, "results": results, "strips": strips,
+              "seconds": stage.seconds,
               "training": {k: {m: v for m, v in s.items() if not isinstance(v, (dict, list))}
                            for k, s in summaries.items()}}
     write_json_atomic(out / "results.json", report)
@@ -196,17 +246,31 @@ def results_markdown(report: dict) -> str:
             mean = sum(res[t]["success"] for t in tasks) / len(tasks)
             lines.append(f"| {LABELS.get(pol, pol)} | " + " | ".join(cells) + f" | {100 * mean:.0f}% |")
         lines.append("")
-    lines += _chains_markdown(report["results"].get(CHAINS, {}))
+    lines += _chains_markdown(report["results"].get(CHAINS, {}), report["config"].get("env") or "tabletop")
+    lines += _strips_markdown(report.get("strips", {}))
     lines += ["Stage times (s): " + ", ".join(f"{k} {v}" for k, v in report["seconds"].items()), ""]
     return "\n".join(lines)
 
 
-def _chains_markdown(chains: dict) -> list[str]:
+def _strips_markdown(strips: dict) -> list[str]:
+    """Per environment and learned policy: the strip (imagined above, observed below) and its error."""
+    lines = []
+    for env_name, pols in strips.items():
+        lines += [f"## Imagined (top) vs observed (bottom) frames: {env_name}", ""]
+        for pol, r in pols.items():
+            err = "no imagined frames" if r["mean_mse"] is None else f"imagined vs observed MSE {r['mean_mse']:.4f}"
+            lines += [f"**{LABELS.get(pol, pol)}**: `{r['task']}`, seed {r['seed']}, "
+                      f"{'success' if r['success'] else 'failure'} in {r['steps']} steps; steps {r['frames']}; {err}",
+                      "", f"![{pol} on {r['task']}]({r['path']})", ""]
+    return lines
+
+
+def _chains_markdown(chains: dict, env_name: str = "tabletop") -> list[str]:
     """CALVIN's table: tasks completed in a row out of 5, the share of chains reaching each length."""
     if not chains:
         return []
     length = next(iter(chains.values()))["length"]
-    lines = ["## CALVIN-style chains (tabletop)", "",
+    lines = [f"## CALVIN-style chains ({env_name})", "",
              "| policy | chains | " + " | ".join(f">= {k}" for k in range(1, length + 1)) + " | average length |",
              "|---" * (length + 3) + "|"]
     for pol, c in chains.items():

@@ -90,6 +90,13 @@ class TransformerPolicy:
         self._tokens: dict[int, np.ndarray] = {}  # frame tokens by control step, made when first needed
         self._codes: dict[int, np.ndarray] = {}  # codes of the H steps from a control step, made once
         self.queue: list[np.ndarray] = []
+        self.imagined: dict[int, torch.Tensor] = {}  # the imagined frame (3, S, S) by the control step it shows
+
+    def imagined_vs_seen(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """``(t, imagined x_t, observed x_t)`` for every imagined frame whose step the episode reached (frames
+        ``(3, S, S)`` in [-1, 1] at the tokenizer's size); empty for the action-oracle, which imagines none."""
+        return [(t, f.cpu().numpy(), self.frames[t].numpy()) for t, f in sorted(self.imagined.items())
+                if t < len(self.frames)]
 
     def _goal(self, goal: str) -> torch.Tensor | None:
         if not self.cond:
@@ -152,6 +159,7 @@ class TransformerPolicy:
         if self.layout == "actions":
             return list(self.bins.decode(self.vocab.tokens_to_codes(out[1:]).reshape(self.H, 7)))
         pred = self._decode(self.vocab.tokens_to_frames(out[-self.G :])[None])  # (1, 3, S, S)
+        self.imagined[len(self.frames) - 1 + self.H] = pred[0]
         z = None
         if self.layout == "videoworld":
             idx = torch.from_numpy(self.vocab.tokens_to_codes(out[1 : 1 + self.H]))[None].to(self.device)  # (1, H)
