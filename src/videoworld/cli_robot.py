@@ -6,6 +6,7 @@ import sys
 
 from .cli_gobench import _print_json, _report, _shard, _specs
 from .errors import BadValue
+from .robot.experts import CALVIN_ENVS, ENVS
 
 
 def _progress(total: int, desc: str):
@@ -44,7 +45,7 @@ def cmd_demos(args) -> int:
     try:
         meta = record_demos(args.out, tasks, args.episodes, labelled=args.labelled, image_size=args.image_size,
                             seed=args.seed, progress=tick, shard=args.shard, workers=args.workers or None,
-                            env="calvin" if envs == ["calvin"] else None)
+                            env=envs[0] if len(envs) == 1 and envs[0] in CALVIN_ENVS else None)
     finally:
         bar.close()
     if not meta["recorded_now"]:
@@ -131,7 +132,7 @@ def add_parser(sub) -> None:
     r = sub.add_parser("robot", help="robot environments: scripted experts, demonstrations (CALVIN format)")
     rs = r.add_subparsers(dest="robot_command", required=True, metavar="WHAT")
     x = rs.add_parser("experts", help="success rate of the scripted experts on every task")
-    x.add_argument("--env", default="tabletop", choices=("tabletop", "metaworld", "calvin"))
+    x.add_argument("--env", default="tabletop", choices=ENVS)
     x.add_argument("--episodes", type=int, default=10)
     x.add_argument("--tasks", default="", help="comma list (default: all of the environment's tasks)")
     x.add_argument("--seed", type=int, default=0)
@@ -187,17 +188,18 @@ def _add_learning_parsers(rs) -> None:
                    help="the video policies' IDM reads the camera frame, or its tokens decoded (the oracle's view)")
     x.add_argument("--eval-max-steps", type=int, default=None,
                    help="closed-loop episode limit (default: the environment's, tabletop 150, Meta-World 200)")
-    x.add_argument("--chains", type=int, default=0, help="CALVIN-style 5-task chains per policy (tabletop tasks)")
+    x.add_argument("--chains", type=int, default=0, help="CALVIN-style 5-task chains per policy (tabletop or CALVIN tasks)")
     x.add_argument("--workers", type=int, default=0, help="evaluation processes (0: every core)")
-    x.add_argument("--env", default=None, choices=("tabletop", "metaworld", "calvin"),
-                   help="every task's environment (default: by task name; calvin: CALVIN's own simulator)")
+    x.add_argument("--env", default=None, choices=ENVS,
+                   help="every task's environment (default: by task name; calvin: CALVIN's own simulator, "
+                        "calvin-tiny: the same rendered by TinyRenderer)")
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--out", required=True)
     x.add_argument("--no-progress", action="store_true")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_pipeline)
     x = rs.add_parser("eval", help="closed-loop success rates (95% intervals), CALVIN-style chains, episode videos")
-    x.add_argument("--env", default="tabletop", choices=("tabletop", "metaworld", "calvin"))
+    x.add_argument("--env", default="tabletop", choices=ENVS)
     x.add_argument("--policy", default="expert", help="expert | random | a registered learned policy")
     x.add_argument("--episodes", type=int, default=10, help="per task (0: chains only)")
     x.add_argument("--tasks", default="")

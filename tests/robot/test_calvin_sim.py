@@ -62,6 +62,15 @@ def test_chains_are_drawn_as_calvin_draws_them():
     assert chain_after(start, ["open_drawer", "turn_on_led"])["drawer"] == "open"
 
 
+def test_calvin_names_its_renderer_and_keeps_its_tasks():
+    from videoworld.robot.experts import CALVIN_ENVS, ENVS, env_of, env_tasks, instruction
+
+    assert CALVIN_ENVS == {"calvin": "egl", "calvin-tiny": "tiny"} and set(CALVIN_ENVS) <= set(ENVS)
+    assert env_tasks("calvin-tiny") == env_tasks("calvin") == tuple(TASKS)
+    assert instruction("calvin-tiny", "turn_on_led") == instruction("calvin", "turn_on_led") == TASKS["turn_on_led"][0]
+    assert env_of("move_slider_left") == "calvin" and env_of("open_drawer") == "tabletop"  # the name decides
+
+
 needs_calvin = pytest.mark.skipif(not available(), reason="calvin_env is not installed (make calvin CALVIN=...)")
 
 
@@ -115,6 +124,11 @@ def test_demos_are_written_in_calvins_format_and_read_back(tmp_path):
 @needs_calvin
 def test_expert_chains_follow_calvins_protocol():
     from videoworld.robot.evaluate import evaluate_chains
+    from videoworld.robot.experts import make_env
 
-    res = evaluate_chains("expert", 2, image_size=32, env_name="calvin")
+    env = make_env("calvin-tiny", image_size=32)
+    assert env.cfg.renderer == "tiny"
+    env.close()
+
+    res = evaluate_chains("expert", 2, image_size=32, env_name="calvin-tiny")
     assert res["chains"] == 2 and res["average_length"] == 5.0 and res["success_at"]["5"] == 1.0

@@ -25,7 +25,7 @@ from ..registry import Registry
 from ..specs import parse_spec
 from ..stats import mean_interval, wilson
 from .calvin_sim import sample_chain
-from .experts import env_tasks, expert_for, instruction, make_env
+from .experts import CALVIN_ENVS, env_tasks, expert_for, instruction, make_env
 
 
 class Policy(Protocol):
@@ -144,7 +144,7 @@ def _chain(env_name: str, env, seed: int, length: int):
     """Set the scene for a chain and yield its tasks in turn: on the tabletop each drawn among those that
     make sense in the scene as it is; in CALVIN the whole chain drawn first, as CALVIN's evaluation does."""
     rng = np.random.default_rng(seed)
-    if env_name == "calvin":
+    if env_name in CALVIN_ENVS:
         start, tasks = sample_chain(rng, length)
         env.reset_condition(start, rng)
         yield from tasks

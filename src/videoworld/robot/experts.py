@@ -17,7 +17,10 @@ from .metaworld_env import TASKS as MW
 from .metaworld_env import MetaWorld, available
 from .tabletop import INSTRUCTIONS, POS_SCALE, TASKS, Tabletop, TabletopConfig
 
-ENVS = ("tabletop", "metaworld", "calvin")  # task names resolve in this order (CALVIN's drawer tasks: name the env)
+ENVS = ("tabletop", "metaworld", "calvin", "calvin-tiny")  # task names resolve in this order (CALVIN's drawer tasks: name the env)
+# CALVIN's own simulator by renderer: EGL as CALVIN renders, or PyBullet's TinyRenderer (same physics and
+# scene, a plainer image; ~2.6x faster on a CPU at 64 px, benchmarks/robot_demos.py --env calvin)
+CALVIN_ENVS = {"calvin": "egl", "calvin-tiny": "tiny"}
 
 
 def make_env(name: str, image_size: int = 96, max_steps: int | None = None):
@@ -30,8 +33,8 @@ def make_env(name: str, image_size: int = 96, max_steps: int | None = None):
         if not available():
             raise RuntimeError("Meta-World is not installed: pip install metaworld packaging mujoco==3.3.0")
         return MetaWorld(image_size=image_size, **({} if max_steps is None else {"max_steps": max_steps}))
-    if name == "calvin":
-        cfg = CalvinConfig(image_size=image_size)
+    if name in CALVIN_ENVS:
+        cfg = CalvinConfig(image_size=image_size, renderer=CALVIN_ENVS[name])
         return Calvin(cfg if max_steps is None else replace(cfg, max_steps=max_steps))
     raise BadValue(f"unknown environment {name!r} (known: {', '.join(ENVS)})")
 
@@ -39,7 +42,7 @@ def make_env(name: str, image_size: int = 96, max_steps: int | None = None):
 def env_tasks(name: str) -> tuple:
     if name == "metaworld":
         return tuple(MW)
-    if name == "calvin":
+    if name in CALVIN_ENVS:
         return tuple(CALVIN)
     return TASKS
 
@@ -47,7 +50,7 @@ def env_tasks(name: str) -> tuple:
 def instruction(env_name: str, task: str) -> str:
     if env_name == "metaworld":
         return MW[task][2]
-    if env_name == "calvin":
+    if env_name in CALVIN_ENVS:
         return CALVIN[task][0]
     return INSTRUCTIONS[task]
 

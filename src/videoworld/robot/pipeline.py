@@ -35,7 +35,7 @@ from ..parallel import process_pool
 from ..train.recipes import get_recipe, run
 from .demos import record_demos
 from .evaluate import evaluate, evaluate_chains
-from .experts import env_of
+from .experts import CALVIN_ENVS, env_of
 from .strip import frame_strip
 
 POLICIES = ("videoworld", "video", "actions")
@@ -60,7 +60,7 @@ class RobotPipelineConfig:
     vocab: str = "compact"  # the transformers' frame vocabulary: compact (codes seen in training) or digits (all)
     view: str = "pixels"  # what the video policies' IDM reads of the current frame: pixels or tokens (decoded)
     chains: int = 0  # CALVIN-style chains of 5 tasks per policy (tabletop: all 6 trained; calvin: CALVIN's own draw)
-    env: str | None = None  # every task's environment (None: by task name; "calvin": CALVIN's own simulator)
+    env: str | None = None  # every task's environment (None: by task name; "calvin" / "calvin-tiny": CALVIN's own simulator)
     workers: int | None = None  # evaluation processes (None: every core)
 
 
@@ -166,7 +166,7 @@ def _evaluate_policies(cfg: RobotPipelineConfig, out: Path, log) -> dict:
     specs = policy_specs(cfg, out)
     jobs = [(cfg.env or env_of(t), pol, spec, t, cfg, out) for pol, spec in specs.items() for t in cfg.tasks]
     if cfg.chains:
-        chains_env = "calvin" if cfg.env == "calvin" else "tabletop"
+        chains_env = cfg.env if cfg.env in CALVIN_ENVS else "tabletop"
         jobs += [(chains_env, pol, spec, CHAINS, cfg, out) for pol, spec in specs.items()]
     log(f"[robot] eval {', '.join(specs)} on {', '.join(cfg.tasks)} x {cfg.eval_episodes} episodes "
         f"({_workers(cfg, jobs)} processes)")
