@@ -145,18 +145,25 @@ def _eval_job(job: tuple) -> tuple:
     videos = str(out / "eval" / env_name / pol)
     asked = {"spec": spec, "episodes": cfg.chains if task == CHAINS else cfg.eval_episodes,
              "image_size": cfg.image_size, "max_steps": cfg.eval_max_steps}
-    path = out / "eval" / "results" / f"{env_name}-{pol}-{task}.json"
+
+    def ask() -> dict:
+        if task == CHAINS:
+            return evaluate_chains(spec, cfg.chains, image_size=cfg.image_size, videos=videos, env_name=env_name)
+        return evaluate(env_name, spec, cfg.eval_episodes, [task], videos=videos, image_size=cfg.image_size,
+                        max_steps=cfg.eval_max_steps)[task]
+
+    return env_name, pol, task, _kept(out / "eval" / "results" / f"{env_name}-{pol}-{task}.json", asked, ask)
+
+
+def _kept(path: Path, asked: dict, ask) -> dict:
+    """The result kept at ``path`` if it answers the same question ``asked``, else ``ask()``, kept there."""
     if path.exists():
         kept = json.loads(path.read_text())
-        if kept["asked"] == asked:
-            return env_name, pol, task, kept["result"]
-    if task == CHAINS:
-        res = evaluate_chains(spec, cfg.chains, image_size=cfg.image_size, videos=videos, env_name=env_name)
-    else:
-        res = evaluate(env_name, spec, cfg.eval_episodes, [task], videos=videos, image_size=cfg.image_size,
-                       max_steps=cfg.eval_max_steps)[task]
+        if kept.get("asked") == asked:  # an older or other question is asked again
+            return kept["result"]
+    res = ask()
     write_json_atomic(path, {"asked": asked, "result": res})
-    return env_name, pol, task, res
+    return res
 
 
 def _evaluate_policies(cfg: RobotPipelineConfig, out: Path, log) -> dict:
@@ -183,13 +190,15 @@ def _strip_job(job: tuple) -> tuple:
     """One learned policy's strip of imagined vs observed frames on an environment's first task (kept)."""
     env_name, pol, spec, task, cfg, out = job
     path = out / "eval" / "strips" / f"{env_name}-{pol}.png"
-    kept = path.with_suffix(".json")
-    if kept.exists() and path.exists() and json.loads(kept.read_text())["spec"] == spec:
-        return env_name, pol, json.loads(kept.read_text())["result"]
-    res = frame_strip(env_name, spec, task, path, image_size=cfg.image_size, max_steps=cfg.eval_max_steps)
-    res["path"] = str(path.relative_to(out))
-    write_json_atomic(kept, {"spec": spec, "result": res})
-    return env_name, pol, res
+    if not path.exists():  # a result whose picture is gone is asked again
+        path.with_suffix(".json").unlink(missing_ok=True)
+
+    def ask() -> dict:
+        res = frame_strip(env_name, spec, task, path, image_size=cfg.image_size, max_steps=cfg.eval_max_steps)
+        return {**res, "path": str(path.relative_to(out))}
+
+    asked = {"spec": spec, "task": task, "image_size": cfg.image_size, "max_steps": cfg.eval_max_steps}
+    return env_name, pol, _kept(path.with_suffix(".json"), asked, ask)
 
 
 def _strips(cfg: RobotPipelineConfig, out: Path) -> dict:

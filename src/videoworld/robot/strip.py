@@ -13,7 +13,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 
+from ..data.clips import tensor_to_frames
 from ..errors import BadValue
 from ..io import atomic_path
 from .evaluate import make_policy, run_episode
@@ -22,8 +24,7 @@ from .experts import instruction, make_env
 
 def _to_image(frame: np.ndarray, scale: int) -> np.ndarray:
     """``(3, S, S)`` in [-1, 1] -> ``(S*scale, S*scale, 3)`` uint8, nearest-neighbour enlarged."""
-    img = np.clip((frame.transpose(1, 2, 0) + 1.0) * 127.5, 0, 255).round().astype(np.uint8)
-    return img.repeat(scale, 0).repeat(scale, 1)
+    return tensor_to_frames(torch.from_numpy(frame)).repeat(scale, 0).repeat(scale, 1)
 
 
 def strip_image(pairs: list, seen: list, columns: int = 6, scale: int = 4, gap: int = 2) -> np.ndarray:
@@ -52,15 +53,13 @@ def frame_strip(env_name: str, policy_spec: str, task: str, path, seed: int = 10
     env = make_env(env_name, image_size=image_size, max_steps=max_steps)
     try:
         policy = make_policy(policy_spec, env, env_name, seed)
+        if not hasattr(policy, "imagined_vs_seen"):
+            raise BadValue(f"{policy_spec}: the policy keeps no frames to draw (a learned policy is needed)")
         ok, steps = run_episode(env, policy, task, instruction(env_name, task), seed)
     finally:
         env.close()
-    pairs = policy.imagined_vs_seen() if hasattr(policy, "imagined_vs_seen") else []
-    frames = getattr(policy, "frames", [])
-    h = getattr(policy, "H", 10)
-    seen = [(t, frames[t].numpy()) for t in range(h, len(frames), h)]
-    if not pairs and not seen:
-        raise BadValue(f"{policy_spec}: the policy keeps no frames to draw (a learned policy is needed)")
+    pairs = policy.imagined_vs_seen()
+    seen = [(t, policy.frames[t].numpy()) for t in range(policy.H, len(policy.frames), policy.H)]
     path = Path(path)
     with atomic_path(path) as tmp:
         iio.imwrite(tmp, strip_image(pairs, seen, columns), extension=".png")
