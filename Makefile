@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 TORCH   := torch==2.13.0
 
-.PHONY: demo test venv engines browser bench clean calvin
+.PHONY: demo test test-all venv engines browser bench clean calvin
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -30,6 +30,10 @@ browser:
 
 test: engines browser
 	$(BIN)/python -m pytest -q
+
+# the suite and its slow tier (long learning checks, `-m slow`)
+test-all: engines browser
+	$(BIN)/python -m pytest -q -m "slow or not slow"
 
 bench: engines
 	$(BIN)/python benchmarks/rules.py

@@ -15,6 +15,7 @@ import torch
 
 from videoworld.models.sampling import Slot, generate
 from videoworld.models.transformer import PRESETS, Transformer
+from benchmarks_common import machine_line
 
 H, G, CONTEXT = 5, 16, 6  # Go: 5 codes, 16 frame tokens, 6 frames of context
 FRAME_V, CODE_V = 4096, 4096
@@ -75,6 +76,7 @@ def main():
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     ap.add_argument("--compile", action="store_true")
     a = ap.parse_args()
+    print(machine_line())
     dev = a.device
     presets = (a.presets or ("tiny,50m,300m" if dev.startswith("cuda") else "tiny")).split(",")
     name = torch.cuda.get_device_name() if dev.startswith("cuda") else "cpu"

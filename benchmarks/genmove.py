@@ -18,6 +18,7 @@ import time
 from videoworld.agent.players import register
 from videoworld.go.board import Board
 from videoworld.go.players import make_player
+from benchmarks_common import machine_line
 
 
 def positions(n: int, seed: int = 0) -> list[Board]:
@@ -65,6 +66,7 @@ def main():
     ap.add_argument("--positions", type=int, default=30)
     ap.add_argument("--players", default="videoworld:pretrained,video:pretrained,state:pretrained")
     a = ap.parse_args()
+    print(machine_line())
     register()
     boards = positions(a.positions)
     ref = latency("gnugo:1", boards)

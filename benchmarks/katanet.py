@@ -1,13 +1,14 @@
 """KataGo's network in PyTorch against Pachi, per position, same positions, same run.
 
 - features: our KataGo input planes (ladders, Benson area) per position;
-- katanet forward: positions/s at batch 1, 16 and 64 (CPU float32; CUDA bfloat16 when ``--device cuda``);
+- katanet forward: positions/s at batch 1, 16 and 64 (CPU float32; CUDA bfloat16 when ``--device cuda``); at
+  batch 64 float32 against bfloat16 autocast and, with ``--compile``, ``torch.compile`` (the speed choices);
 - katanet oracle: one root evaluation plus every legal child in one batch (what ``--oracle katanet`` does);
 - reference: Pachi's ``genmove`` at 5,000 playouts and ``pachi-evaluate`` (Pachi's oracle), seconds per position.
 
 Prints ratios ``pachi seconds / katanet seconds`` per position (higher: katanet faster).
 
-    python benchmarks/katanet.py [--positions 16] [--device cpu|cuda] [--no-pachi]
+    python benchmarks/katanet.py [--positions 16] [--device cpu|cuda] [--no-pachi] [--compile]
 """
 
 import argparse
@@ -18,6 +19,7 @@ import numpy as np
 import torch
 
 from videoworld.go.board import Board
+from benchmarks_common import machine_line
 
 
 def midgame_boards(n: int, seed: int = 0) -> list[Board]:
@@ -43,12 +45,46 @@ def sync(dev):
         torch.cuda.synchronize()
 
 
+def forward_time(ev, sp, gl, dev: str, reps: int = 4) -> float:
+    """Seconds per position of ``ev``'s forward on the batch (after two warm-up calls)."""
+    ev.raw(sp, gl)
+    ev.raw(sp, gl)
+    sync(dev)
+    t = time.perf_counter()
+    for _ in range(reps):
+        ev.raw(sp, gl)
+    sync(dev)
+    return (time.perf_counter() - t) / (reps * len(sp))
+
+
+def precision_rows(feats, dev: str, compile: bool) -> None:
+    """Batch-64 forward (what batched self-play runs) in float32 (reference), bfloat16 autocast and, with
+    ``--compile``, compiled float32 / bfloat16: the speed choices ``videoworld.hardware`` makes, measured."""
+    from videoworld.agent.katanet import KataNetEvaluator
+
+    sp = np.stack([feats[i % len(feats)][0] for i in range(64)])
+    gl = np.stack([feats[i % len(feats)][1] for i in range(64)])
+    ref = forward_time(KataNetEvaluator(device=dev, bf16=False), sp, gl, dev)
+    rows = [("float32 (reference)", ref), ("bfloat16 autocast", forward_time(KataNetEvaluator(device=dev, bf16=True), sp, gl, dev))]
+    if compile:
+        for bf16 in (False, True):
+            t0 = time.perf_counter()
+            ev = KataNetEvaluator(device=dev, bf16=bf16, compile=True)
+            ev.raw(sp, gl)
+            build = time.perf_counter() - t0
+            rows.append((f"compiled, {'bfloat16' if bf16 else 'float32'} (build {build:.0f} s)", forward_time(ev, sp, gl, dev)))
+    for name, t in rows:
+        print(f"katanet forward batch 64, {name:38s} {1 / t:8.1f} positions/s  {ref / t:5.2f}x float32")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--positions", type=int, default=16)
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     ap.add_argument("--no-pachi", action="store_true")
+    ap.add_argument("--compile", action="store_true", help="also time torch.compile (about a minute to build)")
     args = ap.parse_args()
+    print(machine_line())
     from videoworld.agent.katanet import KataNetEvaluator, KataNetOracle
     from videoworld.go.katafeatures import features
 
@@ -77,6 +113,7 @@ def main():
         res[batch] = per
         print(f"katanet forward, batch {batch:3d}: {1 / per:8.1f} positions/s ({per * 1e3:.2f} ms / position)")
 
+    precision_rows(feats, args.device, args.compile)
     oracle = KataNetOracle(device=args.device)
     t = time.perf_counter()
     for b in boards:

@@ -21,6 +21,7 @@ from videoworld.go.match import play_game
 from videoworld.go.oracle import make_oracle
 from videoworld.go.players import gnugo_argv, make_player, pachi_argv
 from videoworld.specs import parse_spec
+from benchmarks_common import machine_line
 
 
 def harness(spec, games, max_moves):
@@ -65,6 +66,7 @@ def main():
     ap.add_argument("--katanet-ref-games", type=int, default=4, help="batch-1 katanet games (the reference)")
     ap.add_argument("--katanet-compile", action="store_true", help="also time the compiled network (~1 min to build)")
     args = ap.parse_args()
+    print(machine_line())
     print(f"machine: {platform.machine()}, python {platform.python_version()}, one core per game")
     if args.katanet_games:
         katanet_rows(args.katanet_games, args.katanet_ref_games, 160, args.katanet_compile)

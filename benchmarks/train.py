@@ -22,6 +22,7 @@ from videoworld.go.players import RandomPlayer
 from videoworld.models.checkpoint import model_kinds
 from videoworld.train.recipes import get_recipe, run
 from videoworld.train.trainer import read_csv
+from benchmarks_common import machine_line
 
 
 def random_store(folder: Path, games: int = 12) -> Path:
@@ -70,6 +71,7 @@ def main():
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     a = ap.parse_args()
+    print(machine_line())
     presets = (a.presets or ("tiny,small,paper" if a.device.startswith("cuda") else "tiny")).split(",")
     dev_name = torch.cuda.get_device_name() if a.device.startswith("cuda") else platform.processor() or "cpu"
     print(f"device {a.device} ({dev_name}), torch {torch.__version__}, {torch.get_num_threads()} threads")

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The `cpu` recipe: VideoWorld on the committed cpu Video-GoBench (data/gobench-cpu), 2 CPU cores.
 #   bash runs/cpu_recipe.sh [OUT]          (default runs/out/cpu)
-# tokenizer -> LDM -> tokens -> transformers (videoworld, video, state) -> IDMs (10% of the games labelled)
+# the reference policy (a residual CNN on the true board: what this compute buys when the board is given)
+# -> tokenizer -> LDM -> tokens -> transformers (videoworld, video, state) -> IDMs (10% of the games labelled)
 # -> Video-GoBench metrics on the 600 test positions (and the code-1 intervention) -> learning curves
 # -> a tournament against random and gnugo:1, katanet playing as the fixed anchor (2700).
 # Every stage resumes or is skipped when its output exists: rerunning after a kill, or after changing a
@@ -33,6 +34,9 @@ evaluate() { # evaluate NAME PLAYER: Video-GoBench metrics on the test set, skip
   [ -f "$OUT/eval/$1/metrics.json" ] || $VW eval gobench --player "$2" --testset "$GB/testset" --no-progress \
     --out "$OUT/eval/$1"
 }
+
+step "the reference policy (cpu preset: 6 residual blocks x 64 channels on board planes, 1,000 steps x 256)"
+timed policy train policy "$OUT/policy" --preset cpu --data "$GB/train" --val-data "$GB/test_games"
 
 step "frame tokenizer (cpu preset), then its board recovery on the test games"
 timed tokenizer train tokenizer "$OUT/tokenizer" --preset cpu --data "$GB/train" --val-data "$GB/test_games"
@@ -68,11 +72,13 @@ timed idm-frames train idm "$OUT/idm-frames" --preset cpu-frames --data "$GB/tra
 VWP="videoworld:$OUT/transformer-videoworld@reader=idm@idm=$OUT/idm@retries=3"
 VP="video:$OUT/transformer-video@reader=idm@idm=$OUT/idm-frames@retries=3"
 SP="state:$OUT/transformer-state@retries=3"
+PP="policy:$OUT/policy@retries=3"
 step "Video-GoBench metrics on the 600 test positions (first sample and after 3 resamples)"
 t0=$(date +%s)
 evaluate videoworld "$VWP"
 evaluate video "$VP"
 evaluate state "$SP"
+evaluate policy "$PP"
 evaluate videoworld-code1-random "$VWP@intervene=1"
 evaluate gnugo1 gnugo:1
 evaluate random random
@@ -85,12 +91,13 @@ $VW eval curve --run "$OUT/transformer-videoworld" --testset "$GB/testset" --lim
 $VW eval curve --run "$OUT/transformer-video" --testset "$GB/testset" --limit "$CURVE" \
   --options "@reader=idm@idm=$OUT/idm-frames@retries=3"
 $VW eval curve --run "$OUT/transformer-state" --testset "$GB/testset" --limit "$CURVE" --options "@retries=3"
+$VW eval curve --run "$OUT/policy" --testset "$GB/testset" --limit "$CURVE" --options "@retries=3"
 printf 'curves\t%s\n' "$(( $(date +%s) - t0 ))" >> "$OUT/stages.tsv"
 
 step "a tournament: each learned agent and katanet against random and gnugo:1 (katanet anchors at 2700)"
-timed tournament $VW tournament --players "random,gnugo:1,katanet,$VWP,$VP,$SP" --versus random,gnugo:1 \
+timed tournament $VW tournament --players "random,gnugo:1,katanet,$VWP,$VP,$SP,$PP" --versus random,gnugo:1 \
   --games-per-pair "$GPP" --max-moves 200 --scorer katanet --out "$OUT/tournament" --no-progress \
-  --metrics "$OUT/eval/videoworld/metrics.json,$OUT/eval/video/metrics.json,$OUT/eval/state/metrics.json,$OUT/eval/gnugo1/metrics.json,$OUT/eval/random/metrics.json"
+  --metrics "$OUT/eval/videoworld/metrics.json,$OUT/eval/video/metrics.json,$OUT/eval/state/metrics.json,$OUT/eval/policy/metrics.json,$OUT/eval/gnugo1/metrics.json,$OUT/eval/random/metrics.json"
 
 step "the run report"
 ln -sfn "$(realpath "$GB")" "$OUT/gobench"

@@ -1,6 +1,6 @@
 """The import graph points one way (README, "Layout"): a test that reads every module's imports.
 
-Layers, bottom to top: the helpers (``errors``, ``io``, ``parallel``, ``registry``, ``specs``, ``stats``); ``go`` and ``models``
+Layers, bottom to top: the helpers (``errors``, ``hardware``, ``io``, ``parallel``, ``registry``, ``specs``, ``stats``); ``go`` and ``models``
 (neither imports the other); ``data``; ``eval``; ``agent``; ``train``; ``robot``; the CLI. A module may
 import its own layer and the ones below, at the top of the file; inside a function only with a reason
 (``LAZY_MODULES``, or a ``# lazy:`` comment).
@@ -12,7 +12,7 @@ from pathlib import Path
 import videoworld
 
 ROOT = Path(videoworld.__file__).parent
-LAYER = {"errors": 0, "io": 0, "parallel": 0, "registry": 0, "specs": 0, "stats": 0, "go": 1, "models": 1, "data": 2, "eval": 3,
+LAYER = {"errors": 0, "hardware": 0, "io": 0, "parallel": 0, "registry": 0, "specs": 0, "stats": 0, "go": 1, "models": 1, "data": 2, "eval": 3,
          "agent": 4, "pretrained": 4, "train": 5, "robot": 6, "cli": 7, "cli_gobench": 7, "cli_robot": 7, "cli_train": 7, "": 7}
 # The CLI imports each command's modules inside the command, so that commands which need no torch
 # (engines, elo, match and gtp with an engine, --help) start without its ~1.4 s import; anywhere else a

@@ -154,3 +154,18 @@ class KataGoNetWriter:
         self.seq(("matmul", v + ".linear_miscvaluehead", 6, 6), ("bias", v + ".bias_miscvaluehead", 6))
         self.conv(v + ".conv_ownership", 1, 4, 1)
         return b"".join(self.parts)
+
+
+def cached_forward(model, x, chunks: list[int]):
+    """Logits of ``x (B, T)`` fed to ``model`` chunk by chunk through one KV cache (``sum(chunks) == T``)."""
+    import torch
+
+    cache = model.new_cache(x.shape[0])
+    outs, pos = [], 0
+    with torch.no_grad():
+        for c in chunks:
+            outs.append(model(x[:, pos : pos + c], cache=cache))
+            pos += c
+    assert cache.pos == x.shape[1]
+    return torch.cat(outs, 1)
+

@@ -22,10 +22,15 @@ from .errors import BadValue, UserError
 def cmd_engines(args) -> int:
     from .go import engines
 
+    from .hardware import machine_record
+
     infos = engines.install_engines() if args.install else engines.engine_infos()
+    machine = machine_record("cpu")
     if args.json:
-        _print_json({"cache": str(engines.cache_dir()), "engines": [i.as_dict() for i in infos]})
+        _print_json({"cache": str(engines.cache_dir()), "engines": [i.as_dict() for i in infos], "machine": machine})
     else:
+        print(f"cpu: {machine['cpu_kind']}, {machine['cpu']['cores']} cores; "
+              f"{'bfloat16 autocast' if machine['speed']['bf16'] else 'float32'} for CPU training and self-play")
         print(f"engine cache: {engines.cache_dir()}")
         for i in infos:
             print(f"  {i.name:7s} {'found' if i.path else 'missing':8s} {i.path or '-':50s} {i.version or ''}")
@@ -35,9 +40,14 @@ def cmd_engines(args) -> int:
 
 # --------------------------------------------------------------------------- play
 def cmd_pretrained(args) -> int:
-    from .agent.pretrained import BUNDLE, export_bundle, manifest
+    from .agent.pretrained import BUNDLE, add_agent, export_bundle, manifest
 
-    if args.export:
+    if args.add:
+        kind, sep, src = args.add.partition("=")
+        if not sep or not src:
+            raise BadValue(f"--add wants KIND=RUN (e.g. policy=runs/out/cpu/policy), got {args.add!r}")
+        m = add_agent(kind, src, {}, args.out or BUNDLE)
+    elif args.export:
         r = Path(args.export)
         models = {"tokenizer": r / "tokenizer", "ldm": r / "ldm", "idm": r / args.idm,
                   "videoworld": r / args.videoworld, "video": r / "transformer-video", "state": r / "transformer-state"}
@@ -237,6 +247,7 @@ def _add_play_parsers(sub) -> None:
     x.add_argument("--out", help="the bundle folder (default: the package's own)")
     x.add_argument("--videoworld", default="transformer-videoworld", help="with --export: the videoworld run")
     x.add_argument("--idm", default="idm-frames", help="with --export: the IDM run both video agents read moves with")
+    x.add_argument("--add", metavar="KIND=RUN", help="add one self-contained agent to the bundle (e.g. policy=RUN)")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_pretrained)
 

@@ -3,7 +3,6 @@ the run report and the evaluations (each command imports what it uses: see ``cli
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -56,7 +55,8 @@ def cmd_train(args) -> int:
             "loss_balance": args.loss_balance}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
-                        ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every)
+                        ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every,
+                        **({} if args.bf16 == "auto" else {"bf16": args.bf16 == "1"}))
     summary = run(args.task, recipe, args.data, args.out, val_data=args.val_data, resume=args.resume,
                   device=args.device, progress=not args.no_progress, preset=args.preset, ldm=args.ldm)
     if args.json:
@@ -110,14 +110,14 @@ def cmd_eval_gobench(args) -> int:
 
 
 def cmd_eval_curve(args) -> int:
-    from .eval.curve import learning_curve
+    from .eval.curve import learning_curve, run_player_kind
 
-    layout = json.loads((Path(args.run) / "config.json").read_text())["data_config"]["layout"]
+    layout = run_player_kind(args.run)
     rows = learning_curve(args.run, layout, args.testset, args.options, args.limit, args.seed)
     if args.json:
         _print_json(rows)
     for r in [] if args.json else rows:
-        print(f"step {r['step']:6d}  tokens {r['tokens']:>10d}  legal(first) {r['legal_rate_first_sample']}  "
+        print(f"step {r['step']:6d}  minutes {r['minutes']}  tokens {r['tokens']:>10d}  legal(first) {r['legal_rate_first_sample']}  "
               f"best-action {r['action_accuracy']:.3f}  action-value {r['action_value']}")
     return 0
 
@@ -151,8 +151,8 @@ def cmd_eval_frames(args) -> int:
 def _add_train_parser(sub) -> None:
     """``videoworld train TASK``: one trainer for every model."""
     x = sub.add_parser("train", help="train a model with the one trainer (resumable, torchrun-ready)")
-    x.add_argument("task", choices=["tokenizer", "ldm", "transformer", "idm", "robot_tokenizer", "robot_ldm",
-                                     "robot_transformer", "robot_idm"])
+    x.add_argument("task", choices=["tokenizer", "ldm", "transformer", "idm", "policy", "robot_tokenizer",
+                                     "robot_ldm", "robot_transformer", "robot_idm"])
     x.add_argument("--preset", default="tiny")
     x.add_argument("--data", "--tokens", dest="data", required=True,
                    help="game store folder (tokenizer, ldm) or token folder (transformer: `videoworld tokenize`)")
@@ -184,6 +184,8 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--eval-every", type=int)
     x.add_argument("--log-every", type=int)
     x.add_argument("--compile", action="store_true")
+    x.add_argument("--bf16", choices=["auto", "0", "1"], default="auto",
+                   help="bfloat16 autocast: auto (where the hardware has bfloat16 instructions), 0 or 1")
     x.add_argument("--device", default=None)
     x.add_argument("--no-progress", action="store_true")
     x.add_argument("--json", action="store_true")
@@ -259,8 +261,8 @@ def add_evaluation_parsers(sub) -> None:
     x.add_argument("--no-progress", action="store_true")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_eval_gobench)
-    x = es.add_parser("curve", help="learning curve: Video-GoBench metrics of every checkpoint of a transformer run")
-    x.add_argument("--run", required=True, help="transformer run folder")
+    x = es.add_parser("curve", help="learning curve: Video-GoBench metrics of every checkpoint of a transformer or policy run")
+    x.add_argument("--run", required=True, help="transformer or policy run folder")
     x.add_argument("--testset", required=True)
     x.add_argument("--options", default="", help="player options for every checkpoint, e.g. @reader=idm@idm=RUN")
     x.add_argument("--limit", type=int, default=200, help="test positions per checkpoint")

@@ -152,7 +152,8 @@ def test_testset_and_annotate_accept_katanet(evaluator, tmp_path):
     from videoworld.data.testset import TestsetConfig, build_testset
 
     random_store(tmp_path / "games", games=1, max_moves=14)
-    meta = annotate_store(tmp_path / "games", tmp_path / "lab", "katanet", workers=1, chunk=8, progress=False)
+    # annotate needs the best move only: the policy's argmax (@values=0, what `gobench annotate` recommends)
+    meta = annotate_store(tmp_path / "games", tmp_path / "lab", "katanet:@values=0", workers=1, chunk=8, progress=False)
     assert meta["oracle_settings"]["engine"] == "katanet"
     store = GameStore(tmp_path / "lab")
     rec = store[0]

@@ -1,5 +1,6 @@
 """Batched katanet self-play and the network's area scoring (skips when the KataGo network is missing)."""
 
+import numpy as np
 import pytest
 
 from videoworld.data.selfplay import GenerateConfig, chunk_path, generate
@@ -103,11 +104,29 @@ def test_batched_selfplay_reproduces_shards_and_resumes(katanet_model, tmp_path)
 
 
 def test_repeated_games_are_replayed_then_dropped(katanet_model, tmp_path):
-    """Argmax self-play from the empty board is one game: each chunk keeps it once, the store once."""
-    cfg = _cfg(engine=("katanet:@temperature=0",), games=4, chunk=2, max_moves=12)
+    """Argmax self-play of one move from the empty board is one game: each chunk keeps it once, the store once.
+
+    What this relies on: the network's first move from the empty board wins by a margin (asserted here)
+    far beyond the rounding differences between CPUs, batch sizes and batch positions; longer argmax games
+    are not the same game on every CPU (near-tied later moves), so only the invariants are checked there."""
+    from videoworld.agent.katanet import KataNetEvaluator
+    from videoworld.go.board import Board
+
+    p = np.sort(KataNetEvaluator(device="cpu").evaluate([Board(9)])[0].policy)[::-1]
+    assert p[0] - p[1] > 0.1  # the empty board's argmax is not a near-tie
+    cfg = _cfg(engine=("katanet:@temperature=0",), games=4, chunk=2, max_moves=1)
     rep = generate(cfg, tmp_path / "g", workers=1, progress=False)
     assert rep.duplicates_replaced == 2 * 3  # the second game of each chunk: 3 replays, all the same
     assert rep.cross_chunk_duplicates == 1 and rep.store_games == 1
+
+
+def test_longer_argmax_games_keep_only_distinct_games(katanet_model, tmp_path):
+    """However a CPU rounds near-tied moves: no two kept games are identical and every replay is counted."""
+    cfg = _cfg(engine=("katanet:@temperature=0",), games=4, chunk=2, max_moves=12)
+    rep = generate(cfg, tmp_path / "g", workers=1, progress=False)
+    keys = [r.key() for r in GameStore(tmp_path / "g")]
+    assert len(keys) == len(set(keys)) == rep.store_games >= 1
+    assert 0 <= rep.duplicates_replaced <= 2 * 3  # at most MAX_ATTEMPTS - 1 replays of one game per chunk
 
 
 def test_resignation_when_the_value_head_is_sure(katanet_model, tmp_path):

@@ -42,6 +42,10 @@ def tokens(tmp_path_factory):
 @pytest.mark.parametrize("layout", ["videoworld", "codes-only", "video", "state"])
 @pytest.mark.parametrize("context", [1, 3, 6])
 def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
+    """What this relies on: the tokenizer's and the LDM's outputs for one frame agree across batch sizes and
+    batch positions far below FSQ's rounding margin, so the same frame gets the same code whether tokenized
+    with its game or alone at play time (it held on AVX2 and AMX CPUs alike); a code differing here on some
+    CPU means a value sat on a level boundary, not a train/play mismatch of inputs."""
     ts, store, tok, ldm = tokens
     vocab = Vocab.build(tok.vocab_size, ldm.codebook_size) if layout != "state" else None
     if layout == "state":

@@ -1,5 +1,6 @@
 import pytest
 import torch
+from tests_support import cached_forward
 
 from videoworld.models.transformer import PRESETS, Transformer, TransformerConfig, hf_state_dict, non_embedding_params
 
@@ -23,15 +24,7 @@ def test_kv_cache_equals_full_forward(chunks):
     torch.manual_seed(1)
     m = Transformer(CFG).eval()
     x = torch.randint(0, 97, (3, sum(chunks)))
-    full = m(x)
-    cache = m.new_cache(3)
-    outs, pos = [], 0
-    with torch.no_grad():
-        for c in chunks:
-            outs.append(m(x[:, pos : pos + c], cache=cache))
-            pos += c
-    assert cache.pos == x.shape[1]
-    assert torch.allclose(torch.cat(outs, 1), full, atol=1e-5)
+    assert torch.allclose(cached_forward(m, x, chunks), m(x), atol=1e-5)
 
 
 def test_too_long_is_an_error():

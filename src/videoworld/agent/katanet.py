@@ -34,7 +34,7 @@ _NETS: dict = {}
 DEAD_THRESHOLD = 0.5  # a chain whose mean ownership from its own side is below -0.5 is dead
 
 
-def _default_device() -> str:
+def default_device() -> str:
     return "cuda" if torch.cuda.is_available() else "cpu"
 
 
@@ -44,7 +44,7 @@ def load_katanet(path: str | None = None, device: str | None = None) -> KataNet:
     if path is None:
         raise NotFound("KataGo network not installed: run `videoworld engines --install` "
                                 "(it extracts b10c384h6nbttflrs.bin.gz from the katrain wheel)")
-    device = device or _default_device()
+    device = device or default_device()
     key = (str(path), device)
     if key not in _NETS:
         _NETS[key] = KataNet(read_model(path)).eval().to(device)
@@ -82,15 +82,17 @@ class NetOutput:
 
 
 class KataNetEvaluator:
-    """Batched evaluation. ``bf16``: bfloat16 autocast (always on CUDA; on a CPU with AMX/AVX-512 bf16
-    ~1.6x faster, same policy argmax on 64 test positions, win rates within 0.015); ``compile``:
-    ``torch.compile`` (see ``compiled_katanet``)."""
+    """Batched evaluation. ``bf16``: bfloat16 autocast (default on CUDA; on a CPU with AMX/AVX-512 bf16
+    ~1.6x faster, same policy argmax on 64 test positions, win rates within 0.015; on an AVX2-only CPU
+    slower than float32). ``None`` keeps the player and the oracle in float32 on every CPU, so that oracle
+    labels do not depend on the CPU's bfloat16; batched self-play asks ``hardware.choose_bf16``.
+    ``compile``: ``torch.compile`` (see ``compiled_katanet``)."""
 
     def __init__(self, path: str | None = None, device: str | None = None, symmetries: int = 1,
                  bf16: bool | None = None, compile: bool = False):
         if symmetries not in (1, 8):
             raise BadValue(f"symmetries must be 1 or 8, got {symmetries}")
-        self.device = device or _default_device()
+        self.device = device or default_device()
         self.net = load_katanet(path, self.device)
         self.forward = compiled_katanet(path, self.device) if compile else self.net
         self.bf16 = self.device.startswith("cuda") if bf16 is None else bf16

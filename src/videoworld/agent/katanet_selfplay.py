@@ -14,7 +14,8 @@ its own), so a chunk of games is the same whatever shard or worker plays it. A g
 already finished in the chunk is replayed with the next ``attempt`` (at most 4).
 
 Spec: ``katanet[:PATH][@temperature=0.8][@temperature_moves=12][@resign=0.02][@resign_moves=3]
-[@resign_after=40][@bf16=1][@compile=0][@device=D]``.
+[@resign_after=40][@bf16=0|1][@compile=0][@device=D]``; without ``@bf16`` the forward runs in bfloat16 where the
+hardware has bfloat16 instructions (CUDA, AMX / AVX-512 BF16 CPUs) and in float32 elsewhere (``hardware``).
 """
 
 from __future__ import annotations
@@ -29,8 +30,9 @@ from ..errors import BadValue
 from ..go.board import BLACK, WHITE, Board
 from ..go.players import RandomPlayer
 from ..go.records import GameRecord
+from ..hardware import choose_bf16
 from ..specs import parse_options
-from .katanet import KataNetEvaluator, choose_move, dead_stones, flag
+from .katanet import KataNetEvaluator, choose_move, dead_stones, default_device, flag
 
 MAX_ATTEMPTS = 4
 
@@ -43,7 +45,7 @@ class SelfPlaySettings:
     resign: float = 0.0  # resign below this win probability (0: never)
     resign_moves: int = 3  # ... for this many own turns in a row
     resign_after: int = 40  # ... and not before this many moves (a video needs its middle game)
-    bf16: bool = True
+    bf16: bool | None = None  # None: bfloat16 autocast where the hardware has it (``hardware.speed_choices``)
     compile: bool = False
     device: str | None = None
 
@@ -127,7 +129,8 @@ def play_batch(cfg, js: list[int]) -> tuple[list[GameRecord], int]:
     if cfg.scorer not in (None, "katanet"):
         raise BadValue(f"batched katanet self-play scores with the network (--scorer katanet or none), "
                          f"not {cfg.scorer!r}")
-    ev = KataNetEvaluator(s.path, s.device, bf16=s.bf16, compile=s.compile)
+    ev = KataNetEvaluator(s.path, s.device, bf16=choose_bf16(s.device or default_device(), s.bf16),
+                          compile=s.compile)
     scorer = KataNetEvaluator(s.path, s.device, symmetries=8) if cfg.scorer else None
     active = [_new_game(cfg, j, 0) for j in js]
     done: dict[int, GameRecord] = {}

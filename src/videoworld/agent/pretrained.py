@@ -78,3 +78,19 @@ def export_bundle(models: dict, agents: dict, out: str | Path, cards: dict | Non
          "bytes": sum(sizes.values())}
     write_json_atomic(out / "bundle.json", m)
     return m
+
+
+def add_agent(kind: str, src: str | Path, options: dict | None = None, folder: str | Path = BUNDLE,
+              card: dict | None = None) -> dict:
+    """Add (or replace) one agent that depends on no other model of the bundle, e.g. the reference
+    ``policy``: its model written as ``KIND.safetensors`` and its entry in ``bundle.json``; returns the manifest."""
+    folder = Path(folder)
+    m = manifest(folder)
+    name = f"{kind}.safetensors"
+    size = export_model(src, folder / name, {})
+    m["agents"] = {**m["agents"], kind: {"model": name, "options": dict(options or {}), **(card or {})}}
+    m["files"] = {**m["files"], name: size}
+    m["bytes"] = sum(m["files"].values())
+    write_json_atomic(folder / "bundle.json", m)
+    return m
+

@@ -1,13 +1,15 @@
-"""Learning curves: Video-GoBench metrics of a transformer run's checkpoints against training tokens.
+"""Learning curves: Video-GoBench metrics of a run's checkpoints against training minutes and tokens.
 
-Each checkpoint ``RUN/checkpoints/step_*`` is played as ``LAYOUT:CHECKPOINT@OPTIONS`` (the options of the
-run's final player: reader, IDM, retries) on the first ``limit`` test positions. Training tokens are
-``step x batch x window``, the window being the run's sequence length (every window but those at a
-game's first moves has it). The result, ``RUN/curve.json``, feeds the run report's figure.
+Each checkpoint ``RUN/checkpoints/step_*`` of a transformer run is played as ``LAYOUT:CHECKPOINT@OPTIONS``
+(the options of the run's final player: reader, IDM, retries), of a reference policy run as
+``policy:CHECKPOINT``, on the first ``limit`` test positions. Training tokens are ``step x batch x
+window``, the window being the run's sequence length (every window but those at a game's first moves
+has it; a policy sample is one board); training minutes come from the run's own ``train.csv``. The result, ``RUN/curve.json``, feeds the run report's figure.
 """
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
@@ -18,8 +20,38 @@ from .gobench import evaluate_player
 
 
 def tokens_per_step(run: str | Path) -> int:
+    """Training tokens an optimizer step consumes: batch x window (a policy run: batch, one board a sample)."""
     cfg = json.loads(Path(run, "config.json").read_text())
-    return int(cfg["train"]["batch_size"]) * int(cfg["model"]["block_size"])
+    return int(cfg["train"]["batch_size"]) * int(cfg["model"].get("block_size", 1))
+
+
+def run_player_kind(run: str | Path) -> str:
+    """The player kind that plays a run's checkpoints: its layout (transformers) or its task (``policy``)."""
+    cfg = json.loads(Path(run, "config.json").read_text())
+    return cfg["task"] if cfg["task"] == "policy" else cfg["data_config"]["layout"]
+
+
+def training_minutes(run: str | Path) -> dict[int, float]:
+    """Wall minutes of training up to each logged step, from ``train.csv``'s samples/s (each row covers the
+    steps since the previous row; a resumed run's rows continue the sum, its restart time is not counted)."""
+    path = Path(run, "train.csv")
+    if not path.exists():
+        return {}
+    batch = int(json.loads(Path(run, "config.json").read_text())["train"]["batch_size"])
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    out, total, prev = {}, 0.0, 0
+    for r in rows:
+        step, rate = int(r["step"]), float(r.get("samples_per_s") or 0)
+        total += (step - prev) * batch / rate / 60 if rate > 0 else 0.0
+        out[step], prev = total, step
+    return out
+
+
+def _minutes_at(minutes: dict[int, float], step: int) -> float | None:
+    """Minutes at ``step`` (the last logged step at or before it)."""
+    done = [s for s in minutes if s <= step]
+    return round(minutes[max(done)], 3) if done else None
 
 
 def learning_curve(run: str | Path, layout: str, testset: str | Path, options: str = "", limit: int = 200,
@@ -31,7 +63,7 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
     key = {"layout": layout, "testset": str(testset), "options": options, "limit": limit, "seed": seed}
     old = json.loads(path.read_text()) if path.exists() else {}
     rows = {r["step"]: r for r in old.get("rows", [])} if old.get("settings") == key else {}
-    per_step = tokens_per_step(run)
+    per_step, minutes = tokens_per_step(run), training_minutes(run)
     for step, ckpt in list_checkpoints(run):
         if step in rows:
             continue
@@ -40,7 +72,7 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
             m = evaluate_player(player, testset, limit=limit, progress=progress)
         finally:
             player.close()
-        rows[step] = {"step": step, "tokens": step * per_step, **{k: m.get(k) for k in (
+        rows[step] = {"step": step, "tokens": step * per_step, "minutes": _minutes_at(minutes, step), **{k: m.get(k) for k in (
             "positions", "legal_rate", "legal_rate_first_sample", "legal_rate_first_sample_ci", "action_accuracy",
             "action_accuracy_ci", "action_value", "action_value_ci")}}
         write_json_atomic(path, {"settings": key, "rows": [rows[s] for s in sorted(rows)]})
@@ -48,25 +80,29 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
 
 
 def curve_figure(curves: dict[str, list[dict]], path: str | Path) -> Path:
-    """Best-action accuracy and first-sample legal rate (95% intervals shaded) against training tokens,
-    one line per run (``curves``: name -> rows of ``learning_curve``)."""
+    """Best-action accuracy, action-value and first-sample legal rate (95% intervals shaded) against training
+    minutes (training tokens when a run's rows carry no minutes), one line per run (``curves``: name -> rows of
+    ``learning_curve``): the paper's Fig. 1 at the scale of the run."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    by_minutes = all(r.get("minutes") is not None for rows in curves.values() for r in rows)
+    xkey = "minutes" if by_minutes else "tokens"
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.6))
     for ax, key, title in ((axes[0], "action_accuracy", "best-action accuracy"),
-                           (axes[1], "legal_rate_first_sample", "legal rate (first sample)")):
+                           (axes[1], "action_value", "action-value"),
+                           (axes[2], "legal_rate_first_sample", "legal rate (first sample)")):
         for name, rows in curves.items():
             rows = [r for r in rows if r.get(key) is not None]
             if not rows:
                 continue
-            x = [r["tokens"] for r in rows]
+            x = [r[xkey] for r in rows]
             ax.plot(x, [r[key] for r in rows], marker="o", label=name)
             ci = [r.get(key + "_ci") or (r[key], r[key]) for r in rows]
             ax.fill_between(x, [c[0] for c in ci], [c[1] for c in ci], alpha=0.2)
-        ax.set_xlabel("training tokens")
+        ax.set_xlabel("training minutes" if by_minutes else "training tokens")
         ax.set_title(title)
         ax.set_ylim(0, 1)
         ax.grid(alpha=0.3)

@@ -179,7 +179,8 @@ def katago_argv(path: str | None = None, model: str | None = None, config: str |
 # katanet players register themselves when first asked for
 PLAYERS: Registry[Callable[..., Player]] = Registry(
     "player", builtin=("random", "gnugo:LEVEL", "pachi:PLAYOUTS", "katago"),
-    lazy={"katanet": "videoworld.agent.katanet", **dict.fromkeys(("videoworld", "video", "state"), "videoworld.agent.players")})
+    lazy={"katanet": "videoworld.agent.katanet", "policy": "videoworld.agent.policy",
+          **dict.fromkeys(("videoworld", "video", "state"), "videoworld.agent.players")})
 register_player = PLAYERS.register
 
 

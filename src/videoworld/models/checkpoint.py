@@ -27,6 +27,7 @@ from ..errors import BadValue
 from ..io import atomic_path
 from .idm import IDMConfig, InverseDynamicsModel
 from .ldm import LatentDynamicsModel, LDMConfig
+from .policy import PolicyConfig, PolicyNet
 from .robot_idm import RobotIDM, RobotIDMConfig
 from .tokenizer import FrameTokenizer, TokenizerConfig
 from .transformer import Transformer, TransformerConfig
@@ -40,7 +41,8 @@ def model_kinds() -> dict:
     """Every model the project trains: kind -> (config dataclass, module class)."""
     return {"tokenizer": (TokenizerConfig, FrameTokenizer), "ldm": (LDMConfig, LatentDynamicsModel),
             "transformer": (TransformerConfig, Transformer), "idm": (IDMConfig, InverseDynamicsModel),
-            "robot_idm": (RobotIDMConfig, RobotIDM), "robot_ldm": (LDMConfig, LatentDynamicsModel)}
+            "robot_idm": (RobotIDMConfig, RobotIDM), "robot_ldm": (LDMConfig, LatentDynamicsModel),
+            "policy": (PolicyConfig, PolicyNet)}
 
 
 def config_to_dict(cfg) -> dict:

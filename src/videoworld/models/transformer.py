@@ -7,6 +7,12 @@ optional grouped-query attention (``n_kv_head < n_head``), no biases; attention 
 ``scaled_dot_product_attention``; a KV cache for generation. The parameter layout follows Hugging Face
 ``LlamaForCausalLM`` one-to-one, so weights convert by renaming (``hf_state_dict`` / tests).
 
+Positions that know the board (``board_bias = N``, the ``state`` layout only): its tokens name their point
+(a cell token is ``point * 3 + value``, a move token ``3 N^2 + 1 + point``), so each layer adds to the
+attention logits a learned bias per head and board offset ``(dr, dc)`` between a query and a key that both
+name a point (zero at initialisation, so the model starts as the plain Llama); rotary positions stay.
+The point of each cached key is kept in the KV cache.
+
 Robots (Sec. 5) condition on the language instruction: with ``cond_dim > 0`` a linear map turns the
 instruction's sentence embedding into ``cond_tokens`` prefix embeddings that sit before the tokens
 (positions ``0..cond_tokens-1``); logits are returned for the tokens only.
@@ -39,6 +45,7 @@ class TransformerConfig:
     cond_dim: int = 0  # > 0: a conditioning vector (robots: the instruction's sentence embedding) ...
     cond_tokens: int = 1  # ... projected to this many prefix embeddings before the tokens
     frame_levels: tuple = ()  # FSQ levels: the first prod(levels) ids are frame codes, read and written by digit
+    board_bias: int = 0  # > 0: the state layout's board side N: a learned attention bias per head and board offset
 
     @property
     def kv_heads(self) -> int:
@@ -106,6 +113,7 @@ class KVCache:
         shape = (batch, cfg.kv_heads, max_len, hd)
         self.k = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
         self.v = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
+        self.points = torch.full((batch, max_len), -1, dtype=torch.long, device=device)  # board_bias: key points
         self.pos = 0  # positions filled
 
     def update(self, layer: int, k, v):  # k, v (B, kv_h, t, hd) at positions pos..pos+t
@@ -125,7 +133,9 @@ class Attention(nn.Module):
         self.v_proj = nn.Linear(cfg.dim, self.kv_heads * self.hd, bias=False)
         self.o_proj = nn.Linear(cfg.n_head * self.hd, cfg.dim, bias=False)
 
-    def forward(self, x, cos, sin, cache: KVCache | None = None, key_valid: torch.Tensor | None = None):
+    def forward(self, x, cos, sin, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
+                bias: torch.Tensor | None = None):
+        """``bias (B, h, T, past+T)``: added to the attention logits (``board_bias``)."""
         b, t, _ = x.shape
         q = self.q_proj(x).view(b, t, self.n_head, self.hd).transpose(1, 2)  # (B, h, T, hd)
         k = self.k_proj(x).view(b, t, self.kv_heads, self.hd).transpose(1, 2)  # (B, kv_h, T, hd)
@@ -136,7 +146,7 @@ class Attention(nn.Module):
             past = cache.pos
             k, v = cache.update(self.layer, k, v)  # (B, kv_h, past+T, hd)
         gqa = self.kv_heads != self.n_head
-        if past == 0 and key_valid is None:
+        if past == 0 and key_valid is None and bias is None:
             y = F.scaled_dot_product_attention(q, k, v, is_causal=True, enable_gqa=gqa)
         else:  # new queries see the cached positions and the causal part of their own block
             mask = torch.ones(t, past + t, dtype=torch.bool, device=x.device).tril(past)  # (T, past+T)
@@ -144,6 +154,8 @@ class Attention(nn.Module):
                 own = torch.zeros_like(mask)
                 own[:, past:] = torch.eye(t, dtype=torch.bool, device=x.device)
                 mask = mask & (key_valid[:, None, None, : past + t] | own)  # (B, 1, T, past+T)
+            if bias is not None:  # (B, h, T, past+T) logits bias, -inf where masked
+                mask = bias.to(q.dtype).masked_fill(~mask, float("-inf"))
             y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, enable_gqa=gqa)
         return self.o_proj(y.transpose(1, 2).reshape(b, t, -1))  # (B, T, dim)
 
@@ -168,9 +180,16 @@ class Block(nn.Module):
         self.self_attn = Attention(cfg, layer)
         self.post_attention_layernorm = RMSNorm(cfg.dim, cfg.norm_eps)
         self.mlp = MLP(cfg)
+        if cfg.board_bias:  # a bias per head and board offset (dr, dc), dr, dc in -(N-1)..N-1
+            self.offset_bias = nn.Parameter(torch.zeros(cfg.n_head, (2 * cfg.board_bias - 1) ** 2))
 
-    def forward(self, x, cos, sin, cache=None, key_valid=None):
-        x = x + self.self_attn(self.input_layernorm(x), cos, sin, cache, key_valid)
+    def forward(self, x, cos, sin, cache=None, key_valid=None, offsets=None):
+        """``offsets``: (index ``(B, T, S)`` into the board-offset table, where both name a point ``(B, T, S)``)."""
+        bias = None
+        if offsets is not None:
+            index, named = offsets
+            bias = self.offset_bias[:, index].permute(1, 0, 2, 3) * named[:, None]  # (B, h, T, S)
+        x = x + self.self_attn(self.input_layernorm(x), cos, sin, cache, key_valid, bias)
         return x + self.mlp(self.post_attention_layernorm(x))
 
 
@@ -262,11 +281,35 @@ class Transformer(nn.Module):
         if start + t > self.cfg.block_size:
             raise ValueError(f"sequence of {start + t} positions exceeds block_size {self.cfg.block_size}")
         cos, sin = self.rope_cos[start : start + t], self.rope_sin[start : start + t]  # (T, hd)
+        offsets = self.board_offsets(idx, cache, n_cond) if self.cfg.board_bias else None
         for block in self.layers:
-            x = block(x, cos, sin, cache, key_valid)
+            x = block(x, cos, sin, cache, key_valid, offsets)
         if cache is not None:
             cache.pos += t
         return self.norm(x[:, n_cond:])
+
+    def token_points(self, idx: torch.Tensor) -> torch.Tensor:
+        """The board point each token names ``(B, T)`` (state vocabulary: cells and moves), -1 for the rest."""
+        n2 = self.cfg.board_bias ** 2
+        move = idx - (3 * n2 + 1)
+        return torch.where(idx < 3 * n2, idx // 3, torch.where((move >= 0) & (move < n2), move, -1))
+
+    def board_offsets(self, idx: torch.Tensor, cache: KVCache | None, n_cond: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """For the queries ``idx`` and every key (cached ones first): each pair's index into the offset table
+        ``(B, T, S)`` and whether both name a point ``(B, T, S)`` float (a conditioning prefix names none)."""
+        n = self.cfg.board_bias
+        q = self.token_points(idx)
+        if n_cond:
+            q = torch.cat([q.new_full((q.shape[0], n_cond), -1), q], dim=1)
+        if cache is not None:
+            cache.points[:, cache.pos : cache.pos + q.shape[1]] = q
+            k = cache.points[:, : cache.pos + q.shape[1]]
+        else:
+            k = q
+        qr, qc, kr, kc = q.clamp(min=0) // n, q.clamp(min=0) % n, k.clamp(min=0) // n, k.clamp(min=0) % n
+        index = (qr[:, :, None] - kr[:, None] + n - 1) * (2 * n - 1) + (qc[:, :, None] - kc[:, None] + n - 1)
+        named = ((q >= 0)[:, :, None] & (k >= 0)[:, None]).float()
+        return index, named
 
     def loss(self, idx: torch.Tensor, targets: torch.Tensor, cond: torch.Tensor | None = None) -> torch.Tensor:
         """Next-token cross-entropy; ``targets (B, T)`` hold -100 where no loss is taken."""

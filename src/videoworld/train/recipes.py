@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 from ..errors import BadValue
-from ..models import idm, ldm, robot_idm, tokenizer, transformer
+from ..models import idm, ldm, policy, robot_idm, tokenizer, transformer
 from ..models.checkpoint import model_kinds
 from ..registry import Registry
 from .robot_tasks import ROBOT_TASKS
@@ -70,6 +70,18 @@ RECIPES = {
                         TrainConfig(steps=50_000, batch_size=256, lr=1e-4, warmup=1000, ckpt_every=5000, eval_every=5000),
                         DataConfig(image_size=256, horizon=5, labelled=10_000)),
     },
+    # the reference learner (models.policy): the true board -> the move played; `cpu` trains in ~8-10 min on
+    # 2 AVX2 cores (AdamW 2e-3, cosine, batch 256: ~1.3 epochs of the cpu benchmark's 199k positions)
+    "policy": {
+        "tiny": Recipe(policy.PRESETS["tiny"],
+                       TrainConfig(steps=200, batch_size=64, lr=2e-3, warmup=20, weight_decay=1e-4, ckpt_every=100,
+                                   eval_every=100),
+                       DataConfig()),
+        "cpu": Recipe(policy.PRESETS["cpu"],
+                      TrainConfig(steps=1000, batch_size=256, lr=2e-3, warmup=50, weight_decay=1e-4, ckpt_every=125,
+                                  eval_every=250, eval_batches=4, keep_checkpoints=8),
+                      DataConfig()),
+    },
     # robots (paper Sec. 5): tokenizer and LDM (H = 10) on the static camera, the transformer conditioned on
     # the instruction (steps H apart, context 3 steps), the IDM on the labelled subset
     "robot_tokenizer": {
@@ -119,6 +131,10 @@ RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),
                                        DataConfig(context=2))
+# the same with positions that know the board (a learned attention bias per board offset; state layout only)
+RECIPES["transformer"]["cpu-board"] = replace(RECIPES["transformer"]["cpu"],
+                                              model=replace(transformer.PRESETS["tiny"], board_bias=9))
+RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))
 RECIPES["idm"]["cpu-frames"] = replace(RECIPES["idm"]["cpu"], model=replace(RECIPES["idm"]["cpu"].model, horizon=0))
@@ -149,6 +165,8 @@ def describe_presets() -> list[str]:
         for name, r in presets.items():
             if task in ("transformer", "robot_transformer"):
                 n, what = transformer.non_embedding_params(r.model), "non-embedding"
+            elif task == "policy":
+                n, what = sum(p.numel() for p in model_kinds()[task][1](r.model).parameters()), "board planes"
             else:
                 n, what = sum(p.numel() for p in model_kinds()[task][1](r.model).parameters()), f"{r.data.image_size} px"
             lines.append(f"{task:12s} {name:6s} {n / 1e6:8.2f}M params ({what})  "

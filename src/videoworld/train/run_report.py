@@ -148,10 +148,10 @@ def _curves_section(page: Page, root: Path, runs: list[Path], files: Path) -> No
         return
     page.h("Learning curves")
     page.img(curve_figure(curves, files / "learning-curves.png"),
-             "best-action accuracy and first-sample legal rate on the first test positions against training "
-             "tokens, per layout (95% intervals shaded)")
-    page.table(["run", "step", "tokens", "legal (first sample)", "best-action acc", "action-value"],
-               [[n, r["step"], r["tokens"], r.get("legal_rate_first_sample"), r.get("action_accuracy"),
+             "best-action accuracy, action-value and first-sample legal rate on the first test positions "
+             "against training minutes, per run (95% intervals shaded)")
+    page.table(["run", "step", "minutes", "tokens", "legal (first sample)", "best-action acc", "action-value"],
+               [[n, r["step"], r.get("minutes"), r["tokens"], r.get("legal_rate_first_sample"), r.get("action_accuracy"),
                  r.get("action_value")] for n, rows in curves.items() for r in rows])
 
 

@@ -16,6 +16,7 @@ from torch.utils.data import ConcatDataset, Dataset
 
 from ..agent.generator import Generator
 from ..data.clips import GoClipDataset, frames_to_tensor
+from ..data.positions import PositionDataset
 from ..data.sequences import SequenceDataset, Vocab, collate_sequences, state_vocab
 from ..data.store import GameStore
 from ..data.tokens import TokenStore
@@ -26,6 +27,7 @@ from ..eval.generation import next_step_stats, spaced_positions
 from ..go.render import render_boards
 from ..io import write_json_atomic
 from ..models.checkpoint import load_model, model_kinds, relative_dependency, with_dependencies
+from ..models.policy import apply_symmetry, board_planes
 
 
 @dataclass(frozen=True)
@@ -225,8 +227,13 @@ class TransformerTask(Task):
             self._val = store
         self._store = store
         lay = self.dcfg.layout
+        points = store.parts[0]["boards"].shape[1]
+        if self.model_config.board_bias and (lay != "state" or self.model_config.board_bias ** 2 != points):
+            raise BadValue(f"board_bias {self.model_config.board_bias} needs the state layout of a "
+                           f"{self.model_config.board_bias}x{self.model_config.board_bias} board "
+                           f"(layout {lay}, {points} points)")
         if lay == "state":
-            self.vocab = state_vocab(store.parts[0]["boards"].shape[1])
+            self.vocab = state_vocab(points)
         elif self.dcfg.vocab == "full":
             self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"])
         elif self.dcfg.vocab in ("compact", "digits"):
@@ -378,4 +385,51 @@ class IDMTask(Task):
         return r
 
 
-TASKS = {"tokenizer": TokenizerTask, "ldm": LDMTask, "transformer": TransformerTask, "idm": IDMTask}
+@dataclass
+class PolicyTask(Task):
+    """The reference learner: the move played from the true board (``models.policy``), on every position
+    of ``data``'s games, one random board symmetry per batch (drawn from torch's generator, so a resumed
+    run draws the same ones)."""
+
+    kind: str = "policy"
+
+    def datasets(self):
+        store = GameStore(self.data)
+        if self.val_data is not None:
+            return PositionDataset(store), PositionDataset(GameStore(self.val_data))
+        tr, va = split_games(store, self.dcfg.val_fraction)
+        return PositionDataset(store, tr), PositionDataset(store, va)
+
+    def loss(self, model, batch, device):
+        import torch.nn.functional as F
+
+        k = int(torch.randint(8, ()))
+        boards, moves = apply_symmetry(batch["boards"], batch["moves"], k)
+        logits = model(board_planes(boards.to(device), batch["to_play"].to(device)))  # (B, N*N+1)
+        moves = moves.to(device)
+        return F.cross_entropy(logits.float(), moves), {"move_accuracy": float((logits.argmax(-1) == moves).float().mean())}
+
+    def validate(self, model, val, batches, batch_size, device):
+        import torch.nn.functional as F
+
+        sub = spaced_subset(val, batches * batch_size)
+        tot, ok, n = 0.0, 0, 0
+        for i in range(0, len(sub), 256):
+            items = [sub[j] for j in range(i, min(i + 256, len(sub)))]
+            boards = torch.stack([it["boards"] for it in items]).to(device)
+            to_play = torch.stack([it["to_play"] for it in items]).to(device)
+            moves = torch.stack([it["moves"] for it in items]).to(device)
+            logits = model(board_planes(boards, to_play)).float()
+            tot += float(F.cross_entropy(logits, moves, reduction="sum"))
+            ok += int((logits.argmax(-1) == moves).sum())
+            n += len(items)
+        return {"val_loss": tot / max(n, 1), "val_move_accuracy": ok / max(n, 1)}
+
+    def finish(self, model, val, out: Path, device):
+        r = self.validate(model, val, 10**9, 256, device)
+        write_json_atomic(Path(out) / "eval_policy.json", r)
+        return r
+
+
+TASKS = {"tokenizer": TokenizerTask, "ldm": LDMTask, "transformer": TransformerTask, "idm": IDMTask,
+         "policy": PolicyTask}

@@ -1,7 +1,8 @@
 """The one training loop: every model in the project (tokenizer, LDM, transformer, IDM) trains here.
 
-AdamW, linear warmup then cosine (or linear / constant) decay, gradient clipping, bf16 autocast on
-CUDA, optional ``torch.compile``, DDP (or FSDP2 for big models) when launched by ``torchrun`` with the
+AdamW, linear warmup then cosine (or linear / constant) decay, gradient clipping, bf16 autocast where the
+hardware has it (CUDA, AMX / AVX-512 BF16 CPUs; ``hardware.speed_choices``, ``bf16=`` overrides), optional
+``torch.compile``, DDP (or FSDP2 for big models) when launched by ``torchrun`` with the
 same command line. The data order is a pure function of (seed, step), so a run resumed from a
 checkpoint sees exactly the batches it would have seen: on CPU the resumed loss curve equals the
 uninterrupted one. Logs: ``train.csv``, ``eval.csv``, TensorBoard (when installed), a progress bar
@@ -29,6 +30,7 @@ from torch.utils.data import DataLoader, Sampler
 from tqdm.auto import tqdm
 
 from ..errors import AlreadyExists, BadValue
+from ..hardware import choose_bf16, machine_record
 from ..io import write_figure_atomic, write_json_atomic, write_text_atomic
 from ..models.checkpoint import latest_checkpoint
 from .checkpoint import load_train_state, remove_partial_checkpoints, save_checkpoint
@@ -54,6 +56,7 @@ class TrainConfig:
     workers: int = -1  # DataLoader workers; -1: 0 on CPU, 4 per GPU
     compile: bool = False
     fsdp: bool = False
+    bf16: bool | None = None  # bfloat16 autocast; None: where the hardware has it (``hardware.speed_choices``)
 
 
 def lr_at(cfg: TrainConfig, step: int) -> float:
@@ -238,9 +241,13 @@ class StopTraining(Exception):
     """Raised by a callback to stop a run (tests use it to simulate a crash)."""
 
 
-def _open_run(task, cfg: TrainConfig, out: Path, resume: bool, d: Dist, meta: dict | None) -> tuple[Path | None, dict]:
-    """The run folder: refuse to overwrite a run without ``resume``; clear what a killed run was writing."""
-    run_meta = {"task": task.kind, "train": asdict(cfg), "model": asdict(task.model_config), **(meta or {})}
+def _open_run(task, cfg: TrainConfig, out: Path, resume: bool, d: Dist, dev: torch.device,
+              meta: dict | None) -> tuple[Path | None, dict]:
+    """The run folder: refuse to overwrite a run without ``resume``; clear what a killed run was writing.
+    The metadata records the machine and the speed choices made on it (``hardware.machine_record``)."""
+    machine = {**machine_record(str(dev)), "bf16": choose_bf16(str(dev), cfg.bf16)}
+    run_meta = {"task": task.kind, "train": asdict(cfg), "model": asdict(task.model_config), "machine": machine,
+                **(meta or {})}
     last = latest_checkpoint(out)
     if last is not None and not resume:
         raise AlreadyExists(f"{out} already holds a run (latest {last.name}); pass --resume to continue it "
@@ -337,8 +344,8 @@ class _Run:
     logs: _Logs
 
     def __post_init__(self):
-        cuda = self.dev.type == "cuda"
-        self.amp = torch.autocast("cuda", dtype=torch.bfloat16) if cuda else contextlib.nullcontext()
+        self.bf16 = choose_bf16(str(self.dev), self.cfg.bf16)
+        self.amp = torch.autocast(self.dev.type, dtype=torch.bfloat16) if self.bf16 else contextlib.nullcontext()
         self.fwd = torch.compile(self.model) if self.cfg.compile else self.model
 
     def evaluate(self, step: int) -> dict:
@@ -425,7 +432,7 @@ def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: s
     """
     out = Path(out)
     d, dev = init_distributed(device)
-    last, run_meta = _open_run(task, cfg, out, resume, d, meta)
+    last, run_meta = _open_run(task, cfg, out, resume, d, dev, meta)
     torch.manual_seed(cfg.seed)
     raw = task.build_model().to(dev)
     train_ds, val_ds = task.datasets()
@@ -438,7 +445,8 @@ def fit(task, cfg: TrainConfig, out: str | Path, resume: bool = False, device: s
     if d.main:
         print(f"[train] {task.kind}: {nparams / 1e6:.2f}M parameters, {len(train_ds)} training items, "
               f"{len(val_ds) if val_ds is not None else 0} validation; steps {start}->{cfg.steps}, "
-              f"batch {cfg.batch_size}, device {dev}, world {d.world}")
+              f"batch {cfg.batch_size}, device {dev}, world {d.world}, "
+              f"{'bfloat16 autocast' if run.bf16 else 'float32'} ({run_meta['machine']['cpu_kind']})")
     step = run.train(loader, start, callback, progress)
     if step == start and last is not None:  # resumed a finished run: nothing to do
         if d.main:
