@@ -46,7 +46,7 @@ def cmd_pretrained(args) -> int:
         kind, sep, src = args.add.partition("=")
         if not sep or not src:
             raise BadValue(f"--add wants KIND=RUN (e.g. policy=runs/out/cpu/policy), got {args.add!r}")
-        m = add_agent(kind, src, {}, args.out or BUNDLE)
+        m = add_agent(kind, src, {"retries": 3}, args.out or BUNDLE)  # as the other agents: 3 redraws
     elif args.export:
         r = Path(args.export)
         models = {"tokenizer": r / "tokenizer", "ldm": r / "ldm", "idm": r / args.idm,

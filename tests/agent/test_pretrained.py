@@ -12,7 +12,7 @@ from videoworld.go.gtp import GTPClient
 from videoworld.go.match import play_game
 from videoworld.go.players import EnginePlayer, make_player
 
-KINDS = ("videoworld", "video", "state")
+KINDS = ("videoworld", "video", "state", "policy")  # policy: the reference learner, not a method of the paper
 
 
 def gtp_server(kind: str) -> list[str]:

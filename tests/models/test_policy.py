@@ -111,3 +111,27 @@ def test_a_policy_run_has_a_learning_curve_against_minutes(tmp_path):
     rows = learning_curve(tmp_path / "run", "policy", testset, limit=3)
     assert [r["step"] for r in rows] == [10, 20] and rows[1]["minutes"] == round(minutes[20], 3)
     assert rows[0]["tokens"] == 10 * 16 and rows[0]["positions"] == 3
+
+
+def test_a_policy_run_joins_a_bundle_as_a_pretrained_agent(tmp_path):
+    import json
+
+    from videoworld.agent.pretrained import add_agent, pretrained_player
+    from videoworld.go.players import make_player
+    from videoworld.models.checkpoint import save_model_file
+
+    torch.manual_seed(0)
+    net = PolicyNet(PRESETS["tiny"])
+    save_model_file(tmp_path / "p.safetensors", "policy", net.cfg, net.state_dict())
+    bundle = tmp_path / "bundle"
+    bundle.mkdir()
+    (bundle / "bundle.json").write_text(json.dumps({"format": "videoworld-pretrained", "version": 1, "agents": {},
+                                                     "files": {}, "bytes": 0}))
+    m = add_agent("policy", tmp_path / "p.safetensors", {"retries": 3}, bundle)
+    assert m["files"]["policy.safetensors"] == (bundle / "policy.safetensors").stat().st_size == m["bytes"]
+    path, kw = pretrained_player("policy", {}, folder=bundle)
+    assert kw == {"retries": 3}
+    p = make_player(f"policy:{path}", seed=0)
+    torch.testing.assert_close(torch.from_numpy(p.probabilities([Board(9)], [BLACK])),  # float16 weights, same net
+                               torch.from_numpy(make_player(f"policy:{tmp_path / 'p.safetensors'}").probabilities(
+                                   [Board(9)], [BLACK])), rtol=0.02, atol=0.002)

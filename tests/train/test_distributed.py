@@ -18,9 +18,11 @@ def _losses(d):
                     reason="torch without distributed support")
 def test_torchrun_ddp_matches_one_process(tiny_store, tmp_path):
     """The same command line under torchrun (2 CPU ranks, gloo): each rank takes half of every global
-    batch, gradients are averaged, so the loss curve is the single-process one."""
+    batch, gradients are averaged, so the loss curve is the single-process one. In float32 on every CPU
+    (``--bf16 0``): half a batch and a whole one may take kernels that round bfloat16 differently."""
     args = ["train", "tokenizer", "--preset", "tiny", "--data", str(tiny_store), "--steps", "4", "--batch-size", "8",
-            "--eval-every", "0", "--ckpt-every", "2", "--log-every", "1", "--no-progress", "--device", "cpu"]
+            "--eval-every", "0", "--ckpt-every", "2", "--log-every", "1", "--no-progress", "--device", "cpu",
+            "--bf16", "0"]
     one = tmp_path / "one"
     subprocess.run([sys.executable, "-m", "videoworld.cli", *args, "--out", str(one)], check=True, capture_output=True)
     two = tmp_path / "two"

@@ -33,7 +33,7 @@ def _trained_state_model(tmp_path, steps: int) -> dict:
     tok = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2)))
     tokenize(tok, None, tmp_path / "games", tmp_path / "tokens", progress=False)  # the state layout reads boards
     r = get_recipe("transformer", "tiny", data={"layout": "state", "context": 3}, steps=steps, batch_size=16,
-                   lr=3e-3, eval_every=steps // 4)
+                   lr=3e-3, eval_every=steps // 4, bf16=False)  # the rates were measured in float32
     summary = run("transformer", r, tmp_path / "tokens", tmp_path / "run", progress=False)
     evals = [line.split(",") for line in (tmp_path / "run" / "eval.csv").read_text().splitlines()[1:]]
     assert float(evals[-1][1]) < float(evals[0][1])  # validation loss falls
