@@ -1,6 +1,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 from videoworld.cli import build_parser, main
 
@@ -62,15 +63,12 @@ def test_elo_default_anchor_is_the_oracle_at_2700_else_required(tmp_path, capsys
     assert "--anchor" in capsys.readouterr().err
 
 
-def test_eval_gobench_random_player_on_a_tiny_testset(tmp_path, capsys, pachi):
-    from conftest import random_records
-
-    from videoworld.data.store import write_shard
-    from videoworld.data.testset import TestsetConfig, build_testset
-
-    write_shard(tmp_path / "g" / "a", random_records(2, seed=5, max_moves=30))
-    build_testset(tmp_path / "g", tmp_path / "ts", TestsetConfig(oracle="pachi:500", skip_opening=5, positions=3, chunk=3),
-                  workers=1, progress=False)
-    assert main(["eval", "gobench", "--player", "random", "--testset", str(tmp_path / "ts"), "--json", "--no-progress"]) == 0
+def test_eval_gobench_random_player_on_a_tiny_testset(tmp_path, capsys):
+    """The committed test set's first 3 positions (its oracle, katanet, valued every legal move)."""
+    ts = Path(__file__).resolve().parents[1] / "data" / "gobench-cpu" / "testset"
+    assert main(["eval", "gobench", "--player", "random", "--testset", str(ts), "--limit", "3", "--json",
+                 "--no-progress", "--out", str(tmp_path / "eval")]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["positions"] == 3 and d["legal_rate"] == 1.0 and 0 <= d["action_accuracy"] <= 1
+    assert d["value_coverage"] == 1.0 and 0 < d["action_value"] <= 1  # random's legal moves are all valued
+    assert json.loads((tmp_path / "eval" / "metrics.json").read_text())["positions"] == 3

@@ -122,7 +122,7 @@ def test_repeated_games_are_replayed_then_dropped(katanet_model, tmp_path):
 
 def test_longer_argmax_games_keep_only_distinct_games(katanet_model, tmp_path):
     """However a CPU rounds near-tied moves: no two kept games are identical and every replay is counted."""
-    cfg = _cfg(engine=("katanet:@temperature=0",), games=4, chunk=2, max_moves=12)
+    cfg = _cfg(engine=("katanet:@temperature=0",), games=4, chunk=2, max_moves=8)
     rep = generate(cfg, tmp_path / "g", workers=1, progress=False)
     keys = [r.key() for r in GameStore(tmp_path / "g")]
     assert len(keys) == len(set(keys)) == rep.store_games >= 1

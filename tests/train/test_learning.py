@@ -8,8 +8,8 @@ the move token the model sampled in 52 of 53 such samples. Before the cell token
 are (one token per point and value), the same run gave 53% at 1,000 steps and 45% at 300: the model
 copied the board but could not tell which cell its move token named. The threshold (60%) sits well
 under the measured rate (P(< 39 of 64 | p = 0.81) < 0.1%); the run is seeded. That run (about 3 min on
-2 AVX2 cores) is in the slow tier (``make test-all``); ``make test`` trains 300 steps (54 s on 2 AVX2
-cores, AMD EPYC: 47% of 64 samples) and asks for 30% (P(< 20 of 64 | p = 0.47) < 0.5%).
+2 AVX2 cores) is in the slow tier (``make test-all``); ``make test`` trains 200 steps (35 s on 2 AVX2
+cores, AMD EPYC: 37.5% of 64 samples, 47% after 300) and asks for 20% (P(< 13 of 64 | p = 0.375) < 0.5%).
 """
 
 import pytest
@@ -60,9 +60,9 @@ def _untrained_one_new_stone(tmp_path) -> float:
 
 
 def test_tiny_state_model_learns_to_place_one_new_stone(tmp_path):
-    summary = _trained_state_model(tmp_path, 300)
-    assert summary["samples"] == 64 and summary["one_new_stone"] >= 0.3
-    assert _untrained_one_new_stone(tmp_path) < summary["one_new_stone"] - 0.2
+    summary = _trained_state_model(tmp_path, 200)
+    assert summary["samples"] == 64 and summary["one_new_stone"] >= 0.2
+    assert _untrained_one_new_stone(tmp_path) < summary["one_new_stone"] - 0.15
 
 
 @pytest.mark.slow

@@ -26,3 +26,12 @@ def test_train_and_eval_tokenizer_and_ldm_from_the_cli(tiny_store, tmp_path, cap
     assert len(usage["by_position"]) == 5
     assert (tmp_path / "ldm" / "ldm_samples.png").stat().st_size > 0
 
+
+
+def test_presets_lists_every_recipe_with_its_size():
+    from videoworld.train.recipes import RECIPES, describe_presets
+
+    lines = describe_presets()
+    assert len(lines) == sum(len(p) for p in RECIPES.values())
+    assert any(line.startswith("policy") and "board planes" in line for line in lines)
+    assert any(line.startswith("robot_tokenizer") for line in lines)  # a task whose model kind is another's

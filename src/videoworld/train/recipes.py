@@ -165,10 +165,10 @@ def describe_presets() -> list[str]:
         for name, r in presets.items():
             if task in ("transformer", "robot_transformer"):
                 n, what = transformer.non_embedding_params(r.model), "non-embedding"
-            elif task == "policy":
-                n, what = sum(p.numel() for p in model_kinds()[task][1](r.model).parameters()), "board planes"
-            else:
-                n, what = sum(p.numel() for p in model_kinds()[task][1](r.model).parameters()), f"{r.data.image_size} px"
+            else:  # the model kind a task trains (robot_tokenizer trains a tokenizer)
+                module = model_kinds()[ALL_TASKS.require(task).kind][1](r.model)
+                n = sum(p.numel() for p in module.parameters())
+                what = "board planes" if task == "policy" else f"{r.data.image_size} px"
             lines.append(f"{task:12s} {name:6s} {n / 1e6:8.2f}M params ({what})  "
                          f"{r.train.steps} steps x batch {r.train.batch_size}")
     return lines
