@@ -65,8 +65,10 @@ class GTPClient:
         self._lines: queue.Queue = queue.Queue()
         self._stderr = collections.deque(maxlen=200)
         self._log = open(self.log_path, "ab") if self.log_path else None
-        threading.Thread(target=self._pump_stdout, args=(self.proc, self._lines), daemon=True).start()
-        threading.Thread(target=self._pump_stderr, args=(self.proc, self._stderr, self._log), daemon=True).start()
+        self._pumps = [threading.Thread(target=self._pump_stdout, args=(self.proc, self._lines), daemon=True),
+                       threading.Thread(target=self._pump_stderr, args=(self.proc, self._stderr, self._log), daemon=True)]
+        for t in self._pumps:
+            t.start()
 
     @staticmethod
     def _pump_stdout(proc, lines):
@@ -108,6 +110,10 @@ class GTPClient:
             except (OSError, subprocess.TimeoutExpired):
                 proc.kill()
                 proc.wait()
+        # the process is gone: let the pumps read their EOF before the pipes close, else a pump that had not
+        # run since could read its next line from a reused descriptor (the next engine's stdout)
+        for t in getattr(self, "_pumps", []):
+            t.join(timeout=2)
         for f in (proc.stdin, proc.stdout, proc.stderr):
             try:
                 f.close()
