@@ -12,6 +12,7 @@ it stays an option (``@compile=1``, ``--compile``) that those jobs set.
 from __future__ import annotations
 
 import functools
+import os
 import platform
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -65,8 +66,6 @@ def vector_isa(flags: set[str]) -> str:
 
 @functools.lru_cache(maxsize=1)
 def cpu_info() -> CPUInfo:
-    import os
-
     model, flags = parse_cpuinfo(_cpuinfo_text())
     return CPUInfo(model=model or platform.processor() or platform.machine(), isa=vector_isa(flags),
                    bf16=any(f in flags for f in BF16_FLAGS), amx=any(f.startswith("amx") for f in flags),

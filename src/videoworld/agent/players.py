@@ -33,7 +33,7 @@ from ..go.render import render_boards
 from ..models.checkpoint import load_model
 from ..specs import parse_options as parse
 from .generator import Generator
-from .pretrained import pretrained_player
+from .pretrained import named_player
 
 
 def history_states(board: Board) -> np.ndarray:
@@ -211,12 +211,7 @@ def parse_options(arg: str | None) -> tuple[str, dict]:
 def _factory(kind: str):
     def make(arg, seed):
         path, kw = parse_options(arg)
-        shipped = path == "pretrained"  # the agents shipped with the package
-        if shipped:
-            path, kw = pretrained_player(kind, kw)
-        p = NeuralPlayer(path, seed=seed, **kw)
-        if shipped:
-            p.name = f"{kind}:pretrained"
+        p = named_player(kind, path, kw, lambda path, kw: NeuralPlayer(path, seed=seed, **kw))
         if p.gen.layout != kind and not (kind == "videoworld" and p.gen.layout == "codes-only"):
             raise BadValue(f"{path} is a {p.gen.layout} model, asked for {kind}")
         return p

@@ -20,7 +20,7 @@ from ..go.players import Player, register_player
 from ..models.checkpoint import load_model
 from ..models.policy import board_planes
 from ..specs import parse_options
-from .pretrained import pretrained_player
+from .pretrained import named_player
 
 
 class PolicyPlayer(Player):
@@ -78,13 +78,7 @@ def _make(arg: str | None, seed: int | None) -> PolicyPlayer:
         raise BadValue("a policy player needs a checkpoint: policy:PATH[@key=value...] or policy:pretrained")
     path, kw = parse_options(arg, {"temperature": float, "retries": int, "device": str, "passes": str},
                              "policy player")
-    shipped = path == "pretrained"
-    if shipped:
-        path, kw = pretrained_player("policy", kw)
-    p = PolicyPlayer(path, seed=seed, **kw)
-    if shipped:
-        p.name = "policy:pretrained"
-    return p
+    return named_player("policy", path, kw, lambda path, kw: PolicyPlayer(path, seed=seed, **kw))
 
 
 def register() -> None:

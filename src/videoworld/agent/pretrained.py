@@ -41,6 +41,16 @@ def pretrained_player(kind: str, options: dict, folder: str | Path = BUNDLE) -> 
     return str(Path(folder) / entry["model"]), {**kw, **options}
 
 
+def named_player(kind: str, path: str, options: dict, make):
+    """``make(path, options)`` for ``KIND:PATH``; ``KIND:pretrained`` takes the bundle's model and defaults
+    (then ``options``) and is named ``KIND:pretrained``."""
+    if path != "pretrained":
+        return make(path, options)
+    player = make(*pretrained_player(kind, options))
+    player.name = f"{kind}:pretrained"
+    return player
+
+
 def export_model(src: str | Path, dst: str | Path, names: dict, dtype=torch.float16) -> int:
     """Write the model of checkpoint ``src`` to the file ``dst``: floating weights as ``dtype`` and the
     tokenizer / LDM its tokens name replaced by their file names in the bundle (``names``: resolved
