@@ -25,20 +25,33 @@ def _timed(argv) -> float:
     return time.time() - t0
 
 
-def _kill_then_finish(argv, duration: float, kills: int, seed: int) -> int:
-    """Start ``argv`` ``kills`` times, SIGKILL its whole process group at a random point of a run's
-    ``duration`` (engines included), then run it to the end. Returns how many starts were killed."""
+def _kill_then_finish(argv, duration: float, kills: int, seed: int, out: Path | None = None,
+                      finished: tuple[str, int] | None = None) -> int:
+    """Start ``argv`` ``kills`` times, SIGKILL its whole process group (engines included) at a random point of a
+    run's ``duration``, then run it to the end. Returns how many starts were killed.
+
+    A rerun that resumes is shorter than the timed clean run, so a time point alone can land after the end.
+    With ``finished=(pattern, total)`` a start is also killed as soon as it has finished a random number
+    (1..total-1) of the ``total`` output files matching ``pattern`` under ``out``: a kill between finished units
+    and mid-unit, whatever this machine's speed."""
     rng, killed = random.Random(seed), 0
     for _ in range(kills):
+        deadline = time.time() + rng.uniform(0.3, 0.9) * duration
+        target = rng.randint(1, finished[1] - 1) if finished else None
         p = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        try:
-            p.wait(timeout=rng.uniform(0.3, 0.9) * duration)
-        except subprocess.TimeoutExpired:
+        while p.poll() is None and time.time() < deadline and not (target and _count(out, finished[0]) >= target):
+            time.sleep(0.02)
+        if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
             killed += 1
     subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return killed
+
+
+def _count(folder: Path, pattern: str) -> int:
+    """Finished outputs: files matching ``pattern``, temporaries (a leading dot) excluded."""
+    return sum(not p.name.startswith(".") for p in folder.rglob(pattern)) if folder.exists() else 0
 
 
 def _files(folder: Path, pattern: str) -> dict:
@@ -57,7 +70,8 @@ def test_kill_generate(gnugo, tmp_path):
                       "--max-moves", "40", "--scorer", "none", "--seed", "3", "--workers", "2", "--out", str(out)]
 
     t = _timed(argv(tmp_path / "ref"))
-    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=1) >= 1
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=1, out=tmp_path / "run",
+                             finished=("*.games.npz", 8)) >= 1
     assert _files(tmp_path / "run", "*.games.npz") == _files(tmp_path / "ref", "*.games.npz")  # byte-identical
     # (a temporary file a killed writer left is never read: shards may be written by several `--shard` jobs at
     # once, so generate does not sweep others' temporaries)
@@ -70,7 +84,8 @@ def test_kill_batched_katanet_selfplay(katanet_model, tmp_path):
                       "--chunk", "2", "--max-moves", "16", "--seed", "5", "--workers", "2", "--out", str(out)]
 
     t = _timed(argv(tmp_path / "ref"))
-    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=2, seed=2) >= 1
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=2, seed=2, out=tmp_path / "run",
+                             finished=("*.games.npz", 3)) >= 1
     assert _files(tmp_path / "run", "*.games.npz") == _files(tmp_path / "ref", "*.games.npz")
 
 
@@ -93,7 +108,8 @@ def test_kill_tokenize(tmp_path):
                       "--out", str(out), "--batch-size", "8", "--no-progress"]
 
     t = _timed(argv(tmp_path / "ref"))
-    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=2) >= 1
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=2, out=tmp_path / "run",
+                             finished=("done", 8)) >= 1
     assert _files(tmp_path / "run", "*.npy") == _files(tmp_path / "ref", "*.npy")
     _no_temporaries(tmp_path / "run")
 
@@ -123,7 +139,8 @@ def test_kill_tournament(gnugo, tmp_path):
                       "--scorer", "none", "--workers", "2", "--anchor", "gnugo:1=2000", "--no-progress", "--out", str(out)]
 
     t = _timed(argv(tmp_path / "ref"))
-    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=4) >= 1
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=4, out=tmp_path / "run",
+                             finished=("*.sgf", 8)) >= 1
 
     def results(folder):
         rows = [json.loads(x) for x in (folder / "results.jsonl").read_text().splitlines()]
