@@ -3,7 +3,13 @@
 and optimizer stepping on one in-memory batch in a bare PyTorch loop (reference, the ceiling), in the
 same run. The ratio is the share of the bare speed the full pipeline keeps.
 
-    python benchmarks/train.py [--presets tiny] [--steps 30] [--device cpu|cuda]
+The transformer (the ``cpu`` recipe, every layout's shapes): training tokens/s through the trainer and in
+a bare loop, the bare loop's achieved FLOP/s (6 x parameters per token + causal attention), and the
+ceiling: a plain matmul of the model's own shapes ``(batch x T, dim) @ (dim, ffn_hidden)`` timed in the
+same run, float32 and, where the CPU has bfloat16 instructions (or on CUDA), bfloat16. The ratio is the
+share of that ceiling a training step reaches (goal: >= 30%).
+
+    python benchmarks/train.py [--presets tiny] [--steps 30] [--device cpu|cuda] [--models tokenizer,ldm,transformer]
 """
 
 import argparse
@@ -17,10 +23,15 @@ from pathlib import Path
 import torch
 
 from videoworld.data.store import write_shard
+from videoworld.data.tokens import tokenize
+from videoworld.hardware import speed_choices
 from videoworld.go.match import play_game
 from videoworld.go.players import RandomPlayer
 from videoworld.models.checkpoint import model_kinds
-from videoworld.train.recipes import get_recipe, run
+from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
+from videoworld.models.transformer import Transformer, non_embedding_params
+from videoworld.train.recipes import ALL_TASKS, get_recipe, run
+
 from videoworld.train.trainer import read_csv
 from benchmarks_common import machine_line
 
@@ -65,29 +76,108 @@ def trainer_speed(task: str, recipe, steps: int, device: str, data: Path, tmp: P
     return statistics.median(float(row["samples_per_s"]) for row in rows)
 
 
+def token_store(games: Path, out: Path) -> Path:
+    """Tokens of the random games by an untrained tiny tokenizer (the state and video layouts need no LDM)."""
+    torch.manual_seed(0)
+    tok = FrameTokenizer(TokenizerConfig(image_size=32, grid=4, width=16, channel_mult=(1, 2, 4, 4)))
+    tokenize(tok, None, games, out, progress=False)
+    return out
+
+
+def _timed_median(fn, steps: int, device: str) -> float:
+    times = []
+    for i in range(steps + 3):
+        t = time.perf_counter()
+        fn()
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        if i >= 3:
+            times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def transformer_flops_per_token(cfg, t: int) -> float:
+    """Training FLOPs per token: 6 x (non-embedding parameters + the output head) + causal attention
+    (QK^T and AV over on average t/2 keys, forward and backward: 6 x layers x dim x t)."""
+    return 6 * (non_embedding_params(cfg) + cfg.dim * cfg.vocab_size) + 6 * cfg.n_layer * cfg.dim * t
+
+
+def transformer_bare(cfg, batch: int, t: int, steps: int, device: str, bf16: bool) -> float:
+    """Seconds per training step (forward, loss on every position, backward, AdamW) on one random batch."""
+    torch.manual_seed(0)
+    model = Transformer(cfg).to(device)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
+    x = torch.randint(0, cfg.vocab_size, (batch, t), device=device)
+    kind = "cuda" if device.startswith("cuda") else "cpu"
+
+    def step():
+        with torch.autocast(kind, dtype=torch.bfloat16, enabled=bf16):
+            loss = model(x, targets=x).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    return _timed_median(step, steps, device)
+
+
+def matmul_ceiling(cfg, batch: int, t: int, device: str, bf16: bool) -> float:
+    """FLOP/s of a plain matmul of the model's shapes: ``(batch x t, dim) @ (dim, ffn_hidden)``."""
+    dt = torch.bfloat16 if bf16 else torch.float32
+    a = torch.randn(batch * t, cfg.dim, device=device, dtype=dt)
+    w = torch.randn(cfg.dim, cfg.ffn_hidden, device=device, dtype=dt)
+    sec = _timed_median(lambda: a @ w, 20, device)
+    return 2 * batch * t * cfg.dim * cfg.ffn_hidden / sec
+
+
+def transformer_rows(tokens: Path, steps: int, device: str, tmp: Path, force_bf16: bool):
+    """One row per layout and precision: trainer and bare tokens/s, achieved FLOP/s, the matmul ceiling."""
+    precisions = [False] + ([True] if force_bf16 or speed_choices(device).bf16 else [])
+    print(f"\n{'transformer':12s} {'layout':7s} {'batch x T':>10s} {'precision':9s} {'trainer tok/s':>13s} "
+          f"{'bare tok/s':>11s} {'GFLOP/s':>8s} {'ceiling':>8s} {'of ceiling':>10s}")
+    for layout in ("state", "video"):
+        recipe = get_recipe("transformer", "cpu", data={"layout": layout})
+        for bf16 in precisions:
+            r = replace(recipe, train=replace(recipe.train, bf16=bf16))
+            ours = trainer_speed("transformer", r, steps, device, tokens, tmp)  # samples/s
+            task = ALL_TASKS.require("transformer")(r.model, data=str(tokens), val_data=None, dcfg=r.data)
+            cfg, t, b = task.model_config, task.model_config.block_size, r.train.batch_size
+            sec = transformer_bare(cfg, b, t, steps, device, bf16)
+            achieved = transformer_flops_per_token(cfg, t) * b * t / sec
+            ceiling = matmul_ceiling(cfg, b, t, device, bf16)
+            print(f"{'cpu':12s} {layout:7s} {f'{b} x {t}':>10s} {'bfloat16' if bf16 else 'float32':9s} "
+                  f"{ours * t:13.0f} {b * t / sec:11.0f} {achieved / 1e9:8.1f} {ceiling / 1e9:8.1f} "
+                  f"{achieved / ceiling:9.0%}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--presets", default=None, help="comma list (default: tiny on CPU; tiny,small,paper on CUDA)")
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    ap.add_argument("--models", default="tokenizer,ldm,transformer", help="comma list of tokenizer, ldm, transformer")
+    ap.add_argument("--bf16", action="store_true", help="transformer: a bfloat16 row even where it is not the default")
     a = ap.parse_args()
     print(machine_line())
+    models = a.models.split(",")
     presets = (a.presets or ("tiny,small,paper" if a.device.startswith("cuda") else "tiny")).split(",")
     dev_name = torch.cuda.get_device_name() if a.device.startswith("cuda") else platform.processor() or "cpu"
     print(f"device {a.device} ({dev_name}), torch {torch.__version__}, {torch.get_num_threads()} threads")
-    print(f"{'model':10s} {'preset':7s} {'params':>8s} {'batch':>5s} {'trainer samples/s':>18s} "
-          f"{'bare loop samples/s':>20s} {'ratio':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         data = random_store(tmp / "games")
+        if {"tokenizer", "ldm"} & set(models):
+            print(f"{'model':10s} {'preset':7s} {'params':>8s} {'batch':>5s} {'trainer samples/s':>18s} "
+                  f"{'bare loop samples/s':>20s} {'ratio':>6s}")
         for preset in presets:
-            for task in ("tokenizer", "ldm"):
+            for task in [m for m in ("tokenizer", "ldm") if m in models]:
                 recipe = get_recipe(task, preset)
                 n = sum(p.numel() for p in model_kinds()[task][1](recipe.model).parameters())
                 ours = trainer_speed(task, recipe, a.steps, a.device, data, tmp)
                 bare = bare_loop(task, recipe, a.steps, a.device)
                 print(f"{task:10s} {preset:7s} {n / 1e6:7.2f}M {recipe.train.batch_size:5d} {ours:18.1f} "
                       f"{bare:20.1f} {ours / bare:5.2f}x", flush=True)
+        if "transformer" in models:
+            transformer_rows(token_store(data, tmp / "tokens"), a.steps, a.device, tmp, a.bf16)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 from .cli_gobench import _print_json, _report, _shard, _specs
@@ -64,20 +65,19 @@ def cmd_merge_demos(args) -> int:
 
 
 def cmd_eval(args) -> int:
-    from .robot.evaluate import evaluate, evaluate_chains
+    from .robot.evaluate import evaluate_all
     from .robot.experts import env_tasks
 
     tasks = _specs(args.tasks) if args.tasks else env_tasks(args.env)
+    if args.chains and args.env == "metaworld":
+        raise BadValue("--chains runs on the tabletop and in CALVIN (Meta-World's tasks are separate scenes)")
+    workers = args.workers or os.cpu_count() or 1
     bar, tick = _progress(len(tasks) * args.episodes + args.chains, f"eval {args.policy} ({args.env})")
     try:
-        res = {"env": args.env, "policy": args.policy,
-               "tasks": evaluate(args.env, args.policy, args.episodes, tasks, seed=args.seed, videos=args.videos,
-                                 image_size=args.image_size, progress=tick) if args.episodes else {}}
-        if args.chains:
-            if args.env == "metaworld":
-                raise BadValue("--chains runs on the tabletop and in CALVIN (Meta-World's tasks are separate scenes)")
-            res["chains"] = evaluate_chains(args.policy, args.chains, seed=args.seed + 1000, videos=args.videos,
-                                            image_size=args.image_size, progress=tick, env_name=args.env)
+        res = {"env": args.env, "policy": args.policy, "workers": workers,
+               **evaluate_all(args.env, args.policy, args.episodes, tasks, chains=args.chains, seed=args.seed,
+                              chain_seed=args.seed + 1000, workers=workers, videos=args.videos,
+                              image_size=args.image_size, progress=tick)}
     finally:
         bar.close()
     if args.json:
@@ -207,5 +207,7 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--videos", default=None, help="folder for GIFs of the first episode of each task")
     x.add_argument("--image-size", type=int, default=64)
     x.add_argument("--seed", type=int, default=1000, help="first evaluation seed (demos use 0, 1, ...)")
+    x.add_argument("--workers", type=int, default=0,
+                   help="simulator processes (0: one per core); the results do not depend on it")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_eval)

@@ -168,8 +168,9 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--target", choices=["played", "oracle"], default=None,
                    help="next frame: the move played, or the oracle's best (labelled store / oracle tokens)")
     x.add_argument("--dedup", action="store_true", help="transformer: one window per (board, side, target move)")
-    x.add_argument("--loss-balance", choices=["tokens", "parts"], default=None,
-                   help="transformer: every loss token alike (default), or the step's codes and frame alike")
+    x.add_argument("--loss-balance", choices=["tokens", "parts", "codes"], default=None,
+                   help="transformer: every loss token alike (default), the step's codes and frame alike, or "
+                        "the codes alone (the frames are context)")
     x.add_argument("--context-codes", choices=["play", "future"], default=None,
                    help="transformer: context codes as a player computes them (default), or from the true future "
                         "(the leaky ablation)")

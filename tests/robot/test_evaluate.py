@@ -61,3 +61,16 @@ def test_cli_experts_and_eval(capsys, tmp_path):
     split = CalvinSplit(out)
     assert [a["task"] for a in split.annotations()] == ["turn_on_light", "close_drawer"]
     assert split.episode(0)["rgb_static"].shape[1:] == (64, 64, 3)
+
+
+def test_evaluation_in_parallel_equals_one_process():
+    """A job per task and per block of chains, each with its own environment and policy: the numbers do not
+    depend on the number of simulator processes."""
+    from videoworld.robot.evaluate import evaluate_all
+
+    ticks = []
+    kw = {"tasks": ("push_block_left", "turn_on_light"), "chains": 2, "max_steps": 20}
+    one = evaluate_all("tabletop", "random", 2, workers=1, progress=lambda t, k: ticks.append(t), **kw)
+    two = evaluate_all("tabletop", "random", 2, workers=2, **kw)
+    assert one == two and set(one["tasks"]) == set(kw["tasks"]) and one["chains"]["chains"] == 2
+    assert one["tasks"]["push_block_left"]["episodes"] == 2 and len(ticks) == 2 * 2 + 2

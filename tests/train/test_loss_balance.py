@@ -1,4 +1,4 @@
-"""``loss_balance``: every loss token alike, or the step's codes and its frame weighing the same."""
+"""``loss_balance``: every loss token alike, the step's codes and its frame weighing the same, or the codes alone."""
 
 import pytest
 import torch
@@ -7,7 +7,7 @@ from videoworld.models.transformer import Transformer, TransformerConfig
 from videoworld.train.tasks import _sequence_losses
 
 
-def test_parts_balance_is_the_mean_of_the_code_and_frame_means():
+def test_balances_weigh_codes_and_frames_as_documented():
     torch.manual_seed(0)
     model = Transformer(TransformerConfig(vocab_size=50, block_size=16, n_layer=1, n_head=2, dim=16))
     toks = torch.randint(0, 50, (2, 12))
@@ -23,5 +23,9 @@ def test_parts_balance_is_the_mean_of_the_code_and_frame_means():
     assert logs["code_loss"] == pytest.approx(float(code)) and logs["frame_loss"] == pytest.approx(float(frame))
     by_part, _, _ = _sequence_losses(model, batch, "cpu", "parts")
     assert torch.allclose(by_part, (code + frame) / 2)
+    by_code, logs, n = _sequence_losses(model, batch, "cpu", "codes")  # the frames are context only
+    assert n == 2 and torch.allclose(by_code, code) and "frame_loss" not in logs
+    code_only = {**batch, "targets": tgt.masked_fill(kind != 1, -100)}
+    assert torch.allclose(_sequence_losses(model, code_only, "cpu")[0], by_code)  # = frame targets switched off
     with pytest.raises(ValueError, match="loss_balance"):
         _sequence_losses(model, batch, "cpu", "moves")

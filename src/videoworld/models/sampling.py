@@ -80,8 +80,17 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
     h = model.hidden(toks, cache=cache, key_valid=valid if padded else None, cond=cond)[:, -1]  # (B, dim)
     digits = getattr(model, "frame_digits", None)  # frame codes by digit: a whole-frame slot samples digits
     direct = digits is not None and top_k == 0 and top_p >= 1.0
-    out = []
-    for i, slot in enumerate(template):
+    out, pending = [], []  # tokens chosen but not yet fed: a forced token is only read when a sample follows
+    for slot in template:
+        if slot.forced is None and pending:
+            step = torch.stack(pending, 1)  # (B, n): the last sample and the forced tokens after it, one forward
+            valid = torch.cat([valid, torch.ones(b, step.shape[1], dtype=torch.bool, device=dev)], 1)
+            if use_cache:
+                h = model.hidden(step, cache=cache, key_valid=valid if padded else None)[:, -1]
+            else:
+                toks = torch.cat([toks, step], 1)
+                h = model.hidden(toks, key_valid=valid if padded else None, cond=cond)[:, -1]
+            pending = []
         if slot.forced is not None:
             nxt = torch.full((b,), slot.forced, dtype=torch.long, device=dev)
         elif direct and (slot.lo, slot.hi) == (0, digits.codes):
@@ -92,12 +101,5 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
             allowed[:, slot.lo : slot.hi] = 0
             nxt = sample(logits + allowed, temperature, top_k, top_p, generator)
         out.append(nxt)
-        if i == len(template) - 1:
-            break
-        valid = torch.cat([valid, torch.ones(b, 1, dtype=torch.bool, device=dev)], 1)
-        if use_cache:
-            h = model.hidden(nxt[:, None], cache=cache, key_valid=valid if padded else None)[:, -1]
-        else:
-            toks = torch.cat([toks, nxt[:, None]], 1)
-            h = model.hidden(toks, key_valid=valid if padded else None, cond=cond)[:, -1]
+        pending.append(nxt)
     return torch.stack(out, 1)

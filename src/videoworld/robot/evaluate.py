@@ -15,12 +15,14 @@ a chain stops at the first failure; the score is the average number of tasks com
 
 from __future__ import annotations
 
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Callable, Protocol
 
 import numpy as np
 
 from ..io import atomic_path
+from ..parallel import process_pool
 from ..registry import Registry
 from ..specs import parse_spec
 from ..stats import mean_interval, wilson
@@ -154,11 +156,12 @@ def _chain(env_name: str, env, seed: int, length: int):
         yield str(rng.choice(feasible_tasks(env)))
 
 
-def evaluate_chains(policy_spec: str, chains: int, length: int = 5, seed: int = 2000, image_size: int = 64,
-                    videos: str | None = None, progress=None, env_name: str = "tabletop") -> dict:
-    """CALVIN's long-horizon evaluation: chains of ``length`` instructions in one scene, each given the
-    environment's episode limit, the policy reset between them; the average number completed in a row."""
-    env = make_env(env_name, image_size=image_size)
+def chain_lengths(policy_spec: str, chains: int, length: int = 5, seed: int = 2000, image_size: int = 64,
+                  videos: str | None = None, progress=None, env_name: str = "tabletop",
+                  max_steps: int | None = None) -> list[int]:
+    """How many tasks in a row each chain (seeds ``seed .. seed+chains-1``) completed, the first one filmed;
+    ``max_steps`` overrides the environment's limit per task."""
+    env = make_env(env_name, image_size=image_size, max_steps=max_steps)
     policy = make_policy(policy_spec, env, env_name, seed)
     completed = []
     try:
@@ -185,9 +188,63 @@ def evaluate_chains(policy_spec: str, chains: int, length: int = 5, seed: int = 
                 progress("chain", c)
     finally:
         env.close()
+    return completed
+
+
+def summarise_chains(completed: list[int], length: int) -> dict:
+    """CALVIN's scores of chains: the average length (95% interval) and the share completing 1..length."""
     lo, hi = mean_interval([float(c) for c in completed])
     lo, hi = max(0.0, lo), min(float(length), hi)  # the normal interval clamped to the possible lengths
     completed = np.array(completed)
     return {"average_length": float(completed.mean()), "average_length_low": lo, "average_length_high": hi,
-            "chains": chains, "length": length,
+            "chains": len(completed), "length": length,
             "success_at": {str(k): float((completed >= k).mean()) for k in range(1, length + 1)}}
+
+
+def evaluate_chains(policy_spec: str, chains: int, length: int = 5, seed: int = 2000, image_size: int = 64,
+                    videos: str | None = None, progress=None, env_name: str = "tabletop") -> dict:
+    """CALVIN's long-horizon evaluation: chains of ``length`` instructions in one scene, each given the
+    environment's episode limit, the policy reset between them; the average number completed in a row."""
+    return summarise_chains(chain_lengths(policy_spec, chains, length, seed, image_size, videos, progress, env_name),
+                            length)
+
+
+# ------------------------------------------------------------------------------------------- in parallel
+CHAINS_PER_JOB = 5  # chains share a policy within a job; jobs do not depend on the number of workers
+
+
+def _job(job: tuple, progress=None):
+    """One task's episodes, or a block of chains, with its own environment and policy (a worker process)."""
+    kind, env_name, spec, n, task, seed, videos, image_size, max_steps = job
+    if kind == "chains":
+        return chain_lengths(spec, n, seed=seed, image_size=image_size, videos=videos, progress=progress,
+                             env_name=env_name, max_steps=max_steps)
+    return evaluate(env_name, spec, n, [task], seed=seed, videos=videos, image_size=image_size,
+                    progress=progress, max_steps=max_steps)[task]
+
+
+def evaluate_all(env_name: str, policy_spec: str, episodes: int, tasks=None, chains: int = 0, seed: int = 1000,
+                 chain_seed: int = 2000, workers: int = 1, videos: str | None = None, image_size: int = 64,
+                 max_steps: int | None = None, progress=None) -> dict:
+    """Success per task (``evaluate``) and chains (``evaluate_chains``) over ``workers`` processes, one
+    environment and policy per job: a job per task, one per ``CHAINS_PER_JOB`` chains, so the results are
+    the same for any number of workers. Returns ``{"tasks": {...}, "chains": {...}}`` (chains if asked)."""
+    tasks = list(tasks or env_tasks(env_name)) if episodes else []
+    jobs = [("task", env_name, policy_spec, episodes, t, seed, videos, image_size, max_steps) for t in tasks]
+    jobs += [("chains", env_name, policy_spec, min(CHAINS_PER_JOB, chains - c), None, chain_seed + c,
+              videos if c == 0 else None, image_size, max_steps) for c in range(0, chains, CHAINS_PER_JOB)]
+    results = [None] * len(jobs)
+    if workers > 1 and len(jobs) > 1:
+        with process_pool(min(workers, len(jobs))) as pool:
+            futures = {pool.submit(_job, j): i for i, j in enumerate(jobs)}
+            for f in as_completed(futures):  # progress a job at a time
+                i = futures[f]
+                results[i] = f.result()
+                for k in range(jobs[i][3] if progress else 0):
+                    progress(jobs[i][4] or "chain", k)
+    else:
+        results = [_job(j, progress) for j in jobs]
+    out = {"tasks": dict(zip(tasks, results[: len(tasks)]))}
+    if chains:
+        out["chains"] = summarise_chains([c for r in results[len(tasks):] for c in r], 5)
+    return out

@@ -44,6 +44,7 @@ class DataConfig:
     dedup: bool = False  # transformer: one window per (board, side, target move)
     context_codes: str = "play"  # transformer: play (what a player computes) | future (leaky ablation)
     loss_balance: str = "tokens"  # transformer: tokens (every loss token alike) | parts (codes and frame alike)
+    # | codes (the codes alone: the frames are context)
 
 
 def holdout(n: int, val_fraction: float, where, items: str = "games") -> tuple[range, range]:
@@ -177,13 +178,19 @@ class LDMTask(Task):
         return {k: r[k] for k in ("board_recovery", "code_usage", "perplexity", "mse")}
 
 
+LOSS_BALANCES = ("tokens", "parts", "codes")
+
+
 def _sequence_losses(model, batch, device, balance: str = "tokens"):
-    """Next-token loss over the loss positions: every token alike (``tokens``), or the step's codes and
-    its frame weighing the same (``parts``: the mean of each part's mean; the state layout's one move token
-    would otherwise be 1 of ~84 loss tokens, 81 of them the next board)."""
-    if balance not in ("tokens", "parts"):
-        raise BadValue(f"loss_balance must be tokens or parts, got {balance!r}")
+    """Next-token loss over the loss positions: every token alike (``tokens``), the step's codes and its
+    frame weighing the same (``parts``: the mean of each part's mean; the state layout's one move token
+    would otherwise be 1 of ~84 loss tokens, 81 of them the next board), or the codes alone (``codes``: the
+    decision carries the whole loss, the frames are context only)."""
+    if balance not in LOSS_BALANCES:
+        raise BadValue(f"loss_balance must be one of {LOSS_BALANCES}, got {balance!r}")
     toks, tgt, kind = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "kind"))
+    if balance == "codes":
+        tgt = tgt.masked_fill(kind != 1, -100)  # the head runs on the code blocks only
     cond = batch["cond"].to(device, non_blocking=True) if "cond" in batch else None  # robots: the instruction
     ce = model(toks, cond=cond, targets=tgt) if cond is not None else model(toks, targets=tgt)  # (B*T,)
     on = tgt.flatten() != -100
