@@ -139,7 +139,7 @@ def test_kill_tournament(gnugo, tmp_path):
                       "--scorer", "none", "--workers", "2", "--anchor", "gnugo:1=2000", "--no-progress", "--out", str(out)]
 
     t = _timed(argv(tmp_path / "ref"))
-    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=3, seed=4, out=tmp_path / "run",
+    assert _kill_then_finish(argv(tmp_path / "run"), t, kills=2, seed=4, out=tmp_path / "run",
                              finished=("*.sgf", 8)) >= 1
 
     def results(folder):

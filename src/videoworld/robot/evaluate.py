@@ -202,11 +202,13 @@ def summarise_chains(completed: list[int], length: int) -> dict:
 
 
 def evaluate_chains(policy_spec: str, chains: int, length: int = 5, seed: int = 2000, image_size: int = 64,
-                    videos: str | None = None, progress=None, env_name: str = "tabletop") -> dict:
+                    videos: str | None = None, progress=None, env_name: str = "tabletop",
+                    max_steps: int | None = None) -> dict:
     """CALVIN's long-horizon evaluation: chains of ``length`` instructions in one scene, each given the
-    environment's episode limit, the policy reset between them; the average number completed in a row."""
-    return summarise_chains(chain_lengths(policy_spec, chains, length, seed, image_size, videos, progress, env_name),
-                            length)
+    environment's episode limit (or ``max_steps``), the policy reset between them; the average number
+    completed in a row."""
+    return summarise_chains(chain_lengths(policy_spec, chains, length, seed, image_size, videos, progress, env_name,
+                                          max_steps), length)
 
 
 # ------------------------------------------------------------------------------------------- in parallel

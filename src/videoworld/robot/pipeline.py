@@ -54,7 +54,7 @@ class RobotPipelineConfig:
     preset: str = "tiny"
     steps: int | None = None  # every training stage's steps (None: the recipe's)
     eval_episodes: int = 20  # closed-loop episodes per task and policy
-    eval_max_steps: int | None = None  # episode limit in evaluation (None: the environment's, tabletop 150)
+    eval_max_steps: int | None = None  # episode limit in evaluation and chains (None: the environment's: tabletop 150)
     seed: int = 0
     temperature: float = 0.0
     vocab: str = "compact"  # the transformers' frame vocabulary: compact (codes seen in training) or digits (all)
@@ -148,7 +148,8 @@ def _eval_job(job: tuple) -> tuple:
 
     def ask() -> dict:
         if task == CHAINS:
-            return evaluate_chains(spec, cfg.chains, image_size=cfg.image_size, videos=videos, env_name=env_name)
+            return evaluate_chains(spec, cfg.chains, image_size=cfg.image_size, videos=videos, env_name=env_name,
+                                   max_steps=cfg.eval_max_steps)
         return evaluate(env_name, spec, cfg.eval_episodes, [task], videos=videos, image_size=cfg.image_size,
                         max_steps=cfg.eval_max_steps)[task]
 
