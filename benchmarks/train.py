@@ -31,7 +31,6 @@ from videoworld.models.checkpoint import model_kinds
 from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
 from videoworld.models.transformer import Transformer, non_embedding_params
 from videoworld.train.recipes import ALL_TASKS, get_recipe, run
-
 from videoworld.train.trainer import read_csv
 from benchmarks_common import machine_line
 
@@ -40,6 +39,18 @@ def random_store(folder: Path, games: int = 12) -> Path:
     recs = [play_game(RandomPlayer(2 * k), RandomPlayer(2 * k + 1), max_moves=60, seed=k) for k in range(games)]
     write_shard(folder / "random", recs)
     return folder
+
+
+def _timed_median(fn, steps: int, device: str) -> float:
+    times = []
+    for i in range(steps + 3):
+        t = time.perf_counter()
+        fn()
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        if i >= 3:
+            times.append(time.perf_counter() - t)
+    return statistics.median(times)
 
 
 def bare_loop(task: str, recipe, steps: int, device: str) -> float:
@@ -51,19 +62,15 @@ def bare_loop(task: str, recipe, steps: int, device: str) -> float:
     shape = (b, 3, s, s) if task == "tokenizer" else (b, recipe.model.horizon + 1, 3, s, s)
     x = torch.rand(shape, device=device) * 2 - 1
     amp = torch.autocast("cuda", dtype=torch.bfloat16) if device.startswith("cuda") else torch.autocast("cpu", enabled=False)
-    times = []
-    for i in range(steps + 3):
-        t = time.perf_counter()
+
+    def step():
         with amp:
             loss = model(x)[-1]
         opt.zero_grad()
         loss.backward()
         opt.step()
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
-        if i >= 3:
-            times.append(time.perf_counter() - t)
-    return b / statistics.median(times)
+
+    return b / _timed_median(step, steps, device)
 
 
 def trainer_speed(task: str, recipe, steps: int, device: str, data: Path, tmp: Path) -> float:
@@ -82,18 +89,6 @@ def token_store(games: Path, out: Path) -> Path:
     tok = FrameTokenizer(TokenizerConfig(image_size=32, grid=4, width=16, channel_mult=(1, 2, 4, 4)))
     tokenize(tok, None, games, out, progress=False)
     return out
-
-
-def _timed_median(fn, steps: int, device: str) -> float:
-    times = []
-    for i in range(steps + 3):
-        t = time.perf_counter()
-        fn()
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
-        if i >= 3:
-            times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def transformer_flops_per_token(cfg, t: int) -> float:
