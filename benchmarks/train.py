@@ -9,6 +9,10 @@ ceiling: a plain matmul of the model's own shapes ``(batch x T, dim) @ (dim, ffn
 same run, float32 and, where the CPU has bfloat16 instructions (or on CUDA), bfloat16. The ratio is the
 share of that ceiling a training step reaches (goal: >= 30%).
 
+The move carrying the loss (``--loss-balance codes``, preset ``cpu-point-whole``, state layout): a training step
+on a batch of windows, the tokens after the last target not run (as the trainer does) against the same step
+over the whole windows (reference), same batch, same loss.
+
     python benchmarks/train.py [--presets tiny] [--steps 30] [--device cpu|cuda] [--models tokenizer,ldm,transformer]
 """
 
@@ -31,6 +35,7 @@ from videoworld.models.checkpoint import model_kinds
 from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
 from videoworld.models.transformer import Transformer, non_embedding_params
 from videoworld.train.recipes import ALL_TASKS, get_recipe, run
+from videoworld.train.tasks import _sequence_losses
 from videoworld.train.trainer import read_csv
 from benchmarks_common import machine_line
 
@@ -144,6 +149,32 @@ def transformer_rows(tokens: Path, steps: int, device: str, tmp: Path, force_bf1
                   f"{achieved / ceiling:9.0%}", flush=True)
 
 
+def codes_trim_row(tokens: Path, steps: int, device: str):
+    """``state`` windows with the loss on the codes: the trailing board not run against the whole window."""
+    r = get_recipe("transformer", "cpu-point-whole", data={"layout": "state", "loss_balance": "codes"})
+    task = ALL_TASKS.require("transformer")(r.model, data=str(tokens), val_data=None, dcfg=r.data)
+    train, _ = task.datasets()
+    batch = task.collate([train[i] for i in range(r.train.batch_size)])
+    model = Transformer(task.model_config).to(device)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
+    whole = {**batch, "targets": batch["targets"].masked_fill(batch["kind"] != 1, -100)}
+
+    def trimmed():
+        opt.zero_grad(set_to_none=True)
+        _sequence_losses(model, batch, device, "codes")[0].backward()
+        opt.step()
+
+    def reference():
+        opt.zero_grad(set_to_none=True)
+        model.loss(whole["tokens"].to(device), whole["targets"].to(device)).backward()
+        opt.step()
+
+    ours, ref = _timed_median(trimmed, steps, device), _timed_median(reference, steps, device)
+    t = batch["tokens"].shape[1]
+    print(f"\nstate, loss on the codes (cpu-point-whole), batch {r.train.batch_size} x {t}: step {ours * 1e3:.0f} ms, "
+          f"whole windows {ref * 1e3:.0f} ms: {ref / ours:.2f}x", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--presets", default=None, help="comma list (default: tiny on CPU; tiny,small,paper on CUDA)")
@@ -172,7 +203,9 @@ def main():
                 print(f"{task:10s} {preset:7s} {n / 1e6:7.2f}M {recipe.train.batch_size:5d} {ours:18.1f} "
                       f"{bare:20.1f} {ours / bare:5.2f}x", flush=True)
         if "transformer" in models:
-            transformer_rows(token_store(data, tmp / "tokens"), a.steps, a.device, tmp, a.bf16)
+            tokens = token_store(data, tmp / "tokens")
+            transformer_rows(tokens, a.steps, a.device, tmp, a.bf16)
+            codes_trim_row(tokens, a.steps, a.device)
 
 
 if __name__ == "__main__":

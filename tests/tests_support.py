@@ -169,3 +169,29 @@ def cached_forward(model, x, chunks: list[int]):
     assert cache.pos == x.shape[1]
     return torch.cat(outs, 1)
 
+
+
+def state_window(n: int, seed: int, steps: int = 2):
+    """A ``state`` window of random boards and moves on an ``n x n`` board (1D tokens):
+    ``<im> cells </im> <act> move </act>`` ``steps`` times, then ``<im> cells </im>``."""
+    import numpy as np
+    import torch
+
+    from videoworld.data.sequences import encode_window, state_vocab
+
+    rng = np.random.default_rng(seed)
+    frames, codes = rng.integers(0, 3, (steps + 1, n * n)), rng.integers(0, n * n + 1, (steps, 1))
+    return torch.as_tensor(encode_window(state_vocab(n * n), "state", frames, codes)[0])
+
+
+def point_head_model(cfg, seed: int):
+    """A transformer of ``cfg`` in eval mode whose point head's query map is random (it starts at zero)."""
+    import torch
+
+    from videoworld.models.transformer import Transformer
+
+    torch.manual_seed(seed)
+    m = Transformer(cfg).eval()
+    with torch.no_grad():
+        m.point_head.q.weight.normal_(0, 0.5)
+    return m

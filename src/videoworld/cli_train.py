@@ -52,7 +52,7 @@ def cmd_train(args) -> int:
 
     data = {"layout": args.layout, "context": args.context, "vocab": args.vocab, "labelled": args.labelled,
             "target": args.target, "dedup": args.dedup or None, "context_codes": args.context_codes,
-            "loss_balance": args.loss_balance}
+            "loss_balance": args.loss_balance, "symmetries": args.symmetries or None}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every,
@@ -171,6 +171,8 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--loss-balance", choices=["tokens", "parts", "codes"], default=None,
                    help="transformer: every loss token alike (default), the step's codes and frame alike, or "
                         "the codes alone (the frames are context)")
+    x.add_argument("--symmetries", action="store_true",
+                   help="transformer, state layout: one random board symmetry (of 8) per batch")
     x.add_argument("--context-codes", choices=["play", "future"], default=None,
                    help="transformer: context codes as a player computes them (default), or from the true future "
                         "(the leaky ablation)")

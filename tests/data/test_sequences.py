@@ -122,3 +122,35 @@ def test_sequence_dataset_targets(token_dir, layout):
     assert torch.equal(item["targets"][on], full[1:][on])
     batch = collate_sequences([ds[0], ds[len(ds) - 1]], v.special("<pad>"))
     assert batch["tokens"].shape == batch["targets"].shape
+
+
+def test_a_board_symmetry_of_state_windows_is_the_window_of_the_transformed_game():
+    import torch
+
+    from videoworld.data.sequences import collate_sequences, encode_window, state_symmetry, state_vocab
+    from videoworld.models.policy import apply_symmetry
+
+    n = 5
+    vocab = state_vocab(n * n)
+    rng = np.random.default_rng(0)
+    games = [(rng.integers(0, 3, (s + 1, n * n)), rng.integers(0, n * n + 1, (s, 1))) for s in (2, 1)]
+
+    def item(frames, codes):
+        toks, kind = encode_window(vocab, "state", frames, codes)
+        tgt = np.where(kind[1:] > 0, toks[1:], -100)
+        return {"tokens": torch.as_tensor(toks[:-1]), "targets": torch.as_tensor(tgt),
+                "kind": torch.as_tensor(kind[1:].astype(np.int64))}
+
+    pad = vocab.special("<pad>")
+    batch = collate_sequences([item(*g) for g in games], pad)  # the second row right-padded
+    for k in range(8):
+        want = []
+        for frames, codes in games:
+            boards, moves = apply_symmetry(torch.as_tensor(frames).view(-1, n, n), torch.as_tensor(codes[:, 0]), k)
+            want.append(item(boards.reshape(len(frames), -1).numpy(), moves[:, None].numpy()))
+        want = collate_sequences(want, pad)
+        got = state_symmetry(vocab, batch, k)
+        assert torch.equal(got["tokens"], want["tokens"]) and torch.equal(got["targets"], want["targets"])
+        assert torch.equal(got["kind"], batch["kind"])
+    assert not torch.equal(state_symmetry(vocab, batch, 1)["tokens"], batch["tokens"])
+    assert torch.equal(state_symmetry(vocab, batch, 0)["tokens"], batch["tokens"])

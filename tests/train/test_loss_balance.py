@@ -29,3 +29,20 @@ def test_balances_weigh_codes_and_frames_as_documented():
     assert torch.allclose(_sequence_losses(model, code_only, "cpu")[0], by_code)  # = frame targets switched off
     with pytest.raises(ValueError, match="loss_balance"):
         _sequence_losses(model, batch, "cpu", "moves")
+
+
+def test_tokens_after_the_last_target_are_not_run_and_change_no_loss():
+    torch.manual_seed(1)
+    model = Transformer(TransformerConfig(vocab_size=50, block_size=16, n_layer=1, n_head=2, dim=16))
+    toks = torch.randint(0, 50, (2, 12))
+    tgt = torch.randint(0, 50, (2, 12))
+    kind = torch.tensor([[0, 0, 1, 1, 1, 2, 2, 2, 1, 1, 2, 2]] * 2)  # the row ends with a frame
+    batch = {"tokens": toks, "targets": tgt, "kind": kind}
+    seen = []
+    handle = model.register_forward_pre_hook(lambda m, args: seen.append(args[0].shape[1]))
+    loss, _, n = _sequence_losses(model, batch, "cpu", "codes")
+    handle.remove()
+    assert seen == [10] and n == 2 * 5  # the trailing frame is not run; 5 code targets a row
+    on = kind == 1
+    want = model(toks, targets=tgt.masked_fill(~on, -100))[on.flatten()].mean()
+    assert torch.allclose(loss, want, atol=1e-6)

@@ -36,6 +36,7 @@ import torch
 from torch.utils.data import Dataset
 
 from ..errors import BadValue
+from ..models.policy import symmetry_index
 from .tokens import TokenStore
 
 LAYOUTS = ("videoworld", "video", "state", "codes-only")
@@ -249,6 +250,35 @@ class SequenceDataset(Dataset):
         targets = np.where(np.isin(kind[1:], loss_kinds(self.layout)), toks[1:], -100)
         return {"tokens": torch.from_numpy(toks[:-1]), "targets": torch.from_numpy(targets),
                 "kind": torch.from_numpy(kind[1:].astype(np.int64))}
+
+
+def state_symmetry(vocab: Vocab, batch: dict, k: int) -> dict:
+    """Board symmetry ``k`` (``models.policy.symmetry_index``) of a batch of ``state`` windows: every board
+    transformed (its cells stay in raster order, each taking the value of the point the symmetry brings there),
+    every move mapped to its image (the pass stays); targets follow their tokens. A transformed window is the
+    window of the transformed game, what a player of that game sees."""
+    if not vocab.cell_values:
+        raise BadValue("board symmetries need the state layout's cell tokens")
+    toks, tgt = batch["tokens"], batch["targets"]  # (B, T)
+    n2 = vocab.frame_size // vocab.cell_values
+    index = symmetry_index(int(round(n2 ** 0.5)), k)  # after[j] = before[index[j]]
+    inverse = torch.empty_like(index)
+    inverse[index] = torch.arange(n2 + 1)
+    full = torch.cat([toks, torch.full_like(toks[:, :1], vocab.special("<pad>"))], 1)  # (B, T+1)
+    full[:, 1:] = torch.where(tgt != -100, tgt, full[:, 1:])  # every token of the window (a target ends a row)
+    cell = full < vocab.frame_size
+    point = torch.where(cell, full // vocab.cell_values, 0)
+    src = (torch.arange(full.shape[1]) - point + index[point]).clamp(0, full.shape[1] - 1)  # same frame, raster
+    value = full.gather(1, src) % vocab.cell_values
+    if not bool((full.gather(1, src)[cell] // vocab.cell_values == index[point][cell]).all()):
+        raise BadValue("state windows must hold whole boards in raster order")
+    out = torch.where(cell, point * vocab.cell_values + value, full)
+    lo = vocab.code_range[0]
+    move = (full >= lo) & (full <= lo + n2)
+    out = torch.where(move, lo + inverse[(full - lo).clamp(0, n2)], out)
+    padding = full[:, :-1] != toks  # a padded row's last target sits past its tokens
+    return {**batch, "tokens": torch.where(padding, toks, out[:, :-1]),
+            "targets": torch.where(tgt != -100, out[:, 1:], -100)}
 
 
 def collate_sequences(items: list[dict], pad: int) -> dict:

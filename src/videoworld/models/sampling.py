@@ -60,6 +60,13 @@ def _rest_log_probs(model, h: torch.Tensor) -> torch.Tensor:
     return torch.cat([frames, torch.full_like(lp_rest[:, :1], float("-inf")), lp_rest[:, 1:]], -1)  # (B, V)
 
 
+def _read_last(model, toks, cache, key_valid, cond=None) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Feed ``toks (B, T)``; the last position's state ``(B, dim)`` and point scores ``(B, N^2)`` (or None)."""
+    h = model.hidden(toks, cache=cache, key_valid=key_valid, cond=cond)  # (B, T, dim)
+    points = model.point_scores(h, toks, cache) if getattr(model, "point_head", None) is not None else None
+    return h[:, -1], None if points is None else points[:, -1]
+
+
 @torch.no_grad()
 def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int, temperature: float = 1.0,
              top_k: int = 0, top_p: float = 1.0, use_cache: bool = True,
@@ -77,7 +84,7 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
         valid = torch.cat([torch.ones(b, n_cond, dtype=torch.bool, device=dev), valid], 1)  # the prefix is real
     cache = model.new_cache(b, n_cond + toks.shape[1] + len(template)) if use_cache else None
     padded = not bool(valid.all())
-    h = model.hidden(toks, cache=cache, key_valid=valid if padded else None, cond=cond)[:, -1]  # (B, dim)
+    h, points = _read_last(model, toks, cache, valid if padded else None, cond)  # (B, dim), (B, N^2) or None
     digits = getattr(model, "frame_digits", None)  # frame codes by digit: a whole-frame slot samples digits
     direct = digits is not None and top_k == 0 and top_p >= 1.0
     out, pending = [], []  # tokens chosen but not yet fed: a forced token is only read when a sample follows
@@ -86,17 +93,20 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
             step = torch.stack(pending, 1)  # (B, n): the last sample and the forced tokens after it, one forward
             valid = torch.cat([valid, torch.ones(b, step.shape[1], dtype=torch.bool, device=dev)], 1)
             if use_cache:
-                h = model.hidden(step, cache=cache, key_valid=valid if padded else None)[:, -1]
+                h, points = _read_last(model, step, cache, valid if padded else None)
             else:
                 toks = torch.cat([toks, step], 1)
-                h = model.hidden(toks, key_valid=valid if padded else None, cond=cond)[:, -1]
+                h, points = _read_last(model, toks, None, valid if padded else None, cond)
             pending = []
         if slot.forced is not None:
             nxt = torch.full((b,), slot.forced, dtype=torch.long, device=dev)
         elif direct and (slot.lo, slot.hi) == (0, digits.codes):
             nxt = digits.sample(h, temperature, generator)
         else:
-            logits = model.logits(h) if digits is None or slot.lo < digits.codes else _rest_log_probs(model, h)
+            if digits is not None and slot.lo >= digits.codes:
+                logits = _rest_log_probs(model, h)
+            else:
+                logits = model.logits(h) if points is None else model.logits(h, points)
             allowed = torch.full_like(logits, float("-inf"))
             allowed[:, slot.lo : slot.hi] = 0
             nxt = sample(logits + allowed, temperature, top_k, top_p, generator)

@@ -13,6 +13,18 @@ attention logits a learned bias per head and board offset ``(dr, dc)`` between a
 name a point (zero at initialisation, so the model starts as the plain Llama); rotary positions stay.
 The point of each cached key is kept in the KV cache.
 
+The move read at the cells (``point_head = N``, the ``state`` layout only): at a ``<act>`` query, where the
+move is written, the logit of playing point ``p`` gains ``q . k_p / sqrt(dim)``, with ``q`` from the query's
+last-layer state and ``k_p`` from the last-layer state of the latest cell token naming ``p`` (the board the
+player has just seen), like a policy network's per-point head; the pass keeps the plain head's logit. The query
+map starts at zero, so the model starts as the plain Llama. The last layer's states are kept in the KV cache.
+
+Frames read whole (``whole_frames``, with ``frame_ids`` the count of frame token ids, set from the vocabulary):
+the tokens of one frame attend to each other, not only to the ones before them, as an encoder reads an observed
+image; everything else stays causal. Only for models whose frames are context, never targets (the loss on the
+codes alone): a frame token would otherwise see the tokens it must predict. A frame is fed whole (the KV cache
+then gives the full forward's numbers; chunks must not cut a frame).
+
 Robots (Sec. 5) condition on the language instruction: with ``cond_dim > 0`` a linear map turns the
 instruction's sentence embedding into ``cond_tokens`` prefix embeddings that sit before the tokens
 (positions ``0..cond_tokens-1``); logits are returned for the tokens only.
@@ -46,6 +58,9 @@ class TransformerConfig:
     cond_tokens: int = 1  # ... projected to this many prefix embeddings before the tokens
     frame_levels: tuple = ()  # FSQ levels: the first prod(levels) ids are frame codes, read and written by digit
     board_bias: int = 0  # > 0: the state layout's board side N: a learned attention bias per head and board offset
+    point_head: int = 0  # > 0: the state layout's board side N: the move's logits read at the board's cells
+    whole_frames: bool = False  # the tokens of a frame see each other (frames as context only)
+    frame_ids: int = 0  # ids [0, frame_ids) are frame tokens (set from the vocabulary; whole_frames)
 
     @property
     def kv_heads(self) -> int:
@@ -114,6 +129,10 @@ class KVCache:
         self.k = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
         self.v = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
         self.points = torch.full((batch, max_len), -1, dtype=torch.long, device=device)  # board_bias: key points
+        if cfg.point_head or cfg.whole_frames:  # the tokens (which frame a key belongs to, which cell it is)
+            self.ids = torch.full((batch, max_len), -1, dtype=torch.long, device=device)
+        if cfg.point_head:  # the last-layer states (the point head reads earlier cells)
+            self.hidden = torch.zeros((batch, max_len, cfg.dim), device=device, dtype=dtype)
         self.pos = 0  # positions filled
 
     def update(self, layer: int, k, v):  # k, v (B, kv_h, t, hd) at positions pos..pos+t
@@ -134,8 +153,9 @@ class Attention(nn.Module):
         self.o_proj = nn.Linear(cfg.n_head * self.hd, cfg.dim, bias=False)
 
     def forward(self, x, cos, sin, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
-                bias: torch.Tensor | None = None):
-        """``bias (B, h, T, past+T)``: added to the attention logits (``board_bias``)."""
+                bias: torch.Tensor | None = None, see: torch.Tensor | None = None):
+        """``bias (B, h, T, past+T)``: added to the attention logits (``board_bias``); ``see (B, T, past+T)``:
+        keys a query sees beyond the causal ones (``whole_frames``)."""
         b, t, _ = x.shape
         q = self.q_proj(x).view(b, t, self.n_head, self.hd).transpose(1, 2)  # (B, h, T, hd)
         k = self.k_proj(x).view(b, t, self.kv_heads, self.hd).transpose(1, 2)  # (B, kv_h, T, hd)
@@ -146,12 +166,14 @@ class Attention(nn.Module):
             past = cache.pos
             k, v = cache.update(self.layer, k, v)  # (B, kv_h, past+T, hd)
         gqa = self.kv_heads != self.n_head
-        if past == 0 and key_valid is None and bias is None:
+        if past == 0 and key_valid is None and bias is None and see is None:
             y = F.scaled_dot_product_attention(q, k, v, is_causal=True, enable_gqa=gqa)
         else:  # new queries see the cached positions and the causal part of their own block
             mask = torch.ones(t, past + t, dtype=torch.bool, device=x.device).tril(past)  # (T, past+T)
+            if see is not None:
+                mask = mask | see[:, None]  # (B, 1, T, past+T)
             if key_valid is not None:  # left padding: pad keys are hidden (a pad query sees itself)
-                own = torch.zeros_like(mask)
+                own = torch.zeros(t, past + t, dtype=torch.bool, device=x.device)
                 own[:, past:] = torch.eye(t, dtype=torch.bool, device=x.device)
                 mask = mask & (key_valid[:, None, None, : past + t] | own)  # (B, 1, T, past+T)
             if bias is not None:  # (B, h, T, past+T) logits bias, -inf where masked
@@ -183,14 +205,48 @@ class Block(nn.Module):
         if cfg.board_bias:  # a bias per head and board offset (dr, dc), dr, dc in -(N-1)..N-1
             self.offset_bias = nn.Parameter(torch.zeros(cfg.n_head, (2 * cfg.board_bias - 1) ** 2))
 
-    def forward(self, x, cos, sin, cache=None, key_valid=None, offsets=None):
-        """``offsets``: (index ``(B, T, S)`` into the board-offset table, where both name a point ``(B, T, S)``)."""
+    def forward(self, x, cos, sin, cache=None, key_valid=None, offsets=None, see=None):
+        """``offsets``: (index ``(B, T, S)`` into the board-offset table, where both name a point ``(B, T, S)``);
+        ``see (B, T, S)``: keys seen beyond the causal ones."""
         bias = None
         if offsets is not None:
             index, named = offsets
             bias = self.offset_bias[:, index].permute(1, 0, 2, 3) * named[:, None]  # (B, h, T, S)
-        x = x + self.self_attn(self.input_layernorm(x), cos, sin, cache, key_valid, bias)
+        x = x + self.self_attn(self.input_layernorm(x), cos, sin, cache, key_valid, bias, see)
         return x + self.mlp(self.post_attention_layernorm(x))
+
+
+def state_ids(n: int) -> tuple[int, int]:
+    """The state vocabulary of an ``n x n`` board (``data.sequences.state_vocab``): the first move token (point 0;
+    the moves of points ``0..n^2-1`` follow, then the pass) and the ``<act>`` token."""
+    n2 = n * n
+    return 3 * n2 + 1, 3 * n2 + 1 + (n2 + 2) + 3  # cells [0, 3n^2] (+ unknown), moves (+ pass, unknown), specials
+
+
+class PointHead(nn.Module):
+    """The move read at the cells: a score per point from the query and the latest cell naming it."""
+
+    def __init__(self, cfg: TransformerConfig):
+        super().__init__()
+        self.n2, (self.move_base, self.act) = cfg.point_head ** 2, state_ids(cfg.point_head)
+        self.q = nn.Linear(cfg.dim, cfg.dim, bias=False)
+        self.k = nn.Linear(cfg.dim, cfg.dim, bias=False)
+
+    def forward(self, h_all: torch.Tensor, ids_all: torch.Tensor, t0: int) -> torch.Tensor:
+        """Last-layer states ``(B, S, dim)`` and tokens ``(B, S)`` of every position so far -> scores
+        ``(B, S - t0, N^2)`` of the positions from ``t0`` on (zero except at ``<act>`` queries)."""
+        b, s = ids_all.shape
+        cell = torch.where((ids_all >= 0) & (ids_all < 3 * self.n2), ids_all // 3, -1)  # (B, S) point named
+        at = torch.arange(s, device=ids_all.device)
+        mark = torch.where(cell[..., None] == torch.arange(self.n2, device=ids_all.device), at[:, None], -1)
+        latest = mark.cummax(1).values[:, t0:]  # (B, T, N^2) position of the latest cell naming p
+        rows, cols = (ids_all[:, t0:] == self.act).nonzero(as_tuple=True)  # the <act> queries (A,)
+        keys = self.k(h_all[rows[:, None], latest[rows, cols].clamp(min=0)])  # (A, N^2, dim)
+        q = self.q(h_all[rows, t0 + cols])  # (A, dim)
+        score = (keys @ q[:, :, None]).squeeze(-1) / math.sqrt(q.shape[-1])  # (A, N^2)
+        out = h_all.new_zeros(b, s - t0, self.n2)
+        out[rows, cols] = score * (latest[rows, cols] >= 0)
+        return out
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -211,12 +267,19 @@ class Transformer(nn.Module):
         self.norm = RMSNorm(cfg.dim, cfg.norm_eps)
         self.lm_head = nn.Linear(cfg.dim, cfg.vocab_size - self.frame_codes, bias=False)
         self.cond_proj = nn.Linear(cfg.cond_dim, cfg.cond_tokens * cfg.dim) if cfg.cond_dim else None
+        if cfg.point_head and cfg.frame_levels:
+            raise ValueError("point_head reads state cells; it does not combine with frame_levels")
+        if cfg.whole_frames and not cfg.frame_ids:
+            raise ValueError("whole_frames needs frame_ids (the count of frame token ids)")
+        self.point_head = PointHead(cfg) if cfg.point_head else None
         if cfg.tie_embeddings:
             self.lm_head.weight = self.embed_tokens.weight
         cos, sin = rope_tables(cfg)
         self.register_buffer("rope_cos", cos, persistent=False)
         self.register_buffer("rope_sin", sin, persistent=False)
         self.apply(self._init)
+        if self.point_head is not None:
+            nn.init.zeros_(self.point_head.q.weight)  # no point scores at initialisation: the plain Llama
 
     def _init(self, m):
         if isinstance(m, nn.Linear):
@@ -245,22 +308,39 @@ class Transformer(nn.Module):
         (with a cache: at position 0); ``key_valid`` then counts the prefix positions too.
         """
         h = self.hidden(idx, cache, key_valid, cond)  # (B, T, dim)
+        points = self.point_scores(h, idx, cache)  # (B, T, N^2) or None
         if targets is not None:  # the head only where a loss is taken (play windows: the last step)
             h, targets = h.flatten(0, 1), targets.flatten()  # (B*T, dim), (B*T,)
             keep = (targets != -100).nonzero()[:, 0]
             hk, tk = h[keep], targets[keep]
             if self.frame_digits is None:
-                nll = F.cross_entropy(self.lm_head(hk).float(), tk, reduction="none")
+                pk = None if points is None else points.flatten(0, 1)[keep]
+                nll = F.cross_entropy(self.logits(hk, pk).float(), tk, reduction="none")
             else:
                 nll = factorised_nll(self.lm_head(hk), self.frame_digits, hk, tk)
             return torch.zeros(len(targets), dtype=nll.dtype, device=nll.device).index_copy(0, keep, nll)
-        return self.logits(h)
+        return self.logits(h, points)
 
-    def logits(self, h: torch.Tensor) -> torch.Tensor:
-        """Hidden states ``(..., dim)`` -> logits ``(..., vocab)`` (log-probabilities with ``frame_levels``)."""
+    def logits(self, h: torch.Tensor, points: torch.Tensor | None = None) -> torch.Tensor:
+        """Hidden states ``(..., dim)`` -> logits ``(..., vocab)`` (log-probabilities with ``frame_levels``);
+        ``points (..., N^2)``: the point head's scores (``point_scores``), added to the moves' logits."""
         if self.frame_digits is None:
-            return self.lm_head(h)
+            out = self.lm_head(h)
+            if points is None:
+                return out
+            lo = self.point_head.move_base
+            return torch.cat([out[..., :lo], out[..., lo : lo + points.shape[-1]] + points.to(out.dtype),
+                              out[..., lo + points.shape[-1] :]], -1)
         return factorised_log_probs(self.lm_head(h), self.frame_digits, h)
+
+    def point_scores(self, h: torch.Tensor, idx: torch.Tensor, cache: KVCache | None = None) -> torch.Tensor | None:
+        """The point head's scores ``(B, T, N^2)`` for the states ``h (B, T, dim)`` of the tokens ``idx`` just fed
+        (``hidden``; with a cache, after it), or None without a point head."""
+        if self.point_head is None:
+            return None
+        if cache is None:
+            return self.point_head(h, idx, 0)
+        return self.point_head(cache.hidden[:, : cache.pos], cache.ids[:, : cache.pos], cache.pos - idx.shape[1])
 
     def hidden(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
                cond: torch.Tensor | None = None) -> torch.Tensor:
@@ -282,11 +362,29 @@ class Transformer(nn.Module):
             raise ValueError(f"sequence of {start + t} positions exceeds block_size {self.cfg.block_size}")
         cos, sin = self.rope_cos[start : start + t], self.rope_sin[start : start + t]  # (T, hd)
         offsets = self.board_offsets(idx, cache, n_cond) if self.cfg.board_bias else None
+        see = self.same_frame(idx, cache, n_cond) if self.cfg.whole_frames else None
         for block in self.layers:
-            x = block(x, cos, sin, cache, key_valid, offsets)
+            x = block(x, cos, sin, cache, key_valid, offsets, see)
+        out = self.norm(x[:, n_cond:])  # (B, T, dim)
         if cache is not None:
+            if hasattr(cache, "ids"):
+                cache.ids[:, start + n_cond : start + t] = idx
+            if self.point_head is not None:
+                cache.hidden[:, start + n_cond : start + t] = out
             cache.pos += t
-        return self.norm(x[:, n_cond:])
+        return out
+
+    def same_frame(self, idx: torch.Tensor, cache: KVCache | None, n_cond: int) -> torch.Tensor:
+        """``(B, T, S)``: whether query and key are tokens of the same frame (``whole_frames``); S counts the
+        cached keys first (a conditioning prefix belongs to no frame)."""
+        new = torch.cat([idx.new_full((idx.shape[0], n_cond), -1), idx], 1)  # (B, T)
+        past = cache.ids[:, : cache.pos] if cache is not None else new[:, :0]
+        ids = torch.cat([past, new], 1)  # (B, S)
+        frame = (ids >= 0) & (ids < self.cfg.frame_ids)
+        opens = frame & ~F.pad(frame, (1, 0))[:, :-1]  # a frame's first token
+        block = torch.where(frame, opens.long().cumsum(1), -1)  # (B, S) which frame, -1 for none
+        q = block[:, past.shape[1] :]  # (B, T)
+        return (q[:, :, None] == block[:, None]) & (q >= 0)[:, :, None]
 
     def token_points(self, idx: torch.Tensor) -> torch.Tensor:
         """The board point each token names ``(B, T)`` (state vocabulary: cells and moves), -1 for the rest."""

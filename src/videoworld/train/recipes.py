@@ -134,6 +134,12 @@ RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
 # the same with positions that know the board (a learned attention bias per board offset; state layout only)
 RECIPES["transformer"]["cpu-board"] = replace(RECIPES["transformer"]["cpu"],
                                               model=replace(transformer.PRESETS["tiny"], board_bias=9))
+# ... and the move read at the cells (a per-point head over the board's last-layer states; state layout only)
+RECIPES["transformer"]["cpu-point"] = replace(RECIPES["transformer"]["cpu"],
+                                              model=replace(transformer.PRESETS["tiny"], board_bias=9, point_head=9))
+# ... and each board read whole (its cells see each other; with --loss-balance codes, the boards are context)
+RECIPES["transformer"]["cpu-point-whole"] = replace(
+    RECIPES["transformer"]["cpu"], model=replace(transformer.PRESETS["tiny"], board_bias=9, point_head=9, whole_frames=True))
 RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))

@@ -17,7 +17,7 @@ from torch.utils.data import ConcatDataset, Dataset
 from ..agent.generator import Generator
 from ..data.clips import GoClipDataset, frames_to_tensor
 from ..data.positions import PositionDataset
-from ..data.sequences import SequenceDataset, Vocab, collate_sequences, state_vocab
+from ..data.sequences import SequenceDataset, Vocab, collate_sequences, state_symmetry, state_vocab
 from ..data.store import GameStore
 from ..data.tokens import TokenStore
 from ..errors import BadValue
@@ -45,6 +45,7 @@ class DataConfig:
     context_codes: str = "play"  # transformer: play (what a player computes) | future (leaky ablation)
     loss_balance: str = "tokens"  # transformer: tokens (every loss token alike) | parts (codes and frame alike)
     # | codes (the codes alone: the frames are context)
+    symmetries: bool = False  # transformer, state layout: one random board symmetry per batch
 
 
 def holdout(n: int, val_fraction: float, where, items: str = "games") -> tuple[range, range]:
@@ -191,6 +192,10 @@ def _sequence_losses(model, batch, device, balance: str = "tokens"):
     toks, tgt, kind = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "kind"))
     if balance == "codes":
         tgt = tgt.masked_fill(kind != 1, -100)  # the head runs on the code blocks only
+    # tokens after the last target cannot change a loss (causal; a frame read whole ends before them): not run
+    # (the codes balance's trailing frame, a third of a state window)
+    end = int((tgt != -100).any(0).nonzero().max()) + 1 if bool((tgt != -100).any()) else tgt.shape[1]
+    toks, tgt, kind = toks[:, :end], tgt[:, :end], kind[:, :end]
     cond = batch["cond"].to(device, non_blocking=True) if "cond" in batch else None  # robots: the instruction
     ce = model(toks, cond=cond, targets=tgt) if cond is not None else model(toks, targets=tgt)  # (B*T,)
     on = tgt.flatten() != -100
@@ -235,10 +240,12 @@ class TransformerTask(Task):
         self._store = store
         lay = self.dcfg.layout
         points = store.parts[0]["boards"].shape[1]
-        if self.model_config.board_bias and (lay != "state" or self.model_config.board_bias ** 2 != points):
-            raise BadValue(f"board_bias {self.model_config.board_bias} needs the state layout of a "
-                           f"{self.model_config.board_bias}x{self.model_config.board_bias} board "
-                           f"(layout {lay}, {points} points)")
+        if self.dcfg.symmetries and lay != "state":
+            raise BadValue(f"symmetries transform boards: they need the state layout (layout {lay})")
+        for name in ("board_bias", "point_head"):  # both name the state layout's board points
+            n = getattr(self.model_config, name)
+            if n and (lay != "state" or n ** 2 != points):
+                raise BadValue(f"{name} {n} needs the state layout of a {n}x{n} board (layout {lay}, {points} points)")
         if lay == "state":
             self.vocab = state_vocab(points)
         elif self.dcfg.vocab == "full":
@@ -260,6 +267,11 @@ class TransformerTask(Task):
         self._train = SequenceDataset(store, lay, self.vocab, self.dcfg.context, self._train_games, **kw)
         self._val_ds = SequenceDataset(self._val, lay, self.vocab, self.dcfg.context, val_games, **kw)
         self.model_config = replace(self.model_config, vocab_size=self.vocab.size, block_size=self._train.max_len)
+        if self.model_config.whole_frames:  # a frame token seeing its frame whole must never be a target
+            if self.dcfg.loss_balance != "codes" and lay != "codes-only":
+                raise BadValue("whole_frames reads frames as context only: train with loss_balance codes "
+                               f"(or the codes-only layout), not {self.dcfg.loss_balance!r} on {lay}")
+            self.model_config = replace(self.model_config, frame_ids=self.vocab.frame_range[1])
 
     def datasets(self):
         return self._train, self._val_ds
@@ -274,6 +286,8 @@ class TransformerTask(Task):
                 "tokens": tokens}
 
     def loss(self, model, batch, device):
+        if self.dcfg.symmetries:  # drawn from torch's generator, so a resumed run draws the same ones
+            batch = state_symmetry(self.vocab, batch, int(torch.randint(8, ())))
         loss, logs, _ = _sequence_losses(model, batch, device, self.dcfg.loss_balance)
         return loss, logs
 

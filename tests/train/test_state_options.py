@@ -1,0 +1,54 @@
+"""The state layout's options (``point_head``, ``whole_frames``, ``symmetries``) are checked against the data and
+the loss before training, and a run with all of them trains, saves and loads."""
+
+from dataclasses import replace
+
+import pytest
+import torch
+
+from videoworld.data.store import write_shard
+from videoworld.data.tokens import tokenize
+from videoworld.errors import BadValue
+from videoworld.go.match import play_game
+from videoworld.go.players import RandomPlayer
+from videoworld.models.checkpoint import load_model
+from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
+from videoworld.models.transformer import PRESETS
+from videoworld.train.recipes import get_recipe, run
+
+
+@pytest.fixture(scope="module")
+def tokens(tmp_path_factory):
+    root = tmp_path_factory.mktemp("state-options")
+    recs = [play_game(RandomPlayer(2 * k), RandomPlayer(2 * k + 1), size=5, max_moves=20, seed=k) for k in range(6)]
+    write_shard(root / "games" / "g", recs)
+    torch.manual_seed(0)
+    tok = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2)))
+    tokenize(tok, None, root / "games", root / "tokens", progress=False)
+    return root / "tokens"
+
+
+def _recipe(model, **data):
+    r = get_recipe("transformer", "tiny", data={"layout": "state", "context": 2, **data}, steps=6, batch_size=8,
+                   eval_every=6, ckpt_every=6, bf16=False)
+    return replace(r, model=model)
+
+
+TINY = replace(PRESETS["tiny"], n_layer=1, dim=32, n_head=2)
+
+
+@pytest.mark.parametrize("model, data, message", [
+    (replace(TINY, point_head=5, whole_frames=True), {"loss_balance": "tokens"}, "whole_frames"),
+    (replace(TINY, point_head=9), {"loss_balance": "codes"}, "point_head 9 needs the state layout of a 9x9"),
+    (TINY, {"layout": "video", "symmetries": True}, "symmetries"),
+])
+def test_options_that_do_not_fit_are_refused(tokens, tmp_path, model, data, message):
+    with pytest.raises(BadValue, match=message):
+        run("transformer", _recipe(model, **data), tokens, tmp_path / "run", progress=False)
+
+
+def test_a_run_with_every_option_trains_saves_and_loads(tokens, tmp_path):
+    model = replace(TINY, board_bias=5, point_head=5, whole_frames=True)
+    run("transformer", _recipe(model, loss_balance="codes", symmetries=True), tokens, tmp_path / "run", progress=False)
+    m, _ = load_model(tmp_path / "run", kind="transformer")
+    assert m.cfg.whole_frames and m.cfg.point_head == 5 and m.cfg.frame_ids == 3 * 25 + 1
