@@ -77,7 +77,7 @@ def cmd_eval(args) -> int:
         res = {"env": args.env, "policy": args.policy, "workers": workers,
                **evaluate_all(args.env, args.policy, args.episodes, tasks, chains=args.chains, seed=args.seed,
                               chain_seed=args.seed + 1000, workers=workers, videos=args.videos,
-                              image_size=args.image_size, progress=tick)}
+                              image_size=args.image_size, max_steps=args.max_steps, progress=tick)}
     finally:
         bar.close()
     if args.json:
@@ -207,6 +207,8 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--videos", default=None, help="folder for GIFs of the first episode of each task")
     x.add_argument("--image-size", type=int, default=64)
     x.add_argument("--seed", type=int, default=1000, help="first evaluation seed (demos use 0, 1, ...)")
+    x.add_argument("--max-steps", type=int, default=None,
+                   help="control steps per episode and per chained task (default: the environment's)")
     x.add_argument("--workers", type=int, default=0,
                    help="simulator processes (0: one per core); the results do not depend on it")
     x.add_argument("--json", action="store_true")

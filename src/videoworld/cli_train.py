@@ -152,7 +152,7 @@ def _add_train_parser(sub) -> None:
     """``videoworld train TASK``: one trainer for every model."""
     x = sub.add_parser("train", help="train a model with the one trainer (resumable, torchrun-ready)")
     x.add_argument("task", choices=["tokenizer", "ldm", "transformer", "idm", "policy", "robot_tokenizer",
-                                     "robot_ldm", "robot_transformer", "robot_idm"])
+                                     "robot_ldm", "robot_transformer", "robot_idm", "robot_bc"])
     x.add_argument("--preset", default="tiny")
     x.add_argument("--data", "--tokens", dest="data", required=True,
                    help="game store folder (tokenizer, ldm) or token folder (transformer: `videoworld tokenize`)")

@@ -29,8 +29,9 @@ def test_pipeline_runs_every_stage_and_policy(pipeline):
     assert set(report["results"]) == {envs[t] for t in cfg.tasks} | {"chains"}  # one set of models, in each
     for task in cfg.tasks:
         res = report["results"][envs[task]]
-        assert set(res) == {"expert", "random", "videoworld", "video", "actions"} and list(res["video"]) == [task]
-        for pol in ("videoworld", "video", "actions"):
+        assert set(res) == {"expert", "random", "videoworld", "video", "actions", "bc", "bc-all"}
+        assert list(res["video"]) == [task]
+        for pol in ("videoworld", "video", "actions", "bc", "bc-all"):
             r = res[pol][task]
             assert 0.0 <= r["low"] <= r["success"] <= r["high"] <= 1.0 and r["episodes"] == 1
             assert 1 <= r["mean_steps"] <= 40
@@ -38,9 +39,9 @@ def test_pipeline_runs_every_stage_and_policy(pipeline):
     assert report["demos"]["episodes"] == 2 * len(cfg.tasks)
     assert json.loads((out / "results.json").read_text())["results"] == report["results"]
     md = (out / "results.md").read_text()
-    assert "VideoWorld (LDM codes + IDM)" in md and "action-oracle" in md
+    assert "VideoWorld (LDM codes + IDM)" in md and "action-oracle" in md and "behaviour cloning" in md
     chains = report["results"]["chains"]  # every policy's CALVIN-style chains on the tabletop
-    assert set(chains) == {"expert", "random", "videoworld", "video", "actions"}
+    assert set(chains) == {"expert", "random", "videoworld", "video", "actions", "bc", "bc-all"}
     for c in chains.values():
         assert c["chains"] == 1 and c["average_length_low"] <= c["average_length"] <= c["average_length_high"]
     assert "CALVIN-style chains" in md
@@ -51,7 +52,7 @@ def test_pipeline_runs_every_stage_and_policy(pipeline):
             assert (out / r["path"]).exists() and f"]({r['path']})" in md and r["task"] == task
             assert (r["mean_mse"] is None) == (pol == "actions")  # the oracle imagines no frames
     for run in ("tokenizer", "ldm", "transformer-videoworld", "transformer-video", "transformer-actions", "idm",
-                "idm-video"):
+                "idm-video", "bc", "bc-all"):
         assert (out / run / "summary.json").exists()
 
 
@@ -63,7 +64,7 @@ def test_pipeline_resumes_without_redoing_work(pipeline):
     assert {p: p.stat().st_mtime_ns for p in out.glob("*/checkpoints/step_*/model.safetensors")} == before
     assert again["demos"]["episodes"] == 2 * len(cfg.tasks)
     kept = sorted((out / "eval" / "results").glob("*.json"))
-    assert len(kept) == 5 * (len(cfg.tasks) + 1)  # every (environment, policy, task) and each policy's chains
+    assert len(kept) == 7 * (len(cfg.tasks) + 1)  # every (environment, policy, task) and each policy's chains
     assert again["results"] == json.loads((out / "results.json").read_text())["results"]
 
 
@@ -214,3 +215,29 @@ def test_tasks_name_their_environment():
     assert env_of("open_drawer") == "tabletop" and env_of("button-press") == "metaworld"
     with pytest.raises(ValueError, match="unknown robot task 'fly'"):
         env_of("fly")
+
+
+def test_the_bc_reference_plays_from_what_it_was_trained_on(pipeline):
+    """Train as you play: the policy's plan for a demo frame and its instruction is the model's output on the
+    training item of that step (same frame preprocessing, same instruction embedding)."""
+    import torch
+
+    from videoworld.data.calvin import CalvinSplit
+    from videoworld.data.robot_clips import RobotClipDataset
+    from videoworld.robot.bc import BCPolicy
+
+    out, _, _ = pipeline
+    policy = BCPolicy(str(out / "bc-all"))
+    split = CalvinSplit(out / "demos")
+    ds = RobotClipDataset(split, horizon=policy.H, size=policy.size, all_actions=True)
+    k, t = (int(x) for x in ds.index[3])
+    ann = next(a for a in split.annotations() if a["start"] <= t <= a["end"])
+    obs = {"rgb_static": split.episode(k)["rgb_static"][t - int(split.ep_ids[k][0])]}
+    item = ds[3]
+    with torch.no_grad():
+        want = policy.model(item["frames"][:1], item["instruction"][None])[0].clamp(-1, 1).numpy()
+    got = np.stack(policy._plan(obs, ann["instruction"]))
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    policy.reset()
+    first = policy.step(obs, ann["instruction"])  # executes the plan in order
+    np.testing.assert_allclose(first, want[0], atol=1e-5)

@@ -29,6 +29,7 @@ from .idm import IDMConfig, InverseDynamicsModel
 from .ldm import LatentDynamicsModel, LDMConfig
 from .policy import PolicyConfig, PolicyNet
 from .robot_idm import RobotIDM, RobotIDMConfig
+from .robot_bc import RobotBC, RobotBCConfig
 from .tokenizer import FrameTokenizer, TokenizerConfig
 from .transformer import Transformer, TransformerConfig
 
@@ -42,6 +43,7 @@ def model_kinds() -> dict:
     return {"tokenizer": (TokenizerConfig, FrameTokenizer), "ldm": (LDMConfig, LatentDynamicsModel),
             "transformer": (TransformerConfig, Transformer), "idm": (IDMConfig, InverseDynamicsModel),
             "robot_idm": (RobotIDMConfig, RobotIDM), "robot_ldm": (LDMConfig, LatentDynamicsModel),
+            "robot_bc": (RobotBCConfig, RobotBC),
             "policy": (PolicyConfig, PolicyNet)}
 
 

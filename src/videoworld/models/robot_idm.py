@@ -66,6 +66,12 @@ class ResNet18(nn.Module):
         return self.layers(self.stem(x)).mean(dim=(2, 3))
 
 
+def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """MSE of actions ``[B, H, 7]`` over the steps with a known action (``mask [B, H]``); 0 when none is known."""
+    err = ((pred - target) ** 2).mean(-1) * mask
+    return err.sum() / mask.sum().clamp(min=1.0)
+
+
 class RobotIDM(nn.Module):
     def __init__(self, cfg: RobotIDMConfig = RobotIDMConfig()):
         super().__init__()
@@ -88,11 +94,7 @@ class RobotIDM(nn.Module):
             h = h + self.code_in(codes)
         return self.mlp(h)  # the same MLP for every code
 
-    @staticmethod
-    def loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        """MSE over the steps with a known action (``mask [B, H]``); 0 when none is known."""
-        err = ((pred - target) ** 2).mean(-1) * mask
-        return err.sum() / mask.sum().clamp(min=1.0)
+    loss = staticmethod(masked_mse)
 
 
 PRESETS = {"tiny": RobotIDMConfig(width=8, hidden=64), "paper": RobotIDMConfig(width=64, hidden=512)}

@@ -70,7 +70,8 @@ class RandomPolicy:
 # ``factory(arg, env, env_name, seed) -> Policy`` per learned kind (spec ``kind[:RUN@...]``); the learned
 # policies register themselves when first asked for
 POLICIES: Registry[Callable] = Registry("policy", builtin=("expert", "random"),
-                                        lazy=dict.fromkeys(("videoworld", "video", "actions"), "videoworld.robot.policy"))
+                                        lazy={**dict.fromkeys(("videoworld", "video", "actions"), "videoworld.robot.policy"),
+                                              "bc": "videoworld.robot.bc"})
 register_policy = POLICIES.register
 
 

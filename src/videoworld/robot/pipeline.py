@@ -39,10 +39,13 @@ from .experts import CALVIN_ENVS, env_of
 from .strip import frame_strip
 
 POLICIES = ("videoworld", "video", "actions")
+REFERENCES = {"bc": "", "bc-all": "-all"}  # the behaviour-cloning reference: labelled subset, every demonstration
 CHAINS = "chains"  # the results' key of the CALVIN-style chains
 LABELS = {"expert": "scripted expert (upper bound)", "random": "random actions (floor)",
           "videoworld": "VideoWorld (LDM codes + IDM)", "video": "video-only transformer + IDM",
-          "actions": "action-oracle transformer (ground-truth actions)"}
+          "actions": "action-oracle transformer (ground-truth actions)",
+          "bc": "reference: behaviour cloning, labelled subset (not a method of the paper)",
+          "bc-all": "reference: behaviour cloning, every demonstration (not a method of the paper)"}
 
 
 @dataclass(frozen=True)
@@ -86,7 +89,8 @@ class _Stages:
 
 
 def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progress: bool) -> dict:
-    """Tokenizer and LDM on every demo, tokens, the three transformers, the two IDMs (labelled episodes)."""
+    """Tokenizer and LDM on every demo, tokens, the three transformers, the two IDMs (labelled episodes), the
+    behaviour-cloning reference (labelled episodes, and every demonstration)."""
     summaries = {}
     for name, task in (("tokenizer", "robot_tokenizer"), ("ldm", "robot_ldm")):
         with stage(name):
@@ -106,6 +110,9 @@ def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progr
     with stage("idm-video"):
         summaries["idm-video"] = _train("robot_idm", f"{cfg.preset}-video", demos, out / "idm-video", cfg.steps,
                                         progress=progress)
+    for name, suffix in REFERENCES.items():
+        with stage(name):
+            summaries[name] = _train("robot_bc", cfg.preset + suffix, demos, out / name, cfg.steps, progress=progress)
     return summaries
 
 
@@ -114,7 +121,8 @@ def policy_specs(cfg: RobotPipelineConfig, out: Path) -> dict:
     specs = {"expert": "expert", "random": "random",
              "videoworld": f"videoworld:{out / 'transformer-videoworld'}@idm={out / 'idm'}",
              "video": f"video:{out / 'transformer-video'}@idm={out / 'idm-video'}",
-             "actions": f"actions:{out / 'transformer-actions'}"}
+             "actions": f"actions:{out / 'transformer-actions'}",
+             **{name: f"bc:{out / name}" for name in REFERENCES}}
     for name in POLICIES:
         if cfg.temperature:
             specs[name] += f"@temperature={cfg.temperature}"

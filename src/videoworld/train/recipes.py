@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 from ..errors import BadValue
-from ..models import idm, ldm, policy, robot_idm, tokenizer, transformer
+from ..models import idm, ldm, policy, robot_bc, robot_idm, tokenizer, transformer
 from ..models.checkpoint import model_kinds
 from ..registry import Registry
 from .robot_tasks import ROBOT_TASKS
@@ -145,6 +145,12 @@ RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["i
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))
 RECIPES["idm"]["cpu-frames"] = replace(RECIPES["idm"]["cpu"], model=replace(RECIPES["idm"]["cpu"].model, horizon=0))
 RECIPES["robot_transformer"]["paper"] = RECIPES["robot_transformer"]["300m"]  # the pipeline's "paper" preset
+# the robots' reference learner (behaviour cloning with the IDM's backbone): the IDM's schedule, on the labelled
+# subset's actions, and ``*-all`` on every demonstration's
+RECIPES["robot_bc"] = {name: replace(RECIPES["robot_idm"][name], model=robot_bc.PRESETS[name]) for name in ("tiny", "paper")}
+for _name in ("tiny", "paper"):
+    _r = RECIPES["robot_bc"][_name]
+    RECIPES["robot_bc"][f"{_name}-all"] = replace(_r, data=replace(_r.data, all_actions=True))
 # the video-only baseline's IDM: the same recipes without latent codes
 for _name in ("tiny", "paper"):
     _r = RECIPES["robot_idm"][_name]

@@ -26,15 +26,16 @@ from ..io import write_json_atomic
 from .tasks import Only, Task, TransformerTask, frozen_ldm, holdout, tokenizer_levels
 
 
-def _clips(task, horizon: int, labelled_only: bool = False):
+def _clips(task, horizon: int, labelled_only: bool = False, all_actions: bool = False):
+    """Training and held-out clips; ``all_actions``: training reads every demonstration's actions."""
     split = CalvinSplit(task.data)
     kw = {"horizon": horizon, "size": task.dcfg.image_size}
     if task.val_data is not None:
-        train = RobotClipDataset(split, labelled_only=labelled_only, **kw)
+        train = RobotClipDataset(split, labelled_only=labelled_only, all_actions=all_actions, **kw)
         val = RobotClipDataset(task.val_data, all_actions=True, **kw)
     else:
         tr, va = (list(r) for r in holdout(len(split), task.dcfg.val_fraction, split.folder, "episodes"))
-        train = RobotClipDataset(split, episodes=tr, labelled_only=labelled_only, **kw)
+        train = RobotClipDataset(split, episodes=tr, labelled_only=labelled_only, all_actions=all_actions, **kw)
         val = RobotClipDataset(split, episodes=va, all_actions=True, **kw)
     return train, val
 
@@ -154,6 +155,33 @@ class RobotIDMTask(Task):
 
 
 @dataclass
+class RobotBCTask(RobotIDMTask):
+    """The reference learner (``models.robot_bc``): H actions from the current frame and the instruction, on the
+    labelled subset's actions, or with ``all_actions`` on every demonstration's (the data's ceiling)."""
+
+    kind: str = "robot_bc"
+
+    def __post_init__(self):
+        self._ldm = None
+
+    def datasets(self):
+        keys = ("frames", "actions", "action_mask", "instruction")
+        train, val = _clips(self, self.model_config.horizon, labelled_only=not self.dcfg.all_actions,
+                            all_actions=self.dcfg.all_actions)
+        return Only(train, keys), Only(val, keys)
+
+    def _predict(self, model, batch, device):
+        frame = batch["frames"][:, 0].to(device, non_blocking=True)  # (B, 3, S, S): x_t only
+        return model(frame, batch["instruction"].to(device, non_blocking=True))
+
+    def checkpoint_extra(self, run: Path) -> dict:
+        return {"image_size": self.dcfg.image_size, "all_actions": self.dcfg.all_actions}
+
+    def finish(self, model, val, out: Path, device):
+        return _finish(self, model, val, out, device, "eval_robot_bc.json", 32)
+
+
+@dataclass
 class RobotTransformerTask(TransformerTask):
     """The Llama over robot token windows, conditioned on the instruction (``dcfg.layout``: videoworld |
     video | actions; ``dcfg.context`` steps H apart). ``data`` is a robot token folder."""
@@ -198,4 +226,4 @@ class RobotTransformerTask(TransformerTask):
 
 
 ROBOT_TASKS = {"robot_tokenizer": RobotTokenizerTask, "robot_ldm": RobotLDMTask, "robot_transformer": RobotTransformerTask,
-               "robot_idm": RobotIDMTask}
+               "robot_idm": RobotIDMTask, "robot_bc": RobotBCTask}

@@ -46,6 +46,7 @@ class DataConfig:
     loss_balance: str = "tokens"  # transformer: tokens (every loss token alike) | parts (codes and frame alike)
     # | codes (the codes alone: the frames are context)
     symmetries: bool = False  # transformer, state layout: one random board symmetry per batch
+    all_actions: bool = False  # robot_bc: every demonstration's actions (the data's ceiling), not the labelled subset
 
 
 def holdout(n: int, val_fraction: float, where, items: str = "games") -> tuple[range, range]:
