@@ -1,6 +1,7 @@
 """kill -9 at random points of long commands, then the same command again: nothing partial is read as
 valid, finished work is kept, and the final outputs equal an uninterrupted run's."""
 
+import fnmatch
 import json
 import os
 import random
@@ -50,8 +51,13 @@ def _kill_then_finish(argv, duration: float, kills: int, seed: int, out: Path | 
 
 
 def _count(folder: Path, pattern: str) -> int:
-    """Finished outputs: files matching ``pattern``, temporaries (a leading dot) excluded."""
-    return sum(not p.name.startswith(".") for p in folder.rglob(pattern)) if folder.exists() else 0
+    """Finished outputs: files matching ``pattern`` outside temporaries (a leading dot, files or folders). The
+    run renames and removes its temporaries meanwhile: ``os.walk`` skips a folder that is gone."""
+    n = 0
+    for _, dirs, files in os.walk(folder):
+        dirs[:] = [d for d in dirs if not d.startswith(".")]
+        n += sum(1 for f in fnmatch.filter(files, pattern) if not f.startswith("."))
+    return n
 
 
 def _files(folder: Path, pattern: str) -> dict:
