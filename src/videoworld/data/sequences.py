@@ -36,7 +36,7 @@ import torch
 from torch.utils.data import Dataset
 
 from ..errors import BadValue
-from ..models.policy import symmetry_index
+from ..models.policy import symmetry_index, symmetry_inverse
 from .tokens import TokenStore
 
 LAYOUTS = ("videoworld", "video", "state", "codes-only")
@@ -262,17 +262,16 @@ def state_symmetry(vocab: Vocab, batch: dict, k: int) -> dict:
     toks, tgt = batch["tokens"], batch["targets"]  # (B, T)
     n2 = vocab.frame_size // vocab.cell_values
     index = symmetry_index(int(round(n2 ** 0.5)), k)  # after[j] = before[index[j]]
-    inverse = torch.empty_like(index)
-    inverse[index] = torch.arange(n2 + 1)
+    inverse = symmetry_inverse(index)
     full = torch.cat([toks, torch.full_like(toks[:, :1], vocab.special("<pad>"))], 1)  # (B, T+1)
     full[:, 1:] = torch.where(tgt != -100, tgt, full[:, 1:])  # every token of the window (a target ends a row)
     cell = full < vocab.frame_size
     point = torch.where(cell, full // vocab.cell_values, 0)
     src = (torch.arange(full.shape[1]) - point + index[point]).clamp(0, full.shape[1] - 1)  # same frame, raster
-    value = full.gather(1, src) % vocab.cell_values
-    if not bool((full.gather(1, src)[cell] // vocab.cell_values == index[point][cell]).all()):
+    source = full.gather(1, src)  # (B, T+1) the token the symmetry brings to each cell
+    if not bool((source[cell] // vocab.cell_values == index[point][cell]).all()):
         raise BadValue("state windows must hold whole boards in raster order")
-    out = torch.where(cell, point * vocab.cell_values + value, full)
+    out = torch.where(cell, point * vocab.cell_values + source % vocab.cell_values, full)
     lo = vocab.code_range[0]
     move = (full >= lo) & (full <= lo + n2)
     out = torch.where(move, lo + inverse[(full - lo).clamp(0, n2)], out)

@@ -89,16 +89,20 @@ def symmetry_index(n: int, k: int) -> torch.Tensor:
     return torch.cat([grid.reshape(-1), torch.tensor([n * n])])
 
 
+def symmetry_inverse(index: torch.Tensor) -> torch.Tensor:
+    """The map of a symmetry's moves: ``inverse[m]`` is where move ``m`` goes (``index[inverse[m]] == m``)."""
+    inverse = torch.empty_like(index)
+    inverse[index] = torch.arange(len(index))
+    return inverse
+
+
 def apply_symmetry(boards: torch.Tensor, moves: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Symmetry ``k`` of boards ``(B, N, N)`` and of the flat moves ``(B,)`` played on them (pass = ``N*N``)."""
     n = boards.shape[-1]
     if k & 4:
         boards = boards.transpose(-1, -2)
     boards = torch.rot90(boards, k & 3, dims=(-2, -1))
-    index = symmetry_index(n, k)
-    inverse = torch.empty_like(index)
-    inverse[index] = torch.arange(n * n + 1)
-    return boards.contiguous(), inverse[moves]
+    return boards.contiguous(), symmetry_inverse(symmetry_index(n, k))[moves]
 
 
 PRESETS = {"tiny": PolicyConfig(blocks=2, channels=16), "cpu": PolicyConfig(blocks=6, channels=64),

@@ -236,15 +236,17 @@ class PointHead(nn.Module):
         """Last-layer states ``(B, S, dim)`` and tokens ``(B, S)`` of every position so far -> scores
         ``(B, S - t0, N^2)`` of the positions from ``t0`` on (zero except at ``<act>`` queries)."""
         b, s = ids_all.shape
+        out = h_all.new_zeros(b, s - t0, self.n2)
+        rows, cols = (ids_all[:, t0:] == self.act).nonzero(as_tuple=True)  # the <act> queries (A,)
+        if not len(rows):  # most generated tokens: no move is read here
+            return out
         cell = torch.where((ids_all >= 0) & (ids_all < 3 * self.n2), ids_all // 3, -1)  # (B, S) point named
         at = torch.arange(s, device=ids_all.device)
         mark = torch.where(cell[..., None] == torch.arange(self.n2, device=ids_all.device), at[:, None], -1)
         latest = mark.cummax(1).values[:, t0:]  # (B, T, N^2) position of the latest cell naming p
-        rows, cols = (ids_all[:, t0:] == self.act).nonzero(as_tuple=True)  # the <act> queries (A,)
         keys = self.k(h_all[rows[:, None], latest[rows, cols].clamp(min=0)])  # (A, N^2, dim)
         q = self.q(h_all[rows, t0 + cols])  # (A, dim)
         score = (keys @ q[:, :, None]).squeeze(-1) / math.sqrt(q.shape[-1])  # (A, N^2)
-        out = h_all.new_zeros(b, s - t0, self.n2)
         out[rows, cols] = score * (latest[rows, cols] >= 0)
         return out
 
@@ -389,7 +391,7 @@ class Transformer(nn.Module):
     def token_points(self, idx: torch.Tensor) -> torch.Tensor:
         """The board point each token names ``(B, T)`` (state vocabulary: cells and moves), -1 for the rest."""
         n2 = self.cfg.board_bias ** 2
-        move = idx - (3 * n2 + 1)
+        move = idx - state_ids(self.cfg.board_bias)[0]
         return torch.where(idx < 3 * n2, idx // 3, torch.where((move >= 0) & (move < n2), move, -1))
 
     def board_offsets(self, idx: torch.Tensor, cache: KVCache | None, n_cond: int) -> tuple[torch.Tensor, torch.Tensor]:

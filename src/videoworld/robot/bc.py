@@ -29,21 +29,16 @@ class BCPolicy:
         self.execute = self.H if execute is None else int(execute)
         if not 1 <= self.execute <= self.H:
             raise BadValue(f"execute must be 1..{self.H} (the plan's length), got {execute}")
-        self._goals: dict[str, torch.Tensor] = {}
         self.reset()
 
     def reset(self) -> None:
         self.queue: list[np.ndarray] = []
 
-    def _goal(self, goal: str) -> torch.Tensor:
-        if goal not in self._goals:
-            self._goals[goal] = torch.from_numpy(embed([goal])[0]).to(self.device)[None]  # (1, D)
-        return self._goals[goal]
-
     @torch.no_grad()
     def _plan(self, obs: dict, goal: str) -> list[np.ndarray]:
         frame = preprocess(np.asarray(obs["rgb_static"])[None], self.size).to(self.device)  # (1, 3, S, S)
-        acts = self.model(frame, self._goal(goal))[0].float().cpu().numpy()  # (H, 7)
+        goal_emb = torch.from_numpy(embed([goal])[0]).to(self.device)[None]  # (1, D); embed caches by text
+        acts = self.model(frame, goal_emb)[0].float().cpu().numpy()  # (H, 7)
         return list(np.clip(acts, -1.0, 1.0))
 
     def step(self, obs: dict, goal: str) -> np.ndarray:

@@ -195,7 +195,8 @@ def _sequence_losses(model, batch, device, balance: str = "tokens"):
         tgt = tgt.masked_fill(kind != 1, -100)  # the head runs on the code blocks only
     # tokens after the last target cannot change a loss (causal; a frame read whole ends before them): not run
     # (the codes balance's trailing frame, a third of a state window)
-    end = int((tgt != -100).any(0).nonzero().max()) + 1 if bool((tgt != -100).any()) else tgt.shape[1]
+    used = (tgt != -100).any(0)  # (T,) positions with a target in some row
+    end = int(used.nonzero().max()) + 1 if bool(used.any()) else tgt.shape[1]
     toks, tgt, kind = toks[:, :end], tgt[:, :end], kind[:, :end]
     cond = batch["cond"].to(device, non_blocking=True) if "cond" in batch else None  # robots: the instruction
     ce = model(toks, cond=cond, targets=tgt) if cond is not None else model(toks, targets=tgt)  # (B*T,)
