@@ -52,7 +52,8 @@ def cmd_train(args) -> int:
 
     data = {"layout": args.layout, "context": args.context, "vocab": args.vocab, "labelled": args.labelled,
             "target": args.target, "dedup": args.dedup or None, "context_codes": args.context_codes,
-            "loss_balance": args.loss_balance, "symmetries": args.symmetries or None}
+            "loss_balance": args.loss_balance, "symmetries": args.symmetries or None,
+            "relative": args.relative or None}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every,
@@ -173,6 +174,8 @@ def _add_train_parser(sub) -> None:
                         "the codes alone (the frames are context)")
     x.add_argument("--symmetries", action="store_true",
                    help="transformer, state layout: one random board symmetry (of 8) per batch")
+    x.add_argument("--relative", action="store_true",
+                   help="transformer, state layout: boards as the side to move sees them (empty / own / other)")
     x.add_argument("--context-codes", choices=["play", "future"], default=None,
                    help="transformer: context codes as a player computes them (default), or from the true future "
                         "(the leaky ablation)")

@@ -26,16 +26,17 @@ def runs(tmp_path_factory):
     tokenize(tok, ldm, store, tmp / "tokens", sources={"tokenizer": str(tmp / "tok.safetensors"),
                                                        "ldm": str(tmp / "ldm.safetensors")}, progress=False)
     out = {}
-    for layout in ("videoworld", "video", "state", "videoworld-digits"):
-        kind, _, vocab = layout.partition("-")
-        r = get_recipe("transformer", "tiny", data={"layout": kind, "context": 3, "vocab": vocab or None}, steps=3,
-                       batch_size=4, eval_every=0)
+    for layout in ("videoworld", "video", "state", "videoworld-digits", "state-relative"):
+        kind, _, option = layout.partition("-")
+        data = {"layout": kind, "context": 3, "vocab": "digits" if option == "digits" else None,
+                "relative": option == "relative" or None}
+        r = get_recipe("transformer", "tiny", data=data, steps=3, batch_size=4, eval_every=0)
         run("transformer", r, tmp / "tokens", tmp / layout, progress=False)
         out[layout] = tmp / layout
     return out
 
 
-@pytest.mark.parametrize("layout", ["videoworld", "video", "state", "videoworld-digits"])
+@pytest.mark.parametrize("layout", ["videoworld", "video", "state", "videoworld-digits", "state-relative"])
 def test_neural_players_return_legal_moves_and_count_resamples(runs, layout):
     from videoworld.agent.players import register
     from videoworld.go.players import make_player
@@ -57,7 +58,26 @@ def test_neural_players_return_legal_moves_and_count_resamples(runs, layout):
         make_player(f"{layout}:{run_dir}@colour=3")
 
 
-@pytest.mark.parametrize("layout", ["videoworld", "video"])
+def test_a_relative_state_player_sees_the_game_from_the_side_to_move(runs):
+    """With boards read as the side to move sees them, a position and its colour-swapped twin (the other side to
+    move) are the same prompt, so the same draw; the imagined board comes back in black and white."""
+    from videoworld.agent.players import register
+    from videoworld.go.players import make_player
+
+    register()
+    moves = []
+    for black, white, colour in (([40, 30], [41], 2), ([41], [40, 30], 1)):
+        b = Board(9)
+        b.setup(black=black, white=white)
+        b.to_play = colour
+        p = make_player(f"state:{runs['state-relative']}@retries=0", seed=3)
+        moves.append([p.genmove(b, colour) for _ in range(3)])
+        after = p.imagine(b, colour)[0]
+        assert set(after.ravel().tolist()) <= {0, 1, 2}
+    assert moves[0] == moves[1]
+
+
+@pytest.mark.parametrize("layout", ["videoworld", "video", "state-relative"])
 def test_imagined_boards(runs, layout):
     """``imagine``: H boards decoded from one sampled step's codes (videoworld), else the one generated board."""
     from videoworld.agent.players import register
@@ -65,7 +85,7 @@ def test_imagined_boards(runs, layout):
     from videoworld.go.players import make_player
 
     register()
-    p = make_player(f"{layout}:{runs[layout]}", seed=1)
+    p = make_player(f"{layout.split('-')[0]}:{runs[layout]}", seed=1)
     b = Board(9)
     b.play(40)
     boards = p.imagine(b, b.to_play)

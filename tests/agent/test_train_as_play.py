@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from videoworld.agent.players import history_states, play_context
+from videoworld.agent.players import history_states, play_context, to_move
 from videoworld.data.sequences import SequenceDataset, Vocab, encode_prompt
 from videoworld.data.store import GameStore
 from videoworld.data.tokens import TokenStore, tokenize
@@ -39,7 +39,7 @@ def tokens(tmp_path_factory):
     return TokenStore(tmp / "tokens"), GameStore(store), tok, ldm
 
 
-@pytest.mark.parametrize("layout", ["videoworld", "codes-only", "video", "state"])
+@pytest.mark.parametrize("layout", ["videoworld", "codes-only", "video", "state", "state-relative"])
 @pytest.mark.parametrize("context", [1, 3, 6])
 def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
     """What this relies on: the tokenizer's and the LDM's outputs for one frame agree across batch sizes and
@@ -47,11 +47,11 @@ def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
     with its game or alone at play time (it held on AVX2 and AMX CPUs alike); a code differing here on some
     CPU means a value sat on a level boundary, not a train/play mismatch of inputs."""
     ts, store, tok, ldm = tokens
-    vocab = Vocab.build(tok.vocab_size, ldm.codebook_size) if layout != "state" else None
-    if layout == "state":
+    vocab = Vocab.build(tok.vocab_size, ldm.codebook_size)
+    if layout.startswith("state"):  # the boards as black / white, or as the side to move sees them
         from videoworld.data.sequences import state_vocab
 
-        vocab = state_vocab(81)
+        layout, vocab = "state", state_vocab(81, relative=layout == "state-relative")
     ds = SequenceDataset(ts, layout, vocab, context=context)
     checked = differ = 0
     for i in range(0, len(ds), 7):
@@ -61,17 +61,13 @@ def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
         item = ds[i]
         window = torch.cat([item["tokens"], item["targets"][-1:]]).numpy()
         rec = store[g]
-        if layout in ("video", "state"):
-            board = rec.board_at(t)  # forward windows start at move t: their prompt is x_t alone
-            states = history_states(board)[-1:]
-            moves = []
-        else:
-            board = rec.board_at(t)
-            states = history_states(board)
-            moves = [p for _, p in board.history]
+        board = rec.board_at(t)
+        states, moves, colours = history_states(board), [p for _, p in board.history], to_move(board, board.to_play)
+        if layout in ("video", "state"):  # forward windows start at move t: their prompt is x_t alone
+            states, moves, colours = states[-1:], [], colours[-1:]
         frames, codes = play_context(layout, context, tok, None if layout in ("video", "state") else ldm,
                                      states, moves, 81)
-        prompt = encode_prompt(vocab, layout, context, frames, codes)
+        prompt = encode_prompt(vocab, layout, context, frames, codes, colours)
         assert np.array_equal(window[: len(prompt)], prompt), (layout, context, g, t)
         checked += 1
         if layout == "videoworld" and context > 1 and t > 0:  # the old windows: codes from the true future

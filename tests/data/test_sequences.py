@@ -4,6 +4,7 @@ import torch
 
 from videoworld.data.sequences import LAYOUTS, SequenceDataset, Vocab, collate_sequences, encode_window, state_vocab
 from videoworld.data.tokens import TokenStore, tokenize
+from videoworld.errors import BadValue
 from videoworld.models.ldm import LatentDynamicsModel, LDMConfig
 from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
 
@@ -154,3 +155,26 @@ def test_a_board_symmetry_of_state_windows_is_the_window_of_the_transformed_game
         assert torch.equal(got["kind"], batch["kind"])
     assert not torch.equal(state_symmetry(vocab, batch, 1)["tokens"], batch["tokens"])
     assert torch.equal(state_symmetry(vocab, batch, 0)["tokens"], batch["tokens"])
+
+
+def test_relative_boards_are_what_the_side_to_move_sees():
+    from videoworld.data.sequences import absolute_boards, board_colours, encode_prompt, relative_boards
+
+    boards = np.array([[0, 1, 2, 1], [2, 0, 1, 2]])
+    rel = relative_boards(boards, [1, 2])
+    assert rel.tolist() == [[0, 1, 2, 1], [1, 0, 2, 1]]  # own = 1, other = 2, whoever is black
+    assert (absolute_boards(rel, [1, 2]) == boards).all()
+    swapped = np.where(boards == 0, 0, 3 - boards)  # the colours swapped and the other side to move: the same view
+    assert (relative_boards(swapped, [2, 1]) == rel).all()
+    assert board_colours({"colours": np.array([1, 2, 2])}).tolist() == [1, 2, 2, 1]  # a pass-free record, any order
+    v = state_vocab(4, relative=True)
+    assert Vocab.from_dict(v.to_dict()) == v and not Vocab.from_dict({**v.to_dict(), "relative": False}).relative
+    old = {k: x for k, x in v.to_dict().items() if k != "relative"}  # older checkpoints: black / white cells
+    assert not Vocab.from_dict(old).relative
+    codes = np.array([[3]])
+    got = encode_prompt(v, "state", 2, boards, codes, to_move=[1, 2])
+    assert (got == encode_prompt(v, "state", 2, swapped, codes, to_move=[2, 1])).all()
+    assert not (got == encode_prompt(v, "state", 2, boards, codes, to_move=[2, 1])).all()
+    assert (got == encode_prompt(state_vocab(4), "state", 2, rel, codes)).all()
+    with pytest.raises(BadValue, match="colour to move"):
+        encode_prompt(v, "state", 2, boards, codes)

@@ -69,6 +69,8 @@ def test_the_bias_depends_on_the_offset_only():
     """Two cells at the same offset get the same bias wherever they sit on the board."""
     m = _model(4)
     pts = torch.tensor([[0, 6, 18, 24]])  # (0,0), (1,1), (3,3), (4,4): offsets (1,1) twice
-    index, named = m.board_offsets(pts * 3, None, 0)
+    index = m.board_offsets(pts * 3, None, 0)
     assert index[0, 1, 0] == index[0, 3, 2] and index[0, 1, 0] != index[0, 2, 0]
-    assert named.all()
+    assert (index < (2 * N - 1) ** 2).all()  # every pair names a point: no "no bias" entry
+    specials = torch.tensor([[0, VOCAB.special("<im>")]])
+    assert m.board_offsets(specials, None, 0)[0, :, 1].tolist() == [(2 * N - 1) ** 2] * 2

@@ -1,4 +1,4 @@
-"""The state layout's options (``point_head``, ``whole_frames``, ``symmetries``) are checked against the data and
+"""The state layout's options (``point_head``, ``whole_frames``, ``symmetries``, ``relative``) are checked against the data and
 the loss before training, and a run with all of them trains, saves and loads."""
 
 from dataclasses import replace
@@ -6,6 +6,7 @@ from dataclasses import replace
 import pytest
 import torch
 
+from videoworld.agent.generator import Generator
 from videoworld.data.store import write_shard
 from videoworld.data.tokens import tokenize
 from videoworld.errors import BadValue
@@ -41,6 +42,7 @@ TINY = replace(PRESETS["tiny"], n_layer=1, dim=32, n_head=2)
     (replace(TINY, point_head=5, whole_frames=True), {"loss_balance": "tokens"}, "whole_frames"),
     (replace(TINY, point_head=9), {"loss_balance": "codes"}, "point_head 9 needs the state layout of a 9x9"),
     (TINY, {"layout": "video", "symmetries": True}, "symmetries"),
+    (TINY, {"layout": "video", "relative": True}, "relative"),
 ])
 def test_options_that_do_not_fit_are_refused(tokens, tmp_path, model, data, message):
     with pytest.raises(BadValue, match=message):
@@ -49,6 +51,8 @@ def test_options_that_do_not_fit_are_refused(tokens, tmp_path, model, data, mess
 
 def test_a_run_with_every_option_trains_saves_and_loads(tokens, tmp_path):
     model = replace(TINY, board_bias=5, point_head=5, whole_frames=True)
-    run("transformer", _recipe(model, loss_balance="codes", symmetries=True), tokens, tmp_path / "run", progress=False)
+    run("transformer", _recipe(model, loss_balance="codes", symmetries=True, relative=True), tokens, tmp_path / "run",
+        progress=False)
     m, _ = load_model(tmp_path / "run", kind="transformer")
     assert m.cfg.whole_frames and m.cfg.point_head == 5 and m.cfg.frame_ids == 3 * 25 + 1
+    assert Generator.load(tmp_path / "run").vocab.relative

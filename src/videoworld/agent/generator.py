@@ -8,7 +8,7 @@ import json
 import numpy as np
 import torch
 
-from ..data.sequences import Vocab, encode_prompt
+from ..data.sequences import Vocab, absolute_boards, encode_prompt
 from ..errors import BadValue
 from ..eval.frames import boards_from_frames
 from ..models.checkpoint import dependency, load_model, resolve_checkpoint, with_dependencies
@@ -45,10 +45,11 @@ class Generator:
     def frame_len(self, board_points: int) -> int:
         return board_points if self.layout == "state" else int(self.tokens_meta["grid_tokens"])
 
-    def prompt(self, frames: np.ndarray, codes: np.ndarray) -> torch.Tensor:
+    def prompt(self, frames: np.ndarray, codes: np.ndarray, to_move=None) -> torch.Tensor:
         """Context: the last frames (values ``(k+1, G)``) and the codes between them ``(k, H)``, at most
-        ``context`` frames, so that the prompt plus the generated step is one training window."""
-        return torch.from_numpy(encode_prompt(self.vocab, self.layout, self.context, frames, codes))
+        ``context`` frames, so that the prompt plus the generated step is one training window; ``to_move``
+        the side to move at each frame (needed by a relative state vocabulary)."""
+        return torch.from_numpy(encode_prompt(self.vocab, self.layout, self.context, frames, codes, to_move))
 
     def template(self, board_points: int, forced_codes: dict | None = None) -> list[Slot]:
         """Slots of one generated step; ``forced_codes`` {h: token} fixes code h (an intervention)."""
@@ -75,13 +76,14 @@ class Generator:
     @torch.no_grad()
     def sample(self, prompts: list[torch.Tensor], board_size: int = 9, temperature: float = 1.0, top_k: int = 0,
                top_p: float = 1.0, generator: torch.Generator | None = None, use_cache: bool = True,
-               random_codes: tuple = (), codes_only: bool = False) -> dict:
+               random_codes: tuple = (), codes_only: bool = False, next_to_move=None) -> dict:
         """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video) and the raw tokens.
 
         ``random_codes``: code indices h (0-based) replaced by a uniformly random code before the frame
         is generated (the paper's intervention, Table 4c); one draw for the batch. ``codes_only``: stop
         after the codes (the state layout's move token): what comes later cannot change them, so a
-        player that reads only the codes skips the frame (``boards`` None)."""
+        player that reads only the codes skips the frame (``boards`` None). ``next_to_move`` ``(B,)``: the side
+        to move at the generated board, which a relative state vocabulary writes as that side sees it."""
         n2 = board_size * board_size
         lo, hi = self.vocab.code_range
         dev = generator.device if generator is not None else "cpu"
@@ -100,6 +102,11 @@ class Generator:
         codes = None if self.layout == "video" else self.vocab.tokens_to_codes(out[:, : self.horizon])
         values = self.vocab.tokens_to_frames(frame_tok)
         if self.layout == "state":
+            if self.vocab.relative:
+                if next_to_move is None:
+                    raise BadValue("a relative state vocabulary writes the next board as its side to move sees "
+                                   "it: pass next_to_move to read it back")
+                values = absolute_boards(values, next_to_move)
             boards = values.reshape(-1, board_size, board_size)
         else:
             t = torch.from_numpy(values).to(self.device)

@@ -46,6 +46,11 @@ def history_states(board: Board) -> np.ndarray:
     return np.stack([s.array() for s in replay(b, board.history)])
 
 
+def to_move(board: Board, colour: int) -> list[int]:
+    """The side to move at each state of ``history_states(board)``: each move's colour, then ``colour``."""
+    return [c for c, _ in board.history] + [colour]
+
+
 @torch.no_grad()
 def play_context(layout: str, context: int, tokenizer, ldm, states: np.ndarray, moves: list[int], n2: int,
                  device="cpu") -> tuple[np.ndarray, np.ndarray]:
@@ -124,7 +129,7 @@ class NeuralPlayer(Player):
         n2 = board.size * board.size
         states = history_states(board)
         frames, codes = self._context(states, [p for _, p in board.history], n2)
-        prompt = self.gen.prompt(frames, codes)
+        prompt = self.gen.prompt(frames, codes, to_move(board, colour))
         self.stats["moves"] += 1
         self.last_fallback = False
         best = np.zeros(n2 + 1)  # the reader's best score of each move over the samples
@@ -167,8 +172,9 @@ class NeuralPlayer(Player):
         the LDM from it) and their ``boards`` ``H x (N, N)`` (without an LDM: the generated board)."""
         states = history_states(board)
         frames, codes = self._context(states, [p for _, p in board.history], board.size ** 2)
-        out = self.gen.sample([self.gen.prompt(frames, codes)], board.size, temperature=self.temperature,
-                              generator=self.rng, random_codes=self.random_codes)
+        out = self.gen.sample([self.gen.prompt(frames, codes, to_move(board, colour))], board.size,
+                              temperature=self.temperature, generator=self.rng, random_codes=self.random_codes,
+                              next_to_move=[3 - colour])
         if self.ldm is None or out["codes"] is None:
             size = self.gen.tokenizer.cfg.image_size if self.gen.tokenizer else 64
             return {"codes": None, "boards": [out["boards"][0]], "generated": out["boards"][0],

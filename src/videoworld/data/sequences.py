@@ -52,6 +52,7 @@ class Vocab:
     frame_size: int = 0
     code_size: int = 0
     cell_values: int = 0  # > 0: frame token = slot * cell_values + value (the state layout's cell tokens)
+    relative: bool = False  # state layout: cell values as the side to move sees them (``relative_boards``)
 
     @classmethod
     def build(cls, frame_codebook: int, code_codebook: int, frames=None, codes=None) -> Vocab:
@@ -119,12 +120,13 @@ class Vocab:
 
     def to_dict(self) -> dict:
         return {"frame_codes": list(self.frame_codes), "code_codes": list(self.code_codes),
-                "frame_size": self.frame_size, "code_size": self.code_size, "cell_values": self.cell_values}
+                "frame_size": self.frame_size, "code_size": self.code_size, "cell_values": self.cell_values,
+                "relative": self.relative}
 
     @classmethod
     def from_dict(cls, d: dict) -> Vocab:
         return cls(tuple(d["frame_codes"]), tuple(d["code_codes"]), d["frame_size"], d["code_size"],
-                   d.get("cell_values", 0))
+                   d.get("cell_values", 0), d.get("relative", False))
 
 
 def step_values(layout: str, game: dict, prefix: str = "") -> tuple[np.ndarray, np.ndarray]:
@@ -135,10 +137,31 @@ def step_values(layout: str, game: dict, prefix: str = "") -> tuple[np.ndarray, 
     return game[prefix + "frame_tokens"].astype(np.int64), game[prefix + "codes"].astype(np.int64)
 
 
-def state_vocab(board_points: int) -> Vocab:
-    """The state layout's vocabulary: a token per (point, value) with 3 values (empty / black / white),
-    so a cell token says where it is as well as what it holds; N*N + 1 moves (pass last)."""
-    return Vocab((), (), 3 * board_points, board_points + 1, cell_values=3)
+def state_vocab(board_points: int, relative: bool = False) -> Vocab:
+    """The state layout's vocabulary: a token per (point, value) with 3 values (empty / black / white, or
+    with ``relative`` empty / own / other as the side to move sees the board), so a cell token says where it
+    is as well as what it holds; N*N + 1 moves (pass last)."""
+    return Vocab((), (), 3 * board_points, board_points + 1, cell_values=3, relative=relative)
+
+
+def relative_boards(boards: np.ndarray, to_move) -> np.ndarray:
+    """Boards ``(k, G)`` of 0 empty / 1 black / 2 white as the side to move at each (``to_move (k,)``, 1 or 2)
+    sees them: 0 empty, 1 its own stones, 2 the other side's (the reference policy's planes). A player knows
+    its colour, so this is observed, not inferred: the colour to move need not be read off the boards."""
+    b, c = np.asarray(boards, np.int64), np.asarray(to_move, np.int64).reshape(-1, 1)
+    return np.where(b == 0, 0, np.where(b == c, 1, 2))
+
+
+def absolute_boards(boards: np.ndarray, to_move) -> np.ndarray:
+    """The inverse of ``relative_boards``: own / other back to black / white for the side to move ``(k,)``."""
+    b, c = np.asarray(boards, np.int64), np.asarray(to_move, np.int64).reshape(-1, 1)
+    return np.where(b == 0, 0, np.where(b == 1, c, 3 - c))
+
+
+def board_colours(game: dict) -> np.ndarray:
+    """The side to move at each of a game's ``n + 1`` boards: the colour of each move, then the other one."""
+    c = np.asarray(game["colours"], np.int64)
+    return np.append(c, 3 - c[-1] if len(c) else 1)
 
 
 def encode_window(vocab: Vocab, layout: str, frames: np.ndarray, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -172,11 +195,18 @@ def play_codes(game: dict, s: int, t: int) -> np.ndarray:
     return codes
 
 
-def encode_prompt(vocab: Vocab, layout: str, context: int, frames: np.ndarray, codes: np.ndarray) -> np.ndarray:
+def encode_prompt(vocab: Vocab, layout: str, context: int, frames: np.ndarray, codes: np.ndarray,
+                  to_move=None) -> np.ndarray:
     """The prompt of a window of ``context`` steps ending at the last of ``frames`` ``(k+1, G)`` (values),
-    with the codes between them ``(k, H)``: the last ``context`` frames, then the opening of the next step."""
+    with the codes between them ``(k, H)``: the last ``context`` frames, then the opening of the next step.
+    A ``relative`` vocabulary also needs ``to_move``, the side to move at each of ``frames``."""
     k = min(context - 1, len(frames) - 1)
     frames, codes = frames[len(frames) - 1 - k :], codes[len(codes) - k :] if k else codes[:0]
+    if vocab.relative:
+        if to_move is None or len(to_move) < len(frames):
+            raise BadValue("a relative state vocabulary reads each board as its side to move sees it: "
+                           f"pass the colour to move at each of the {len(frames)} boards")
+        frames = relative_boards(frames, np.asarray(to_move)[len(to_move) - len(frames) :])
     toks, _ = encode_window(vocab, layout, frames, codes)
     return np.append(toks, vocab.special("<im>" if layout == "video" else "<act>"))
 
@@ -235,11 +265,16 @@ class SequenceDataset(Dataset):
         g, s = (int(x) for x in self.index[i])
         game = self.store.game(g)
         frames, codes = step_values(self.layout, game)
+        if self.vocab.relative:
+            colours = board_colours(game)
+            frames = relative_boards(frames, colours)
         if self.target == "oracle" or self.play_codes:
             # a play prompt: the context ending at move t = s (codes as a player computes them), then the
             # step at t (the oracle's, or the played one with its true codes), the loss on that step only
             t, s = s, max(0, s - self.context + 1)
             nf, nc = step_values(self.layout, game, "oracle_") if self.target == "oracle" else (frames[1:], codes)
+            if self.vocab.relative and self.target == "oracle":  # the board after the oracle's move: the other side's
+                nf = relative_boards(nf, colours[1:])
             past = play_codes(game, s, t) if self.play_codes else codes[s:t]
             toks, kind = encode_window(self.vocab, self.layout, np.concatenate([frames[s : t + 1], nf[t : t + 1]]),
                                        np.concatenate([past, nc[t : t + 1]]))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..data.sequences import step_values
+from ..data.sequences import board_colours, step_values
 from ..go.board import Board
 from ..go.reader import move_from_boards, new_stones
 
@@ -30,10 +30,11 @@ def next_step_stats(gen, store, positions: list[tuple[int, int]], batch_size: in
         for game, t in chunk:
             arrays = store.game(game)
             frames, codes = step_values(gen.layout, arrays)
-            prompts.append(gen.prompt(frames[: t + 1], codes[:t]))
+            prompts.append(gen.prompt(frames[: t + 1], codes[:t], board_colours(arrays)[: t + 1]))
             ctx.append((arrays, t))
         size = int(round(np.sqrt(ctx[0][0]["boards"].shape[1])))
-        out = gen.sample(prompts, size, temperature=temperature, generator=g)
+        after_colour = [board_colours(arrays)[t + 1] for arrays, t in ctx]
+        out = gen.sample(prompts, size, temperature=temperature, generator=g, next_to_move=after_colour)
         for (arrays, t), after in zip(ctx, out["boards"]):
             before = board_at(arrays["boards"], t, arrays["colours"][t], size)
             one += new_stones(before.array(), after) == 1

@@ -19,6 +19,12 @@ last-layer state and ``k_p`` from the last-layer state of the latest cell token 
 player has just seen), like a policy network's per-point head; the pass keeps the plain head's logit. The query
 map starts at zero, so the model starts as the plain Llama. The last layer's states are kept in the KV cache.
 
+Cells that share what they hold (``cell_embed = N``, the ``state`` layout only): a token's embedding gains a
+row for what its cell holds (one of the three cell values, or "a move") and a row for the point it names (a
+cell and the move at the same point share it), each learned once for the whole board, as a policy network's
+planes are read by one filter everywhere; the token's own row stays (``N^2`` separate "empty" rows
+otherwise have to learn one by one that they mean the same thing).
+
 Frames read whole (``whole_frames``, with ``frame_ids`` the count of frame token ids, set from the vocabulary):
 the tokens of one frame attend to each other, not only to the ones before them, as an encoder reads an observed
 image; everything else stays causal. Only for models whose frames are context, never targets (the loss on the
@@ -59,6 +65,7 @@ class TransformerConfig:
     frame_levels: tuple = ()  # FSQ levels: the first prod(levels) ids are frame codes, read and written by digit
     board_bias: int = 0  # > 0: the state layout's board side N: a learned attention bias per head and board offset
     point_head: int = 0  # > 0: the state layout's board side N: the move's logits read at the board's cells
+    cell_embed: int = 0  # > 0: the state layout's board side N: embeddings shared by value and by point
     whole_frames: bool = False  # the tokens of a frame see each other (frames as context only)
     frame_ids: int = 0  # ids [0, frame_ids) are frame tokens (set from the vocabulary; whole_frames)
 
@@ -142,6 +149,21 @@ class KVCache:
         return self.k[layer][:, :, : self.pos + t], self.v[layer][:, :, : self.pos + t]
 
 
+def visible_keys(t: int, past: int, device, see: torch.Tensor | None = None,
+                 key_valid: torch.Tensor | None = None) -> torch.Tensor:
+    """Which keys ``t`` new queries see ``(T, past+T)`` or ``(B, 1, T, past+T)`` (bool): the cached positions and
+    the causal part of their own block, ``see (B, T, past+T)`` beyond them, none of the left padding's keys
+    (``key_valid (B, past+T)``; a pad query sees itself)."""
+    mask = torch.ones(t, past + t, dtype=torch.bool, device=device).tril(past)  # (T, past+T)
+    if see is not None:
+        mask = mask | see[:, None]  # (B, 1, T, past+T)
+    if key_valid is not None:
+        own = torch.zeros(t, past + t, dtype=torch.bool, device=device)
+        own[:, past:] = torch.eye(t, dtype=torch.bool, device=device)
+        mask = mask & (key_valid[:, None, None, : past + t] | own)  # (B, 1, T, past+T)
+    return mask
+
+
 class Attention(nn.Module):
     def __init__(self, cfg: TransformerConfig, layer: int):
         super().__init__()
@@ -154,8 +176,8 @@ class Attention(nn.Module):
 
     def forward(self, x, cos, sin, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
                 bias: torch.Tensor | None = None, see: torch.Tensor | None = None):
-        """``bias (B, h, T, past+T)``: added to the attention logits (``board_bias``); ``see (B, T, past+T)``:
-        keys a query sees beyond the causal ones (``whole_frames``)."""
+        """``bias (B, h, T, past+T)``: the attention logits' bias (``board_bias``), -inf where a key is hidden (the
+        mask folded in); ``see (B, T, past+T)``: keys a query sees beyond the causal ones (``whole_frames``)."""
         b, t, _ = x.shape
         q = self.q_proj(x).view(b, t, self.n_head, self.hd).transpose(1, 2)  # (B, h, T, hd)
         k = self.k_proj(x).view(b, t, self.kv_heads, self.hd).transpose(1, 2)  # (B, kv_h, T, hd)
@@ -168,16 +190,8 @@ class Attention(nn.Module):
         gqa = self.kv_heads != self.n_head
         if past == 0 and key_valid is None and bias is None and see is None:
             y = F.scaled_dot_product_attention(q, k, v, is_causal=True, enable_gqa=gqa)
-        else:  # new queries see the cached positions and the causal part of their own block
-            mask = torch.ones(t, past + t, dtype=torch.bool, device=x.device).tril(past)  # (T, past+T)
-            if see is not None:
-                mask = mask | see[:, None]  # (B, 1, T, past+T)
-            if key_valid is not None:  # left padding: pad keys are hidden (a pad query sees itself)
-                own = torch.zeros(t, past + t, dtype=torch.bool, device=x.device)
-                own[:, past:] = torch.eye(t, dtype=torch.bool, device=x.device)
-                mask = mask & (key_valid[:, None, None, : past + t] | own)  # (B, 1, T, past+T)
-            if bias is not None:  # (B, h, T, past+T) logits bias, -inf where masked
-                mask = bias.to(q.dtype).masked_fill(~mask, float("-inf"))
+        else:
+            mask = bias.to(q.dtype) if bias is not None else visible_keys(t, past, x.device, see, key_valid)
             y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, enable_gqa=gqa)
         return self.o_proj(y.transpose(1, 2).reshape(b, t, -1))  # (B, T, dim)
 
@@ -206,14 +220,41 @@ class Block(nn.Module):
             self.offset_bias = nn.Parameter(torch.zeros(cfg.n_head, (2 * cfg.board_bias - 1) ** 2))
 
     def forward(self, x, cos, sin, cache=None, key_valid=None, offsets=None, see=None):
-        """``offsets``: (index ``(B, T, S)`` into the board-offset table, where both name a point ``(B, T, S)``);
-        ``see (B, T, S)``: keys seen beyond the causal ones."""
+        """``offsets``: index ``(B, T, S)`` into the board-offset table, then two constant columns: no bias (a
+        query or key names no point) and -inf (a hidden key: the mask folded in); ``see (B, T, S)``: keys seen
+        beyond the causal ones."""
         bias = None
-        if offsets is not None:
-            index, named = offsets
-            bias = self.offset_bias[:, index].permute(1, 0, 2, 3) * named[:, None]  # (B, h, T, S)
+        if offsets is not None:  # one gather gives the bias and the mask
+            w = self.offset_bias
+            table = torch.cat([w, w.new_zeros(w.shape[0], 1), w.new_full((w.shape[0], 1), float("-inf"))], 1)
+            bias = table[:, offsets].transpose(0, 1)  # (B, h, T, S)
         x = x + self.self_attn(self.input_layernorm(x), cos, sin, cache, key_valid, bias, see)
         return x + self.mlp(self.post_attention_layernorm(x))
+
+
+def state_points(idx: torch.Tensor, n: int) -> torch.Tensor:
+    """The board point each token of an ``n x n`` state vocabulary names ``(B, T)`` (cells and moves), -1 for the
+    rest (the pass, specials)."""
+    n2 = n * n
+    move = idx - state_ids(n)[0]
+    return torch.where(idx < 3 * n2, idx // 3, torch.where((move >= 0) & (move < n2), move, -1))
+
+
+class CellEmbedding(nn.Module):
+    """What a state token's cell holds and where it is, each learned once for the whole board."""
+
+    def __init__(self, cfg: TransformerConfig):
+        super().__init__()
+        self.n = cfg.cell_embed
+        self.value = nn.Embedding(4, cfg.dim)  # empty / black / white (or own / other), then "a move"
+        self.point = nn.Embedding(self.n * self.n, cfg.dim)
+
+    def forward(self, idx: torch.Tensor) -> torch.Tensor:
+        """Tokens ``(B, T)`` -> the shared part of their embeddings ``(B, T, dim)`` (zero where no point is named)."""
+        p = state_points(idx, self.n)
+        value = torch.where(idx < 3 * self.n ** 2, idx % 3, 3)
+        x = self.value(value) + self.point(p.clamp(min=0))
+        return x * (p >= 0)[..., None].to(x.dtype)
 
 
 def state_ids(n: int) -> tuple[int, int]:
@@ -274,6 +315,9 @@ class Transformer(nn.Module):
         if cfg.whole_frames and not cfg.frame_ids:
             raise ValueError("whole_frames needs frame_ids (the count of frame token ids)")
         self.point_head = PointHead(cfg) if cfg.point_head else None
+        self.cell_embed = CellEmbedding(cfg) if cfg.cell_embed else None
+        if cfg.cell_embed and cfg.frame_levels:
+            raise ValueError("cell_embed reads state cells; it does not combine with frame_levels")
         if cfg.tie_embeddings:
             self.lm_head.weight = self.embed_tokens.weight
         cos, sin = rope_tables(cfg)
@@ -291,6 +335,8 @@ class Transformer(nn.Module):
 
     def embed(self, idx: torch.Tensor) -> torch.Tensor:
         """Tokens ``(B, T)`` -> ``(B, T, dim)``."""
+        if self.cell_embed is not None:
+            return self.embed_tokens(idx) + self.cell_embed(idx)
         if self.frame_digits is None:
             return self.embed_tokens(idx)
         f = self.frame_codes
@@ -363,8 +409,12 @@ class Transformer(nn.Module):
         if start + t > self.cfg.block_size:
             raise ValueError(f"sequence of {start + t} positions exceeds block_size {self.cfg.block_size}")
         cos, sin = self.rope_cos[start : start + t], self.rope_sin[start : start + t]  # (T, hd)
-        offsets = self.board_offsets(idx, cache, n_cond) if self.cfg.board_bias else None
         see = self.same_frame(idx, cache, n_cond) if self.cfg.whole_frames else None
+        offsets = None
+        if self.cfg.board_bias:  # the mask folded into the offsets: the table's last column is -inf
+            offsets = self.board_offsets(idx, cache, n_cond)
+            visible = visible_keys(t, start, idx.device, see, key_valid)
+            offsets = offsets.masked_fill(~visible.reshape(-1, *offsets.shape[1:]), (2 * self.cfg.board_bias - 1) ** 2 + 1)
         for block in self.layers:
             x = block(x, cos, sin, cache, key_valid, offsets, see)
         out = self.norm(x[:, n_cond:])  # (B, T, dim)
@@ -390,13 +440,12 @@ class Transformer(nn.Module):
 
     def token_points(self, idx: torch.Tensor) -> torch.Tensor:
         """The board point each token names ``(B, T)`` (state vocabulary: cells and moves), -1 for the rest."""
-        n2 = self.cfg.board_bias ** 2
-        move = idx - state_ids(self.cfg.board_bias)[0]
-        return torch.where(idx < 3 * n2, idx // 3, torch.where((move >= 0) & (move < n2), move, -1))
+        return state_points(idx, self.cfg.board_bias)
 
-    def board_offsets(self, idx: torch.Tensor, cache: KVCache | None, n_cond: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def board_offsets(self, idx: torch.Tensor, cache: KVCache | None, n_cond: int) -> torch.Tensor:
         """For the queries ``idx`` and every key (cached ones first): each pair's index into the offset table
-        ``(B, T, S)`` and whether both name a point ``(B, T, S)`` float (a conditioning prefix names none)."""
+        ``(B, T, S)``, ``(2N-1)^2`` (one past the table) where either names no point (a conditioning prefix
+        names none)."""
         n = self.cfg.board_bias
         q = self.token_points(idx)
         if n_cond:
@@ -408,8 +457,8 @@ class Transformer(nn.Module):
             k = q
         qr, qc, kr, kc = q.clamp(min=0) // n, q.clamp(min=0) % n, k.clamp(min=0) // n, k.clamp(min=0) % n
         index = (qr[:, :, None] - kr[:, None] + n - 1) * (2 * n - 1) + (qc[:, :, None] - kc[:, None] + n - 1)
-        named = ((q >= 0)[:, :, None] & (k >= 0)[:, None]).float()
-        return index, named
+        named = (q >= 0)[:, :, None] & (k >= 0)[:, None]
+        return index.masked_fill(~named, (2 * n - 1) ** 2)
 
     def loss(self, idx: torch.Tensor, targets: torch.Tensor, cond: torch.Tensor | None = None) -> torch.Tensor:
         """Next-token cross-entropy; ``targets (B, T)`` hold -100 where no loss is taken."""

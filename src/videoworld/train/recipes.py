@@ -140,6 +140,10 @@ RECIPES["transformer"]["cpu-point"] = replace(RECIPES["transformer"]["cpu"],
 # ... and each board read whole (its cells see each other; with --loss-balance codes, the boards are context)
 RECIPES["transformer"]["cpu-point-whole"] = replace(
     RECIPES["transformer"]["cpu"], model=replace(transformer.PRESETS["tiny"], board_bias=9, point_head=9, whole_frames=True))
+# ... and the cells' embeddings shared by value and by point (what a cell holds, learned once for the board)
+RECIPES["transformer"]["cpu-cells"] = replace(
+    RECIPES["transformer"]["cpu"], model=replace(transformer.PRESETS["tiny"], board_bias=9, point_head=9, whole_frames=True,
+                                                 cell_embed=9))
 RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))

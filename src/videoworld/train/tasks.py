@@ -46,6 +46,7 @@ class DataConfig:
     loss_balance: str = "tokens"  # transformer: tokens (every loss token alike) | parts (codes and frame alike)
     # | codes (the codes alone: the frames are context)
     symmetries: bool = False  # transformer, state layout: one random board symmetry per batch
+    relative: bool = False  # transformer, state layout: boards as the side to move sees them (empty / own / other)
     all_actions: bool = False  # robot_bc: every demonstration's actions (the data's ceiling), not the labelled subset
 
 
@@ -242,14 +243,15 @@ class TransformerTask(Task):
         self._store = store
         lay = self.dcfg.layout
         points = store.parts[0]["boards"].shape[1]
-        if self.dcfg.symmetries and lay != "state":
-            raise BadValue(f"symmetries transform boards: they need the state layout (layout {lay})")
-        for name in ("board_bias", "point_head"):  # both name the state layout's board points
+        for name in ("symmetries", "relative"):  # both transform board cells
+            if getattr(self.dcfg, name) and lay != "state":
+                raise BadValue(f"{name} transform board cells: they need the state layout (layout {lay})")
+        for name in ("board_bias", "point_head", "cell_embed"):  # each names the state layout's board points
             n = getattr(self.model_config, name)
             if n and (lay != "state" or n ** 2 != points):
                 raise BadValue(f"{name} {n} needs the state layout of a {n}x{n} board (layout {lay}, {points} points)")
         if lay == "state":
-            self.vocab = state_vocab(points)
+            self.vocab = state_vocab(points, self.dcfg.relative)
         elif self.dcfg.vocab == "full":
             self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"])
         elif self.dcfg.vocab in ("compact", "digits"):
