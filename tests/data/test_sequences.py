@@ -24,6 +24,10 @@ def test_compact_vocab_round_trip_and_unknowns():
     with pytest.raises(ValueError):
         v.tokens_to_codes(c[2:])
     assert Vocab.from_dict(v.to_dict()) == v
+    assert v.to_dict()["frame_codes_steps"] == [5, 4, 63_990]  # steps between the sorted codes, the first from 0
+    earlier = {**{k: x for k, x in v.to_dict().items() if not k.endswith("_steps")},
+               "frame_codes": [5, 9, 63_999], "code_codes": [1, 3]}  # checkpoints that list the codes
+    assert Vocab.from_dict(earlier) == v
     full = Vocab.build(64_000, 64_000)
     assert full.size == 64_001 + 64_001 + 5 and full.tokens_to_codes(full.codes_to_tokens([123])).tolist() == [123]
 

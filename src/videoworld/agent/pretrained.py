@@ -14,6 +14,7 @@ from pathlib import Path
 import torch
 from safetensors.torch import load_file, save_file
 
+from ..data.sequences import Vocab
 from ..errors import BadValue
 from ..io import atomic_path, write_json_atomic
 from ..models.checkpoint import dependency, read_metadata, resolve_checkpoint, with_dependencies
@@ -65,6 +66,8 @@ def export_model(src: str | Path, dst: str | Path, names: dict, dtype=torch.floa
 
     if "tokens" in meta:
         meta["tokens"] = json.dumps(with_dependencies(json.loads(meta["tokens"]), bundled))
+    if "vocab" in meta:  # written as this version writes it (the compact tables as steps)
+        meta["vocab"] = json.dumps(Vocab.from_dict(json.loads(meta["vocab"])).to_dict(), separators=(",", ":"))
     state = {k: v.to(dtype) if v.is_floating_point() else v for k, v in load_file(str(file)).items()}
     with atomic_path(dst) as tmp:
         save_file(state, str(tmp), metadata=meta)

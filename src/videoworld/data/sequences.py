@@ -119,13 +119,20 @@ class Vocab:
         return self._from_tokens(tokens, self.code_codes, self.code_size, self.code_range[0])
 
     def to_dict(self) -> dict:
-        return {"frame_codes": list(self.frame_codes), "code_codes": list(self.code_codes),
-                "frame_size": self.frame_size, "code_size": self.code_size, "cell_values": self.cell_values,
+        """The vocabulary as JSON values; the compact tables as steps between sorted codes (the first from 0),
+        a third of the text of the codes themselves (a checkpoint's header holds thousands of them)."""
+        steps = {f"{k}_steps": np.diff(np.asarray(getattr(self, k), np.int64), prepend=0).tolist()
+                 for k in ("frame_codes", "code_codes")}
+        return {**steps, "frame_size": self.frame_size, "code_size": self.code_size, "cell_values": self.cell_values,
                 "relative": self.relative}
 
     @classmethod
     def from_dict(cls, d: dict) -> Vocab:
-        return cls(tuple(d["frame_codes"]), tuple(d["code_codes"]), d["frame_size"], d["code_size"],
+        """Reads ``to_dict``'s steps, or the codes themselves (earlier checkpoints)."""
+        def table(k: str) -> tuple:
+            return tuple(int(x) for x in np.cumsum(d[f"{k}_steps"])) if f"{k}_steps" in d else tuple(d[k])
+
+        return cls(table("frame_codes"), table("code_codes"), d["frame_size"], d["code_size"],
                    d.get("cell_values", 0), d.get("relative", False))
 
 

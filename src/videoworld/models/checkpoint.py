@@ -88,7 +88,7 @@ def save_model_file(path: str | Path, kind: str, cfg, state: dict, extra: dict |
     tensors, aliases = _dedupe(state)
     meta = {"kind": kind, "config": json.dumps(config_to_dict(cfg)), "aliases": json.dumps(aliases)}
     for k, v in (extra or {}).items():
-        meta[k] = json.dumps(v)
+        meta[k] = json.dumps(v, separators=(",", ":"))
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp), metadata=meta)
 
