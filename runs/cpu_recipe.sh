@@ -56,10 +56,12 @@ for split in train test; do
   touch "$OUT/tokens/$split/complete"
 done
 
+# state: boards as the side to move sees them, read whole, the move read at the cells, the loss on the move
 for layout in videoworld video state; do
-  steps=$TSTEPS; [ $layout = state ] && steps=$SSTEPS
-  step "transformer (cpu preset), layout $layout, $steps steps"
-  timed "transformer-$layout" train transformer "$OUT/transformer-$layout" --preset cpu --layout "$layout" \
+  steps=$TSTEPS; opts=(--preset cpu)
+  [ $layout = state ] && { steps=$SSTEPS; opts=(--preset cpu-cells --loss-balance codes --symmetries --relative); }
+  step "transformer (${opts[*]}), layout $layout, $steps steps"
+  timed "transformer-$layout" train transformer "$OUT/transformer-$layout" "${opts[@]}" --layout "$layout" \
     --steps "$steps" --ckpt-every $(( steps / 4 )) --tokens "$OUT/tokens/train" --val-tokens "$OUT/tokens/test"
 done
 

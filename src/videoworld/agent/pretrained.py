@@ -95,12 +95,14 @@ def export_bundle(models: dict, agents: dict, out: str | Path, cards: dict | Non
 
 def add_agent(kind: str, src: str | Path, options: dict | None = None, folder: str | Path = BUNDLE,
               card: dict | None = None) -> dict:
-    """Add (or replace) one agent that depends on no other model of the bundle, e.g. the reference
-    ``policy``: its model written as ``KIND.safetensors`` and its entry in ``bundle.json``; returns the manifest."""
+    """Add (or replace) one agent whose model needs no other model, or only the bundle's own files (a ``state``
+    model's tokens name the bundle's tokenizer), e.g. the reference ``policy``: its model written as
+    ``KIND.safetensors`` and its entry in ``bundle.json``; returns the manifest."""
     folder = Path(folder)
     m = manifest(folder)
     name = f"{kind}.safetensors"
-    size = export_model(src, folder / name, {})
+    own = {str((folder / f).resolve()): f for f in m["files"] if f != name}  # it may name the bundle's own files
+    size = export_model(src, folder / name, own)
     m["agents"] = {**m["agents"], kind: {"model": name, "options": dict(options or {}), **(card or {})}}
     m["files"] = {**m["files"], name: size}
     m["bytes"] = sum(m["files"].values())
