@@ -272,15 +272,15 @@ class SequenceDataset(Dataset):
         g, s = (int(x) for x in self.index[i])
         game = self.store.game(g)
         frames, codes = step_values(self.layout, game)
-        if self.vocab.relative:
-            colours = board_colours(game)
+        colours = board_colours(game) if self.vocab.relative else None
+        if colours is not None:
             frames = relative_boards(frames, colours)
         if self.target == "oracle" or self.play_codes:
             # a play prompt: the context ending at move t = s (codes as a player computes them), then the
             # step at t (the oracle's, or the played one with its true codes), the loss on that step only
             t, s = s, max(0, s - self.context + 1)
             nf, nc = step_values(self.layout, game, "oracle_") if self.target == "oracle" else (frames[1:], codes)
-            if self.vocab.relative and self.target == "oracle":  # the board after the oracle's move: the other side's
+            if colours is not None and self.target == "oracle":  # the board after the oracle's move: the other side's
                 nf = relative_boards(nf, colours[1:])
             past = play_codes(game, s, t) if self.play_codes else codes[s:t]
             toks, kind = encode_window(self.vocab, self.layout, np.concatenate([frames[s : t + 1], nf[t : t + 1]]),

@@ -26,15 +26,16 @@ def next_step_stats(gen, store, positions: list[tuple[int, int]], batch_size: in
     one, legal, same, n = 0, 0, 0, 0
     for i in range(0, len(positions), batch_size):
         chunk = positions[i : i + batch_size]
-        prompts, ctx = [], []
+        prompts, ctx, after = [], [], []
         for game, t in chunk:
             arrays = store.game(game)
             frames, codes = step_values(gen.layout, arrays)
-            prompts.append(gen.prompt(frames[: t + 1], codes[:t], board_colours(arrays)[: t + 1]))
+            colours = board_colours(arrays)  # the side to move at each board
+            prompts.append(gen.prompt(frames[: t + 1], codes[:t], colours[: t + 1]))
+            after.append(colours[t + 1])
             ctx.append((arrays, t))
         size = int(round(np.sqrt(ctx[0][0]["boards"].shape[1])))
-        after_colour = [board_colours(arrays)[t + 1] for arrays, t in ctx]
-        out = gen.sample(prompts, size, temperature=temperature, generator=g, next_to_move=after_colour)
+        out = gen.sample(prompts, size, temperature=temperature, generator=g, next_to_move=after)
         for (arrays, t), after in zip(ctx, out["boards"]):
             before = board_at(arrays["boards"], t, arrays["colours"][t], size)
             one += new_stones(before.array(), after) == 1
