@@ -75,7 +75,8 @@ def cmd_tokenize(args) -> int:
     sources = {"tokenizer": str(resolve_checkpoint(args.tokenizer).resolve()),
                "ldm": str(resolve_checkpoint(args.ldm).resolve()) if args.ldm else None}
     res = tokenize(tok, ldm, args.data, args.out, args.batch_size, dev, sources, progress=not args.no_progress,
-                   target=args.target, max_games=args.max_games, context_depth=args.context_depth)
+                   target=args.target, max_games=args.max_games, context_depth=args.context_depth,
+                   colours=args.colours)
     if args.json:
         _print_json(res)
     else:
@@ -175,7 +176,9 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--symmetries", action="store_true",
                    help="transformer, state layout: one random board symmetry (of 8) per batch")
     x.add_argument("--relative", action="store_true",
-                   help="transformer, state layout: boards as the side to move sees them (empty / own / other)")
+                   help="transformer: boards as the side to move sees them (state: empty / own / other; video "
+                        "layouts: each window drawn with its first side to move as black, from the tokens' "
+                        "colour-swapped twin)")
     x.add_argument("--context-codes", choices=["play", "future"], default=None,
                    help="transformer: context codes as a player computes them (default), or from the true future "
                         "(the leaky ablation)")
@@ -227,6 +230,9 @@ def add_training_parsers(sub) -> None:
     x.add_argument("--max-games", type=int, default=None, help="only the first shards holding >= this many games")
     x.add_argument("--context-depth", type=int, default=None,
                    help="steps back whose play-time codes are kept (default H-1; windows of K steps need K-1)")
+    x.add_argument("--colours", choices=["played", "swapped", "both"], default="played",
+                   help="frames as played, drawn with black and white exchanged, or both (the swapped twin in "
+                        "OUT/swapped: what --relative video layouts read)")
     x.add_argument("--batch-size", type=int, default=64)
     x.add_argument("--device", default=None)
     x.add_argument("--no-progress", action="store_true")

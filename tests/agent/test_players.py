@@ -24,9 +24,10 @@ def runs(tmp_path_factory):
 
     tok, ldm = load_model(tmp / "tok.safetensors")[0], load_model(tmp / "ldm.safetensors")[0]
     tokenize(tok, ldm, store, tmp / "tokens", sources={"tokenizer": str(tmp / "tok.safetensors"),
-                                                       "ldm": str(tmp / "ldm.safetensors")}, progress=False)
+                                                       "ldm": str(tmp / "ldm.safetensors")}, progress=False,
+             colours="both")
     out = {}
-    for layout in ("videoworld", "video", "state", "videoworld-digits", "state-relative"):
+    for layout in ("videoworld", "video", "state", "videoworld-digits", "state-relative", "videoworld-relative"):
         kind, _, option = layout.partition("-")
         data = {"layout": kind, "context": 3, "vocab": "digits" if option == "digits" else None,
                 "relative": option == "relative" or None}
@@ -36,7 +37,8 @@ def runs(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("layout", ["videoworld", "video", "state", "videoworld-digits", "state-relative"])
+@pytest.mark.parametrize("layout", ["videoworld", "video", "state", "videoworld-digits", "state-relative",
+                                    "videoworld-relative"])
 def test_neural_players_return_legal_moves_and_count_resamples(runs, layout):
     from videoworld.agent.players import register
     from videoworld.go.players import make_player
@@ -58,22 +60,24 @@ def test_neural_players_return_legal_moves_and_count_resamples(runs, layout):
         make_player(f"{layout}:{run_dir}@colour=3")
 
 
-def test_a_relative_state_player_sees_the_game_from_the_side_to_move(runs):
-    """With boards read as the side to move sees them, a position and its colour-swapped twin (the other side to
-    move) are the same prompt, so the same draw; the imagined board comes back in black and white."""
+@pytest.mark.parametrize("layout", ["state-relative", "videoworld-relative"])
+def test_a_relative_player_sees_the_game_from_a_side(runs, layout):
+    """A relative state model reads the cells as the side to move sees them; a relative videoworld model draws its
+    prompt with its window's first side to move as black. Either way a position and its colour-swapped twin (the
+    other side to move) are the same prompt, so the same draws; imagined boards come back in black and white."""
     from videoworld.agent.players import register
     from videoworld.go.players import make_player
 
     register()
-    moves = []
+    kind, moves = layout.split("-")[0], []
     for black, white, colour in (([40, 30], [41], 2), ([41], [40, 30], 1)):
         b = Board(9)
         b.setup(black=black, white=white)
         b.to_play = colour
-        p = make_player(f"state:{runs['state-relative']}@retries=0", seed=3)
+        p = make_player(f"{kind}:{runs[layout]}@retries=0@reader=board", seed=3)
+        assert p.perspective(b, colour) == (1 if kind == "state" else colour)  # video: the one frame's side
         moves.append([p.genmove(b, colour) for _ in range(3)])
-        after = p.imagine(b, colour)[0]
-        assert set(after.ravel().tolist()) <= {0, 1, 2}
+        assert all(set(x.ravel().tolist()) <= {0, 1, 2} for x in p.imagine(b, colour))
     assert moves[0] == moves[1]
 
 
@@ -121,7 +125,7 @@ def test_codes_only_sampling_draws_the_same_move_as_the_whole_step(runs):
 def _scripted(player, readings):
     """Replace the player's reader by a script of (move, scores) readings, one per sample."""
     it = iter(readings)
-    player._read = lambda board, colour, out, n2: next(it)
+    player._read = lambda board, colour, out, n2, side=1: next(it)
     return player
 
 

@@ -1,12 +1,14 @@
 """Train as you play: a training window's prompt is, token for token, the prompt a player builds at the
 same position from the frames it has seen (no code in the context may describe a frame not yet played)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 
 from videoworld.agent.players import history_states, play_context, to_move
-from videoworld.data.sequences import SequenceDataset, Vocab, encode_prompt
+from videoworld.data.sequences import SequenceDataset, Vocab, encode_prompt, window_perspective
 from videoworld.data.store import GameStore
 from videoworld.data.tokens import TokenStore, tokenize
 from videoworld.models.ldm import LDMConfig
@@ -35,11 +37,12 @@ def tokens(tmp_path_factory):
     torch.manual_seed(0)
     tok = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2))).eval()
     ldm = _FrameSums()  # codes that tell frames apart, so a code that saw the future shows
-    tokenize(tok, ldm, store, tmp / "tokens", batch_size=16, progress=False)
+    tokenize(tok, ldm, store, tmp / "tokens", batch_size=16, progress=False, colours="both")
     return TokenStore(tmp / "tokens"), GameStore(store), tok, ldm
 
 
-@pytest.mark.parametrize("layout", ["videoworld", "codes-only", "video", "state", "state-relative"])
+@pytest.mark.parametrize("layout", ["videoworld", "codes-only", "video", "state", "state-relative", "videoworld-relative",
+                                    "video-relative"])
 @pytest.mark.parametrize("context", [1, 3, 6])
 def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
     """What this relies on: the tokenizer's and the LDM's outputs for one frame agree across batch sizes and
@@ -52,7 +55,10 @@ def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
         from videoworld.data.sequences import state_vocab
 
         layout, vocab = "state", state_vocab(81, relative=layout == "state-relative")
+    elif layout.endswith("-relative"):  # each window drawn from its first side to move (the swapped twin)
+        layout, vocab = layout.split("-")[0], replace(vocab, relative=True)
     ds = SequenceDataset(ts, layout, vocab, context=context)
+    swaps = 0
     checked = differ = 0
     for i in range(0, len(ds), 7):
         g, t = (int(x) for x in ds.index[i])
@@ -65,8 +71,10 @@ def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
         states, moves, colours = history_states(board), [p for _, p in board.history], to_move(board, board.to_play)
         if layout in ("video", "state"):  # forward windows start at move t: their prompt is x_t alone
             states, moves, colours = states[-1:], [], colours[-1:]
+        side = window_perspective(colours, len(colours) - min(context, len(colours))) if vocab.relative else 1
+        swaps += side == 2
         frames, codes = play_context(layout, context, tok, None if layout in ("video", "state") else ldm,
-                                     states, moves, 81)
+                                     states, moves, 81, perspective=1 if layout == "state" else side)
         prompt = encode_prompt(vocab, layout, context, frames, codes, colours)
         assert np.array_equal(window[: len(prompt)], prompt), (layout, context, g, t)
         checked += 1
@@ -76,6 +84,7 @@ def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
             leaky = encode_prompt(vocab, layout, context, a["frame_tokens"][s : t + 1], a["codes"][s:t])
             differ += not np.array_equal(leaky, prompt)
     assert checked >= 10
+    assert (swaps > 0) == vocab.relative  # relative windows drawn from white's side were among those checked
     if layout == "videoworld" and context > 1:
         assert differ >= checked // 2  # this test would catch codes that saw frames not yet played
 
@@ -117,3 +126,32 @@ def test_the_leaky_ablation_is_the_forward_window(tokens):
     assert (item["targets"] != -100).sum() > 2 * (16 + 2 + 3 + 2)  # several steps carry the loss
     with pytest.raises(ValueError, match="play or future"):
         SequenceDataset(ts, "videoworld", vocab, context=3, context_codes="past")
+
+
+def test_a_swapped_twin_draws_the_same_games_with_the_colours_exchanged(tokens, tmp_path):
+    """The twin holds the same games and boards; its frames are the tokens of the colour-swapped boards; a relative
+    video window whose first side to move is white reads the twin, one whose first side is black the tokens."""
+    ts, store, tok, ldm = tokens
+    twin = ts.swapped()
+    assert twin.colours == "swapped" and len(twin) == len(ts)
+    a, b = ts.game(0), twin.game(0)
+    assert np.array_equal(a["boards"], b["boards"]) and np.array_equal(a["moves"], b["moves"])
+    from videoworld.data.tokens import _frame_tokens, swap_colours
+
+    assert np.array_equal(b["frame_tokens"][:5], _frame_tokens(tok, swap_colours(store[0].replay()[:5]), 16, "cpu"))
+    assert not np.array_equal(a["frame_tokens"], b["frame_tokens"])
+    vocab = replace(Vocab.build(tok.vocab_size, ldm.codebook_size), relative=True)
+    ds = SequenceDataset(ts, "video", vocab, context=2)
+    plain = SequenceDataset(ts, "video", Vocab.build(tok.vocab_size, ldm.codebook_size), context=2)
+    for i in (0, 1):  # window at move 0 (black first) and move 1 (white first)
+        g, t = (int(x) for x in ds.index[i])
+        want = plain[i]["tokens"] if t % 2 == 0 else None
+        if want is not None:
+            assert torch.equal(ds[i]["tokens"], want)
+        else:
+            assert not torch.equal(ds[i]["tokens"], plain[i]["tokens"])
+    from videoworld.errors import NotFound
+
+    tokenize(tok, None, store.folder, tmp_path / "alone", batch_size=16, progress=False)
+    with pytest.raises(NotFound, match="colour-swapped twin"):
+        SequenceDataset(TokenStore(tmp_path / "alone"), "video", vocab, context=2)

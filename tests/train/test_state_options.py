@@ -9,7 +9,7 @@ import torch
 from videoworld.agent.generator import Generator
 from videoworld.data.store import write_shard
 from videoworld.data.tokens import tokenize
-from videoworld.errors import BadValue
+from videoworld.errors import UserError
 from videoworld.go.match import play_game
 from videoworld.go.players import RandomPlayer
 from videoworld.models.checkpoint import load_model
@@ -42,10 +42,10 @@ TINY = replace(PRESETS["tiny"], n_layer=1, dim=32, n_head=2)
     (replace(TINY, point_head=5, whole_frames=True), {"loss_balance": "tokens"}, "whole_frames"),
     (replace(TINY, point_head=9), {"loss_balance": "codes"}, "point_head 9 needs the state layout of a 9x9"),
     (TINY, {"layout": "video", "symmetries": True}, "symmetries"),
-    (TINY, {"layout": "video", "relative": True}, "relative"),
+    (TINY, {"layout": "video", "relative": True}, "no colour-swapped twin"),  # relative video: tokenize --colours both
 ])
 def test_options_that_do_not_fit_are_refused(tokens, tmp_path, model, data, message):
-    with pytest.raises(BadValue, match=message):
+    with pytest.raises(UserError, match=message):
         run("transformer", _recipe(model, **data), tokens, tmp_path / "run", progress=False)
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from ..data.sequences import Vocab, absolute_boards, encode_prompt
+from ..data.tokens import swap_colours
 from ..errors import BadValue
 from ..eval.frames import boards_from_frames
 from ..models.checkpoint import dependency, load_model, resolve_checkpoint, with_dependencies
@@ -76,14 +77,16 @@ class Generator:
     @torch.no_grad()
     def sample(self, prompts: list[torch.Tensor], board_size: int = 9, temperature: float = 1.0, top_k: int = 0,
                top_p: float = 1.0, generator: torch.Generator | None = None, use_cache: bool = True,
-               random_codes: tuple = (), codes_only: bool = False, next_to_move=None) -> dict:
+               random_codes: tuple = (), codes_only: bool = False, next_to_move=None, perspective=1) -> dict:
         """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video) and the raw tokens.
 
         ``random_codes``: code indices h (0-based) replaced by a uniformly random code before the frame
         is generated (the paper's intervention, Table 4c); one draw for the batch. ``codes_only``: stop
         after the codes (the state layout's move token): what comes later cannot change them, so a
         player that reads only the codes skips the frame (``boards`` None). ``next_to_move`` ``(B,)``: the side
-        to move at the generated board, which a relative state vocabulary writes as that side sees it."""
+        to move at the generated board, which a relative state vocabulary writes as that side sees it;
+        ``perspective`` 2 (one for the batch or one per row): the prompt was drawn with the colours exchanged (a relative video model), so is the
+        generated frame, and its board comes back exchanged again (black / white as played)."""
         n2 = board_size * board_size
         lo, hi = self.vocab.code_range
         dev = generator.device if generator is not None else "cpu"
@@ -111,4 +114,6 @@ class Generator:
         else:
             t = torch.from_numpy(values).to(self.device)
             boards = boards_from_frames(self.tokenizer.decode(t).float().cpu(), board_size)
+            flip = np.broadcast_to(np.asarray(perspective), (len(boards),)) == 2  # per row
+            boards = np.where(flip[:, None, None], swap_colours(boards), boards)
         return {"boards": boards, "codes": codes, "tokens": out}

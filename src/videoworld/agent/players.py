@@ -15,7 +15,10 @@ a generated board gained a stone), sets ``last_fallback`` (the GTP engine and th
 and counts a failure; it passes only when no legal move exists. ``intervene=K`` (1-based) or ``intervene=all`` replaces that predicted latent code by a
 random one before the frame is generated (paper Table 4c). Options follow ``@``:
 ``videoworld:runs/vw@temperature=0.5@reader=pixels@retries=10``; ``KIND:pretrained`` plays the model
-shipped with the package (``agent.pretrained``).
+shipped with the package (``agent.pretrained``). A model trained on relative windows (``--relative``) sees the
+game from a side: a ``state`` model reads its cells as empty / own / other, a video model draws its prompt with
+the first side to move of its window as black (``perspective``), reads its generated frame against the current
+one drawn the same way and gives the board back in the colours as played.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ import numpy as np
 import torch
 
 from ..data.clips import frames_to_tensor, tensor_to_frames
+from ..data.sequences import window_perspective
+from ..data.tokens import swap_colours
 from ..errors import BadValue
 from ..eval.frames import boards_from_frames
 from ..go.board import PASS, Board, replay
@@ -53,13 +58,17 @@ def to_move(board: Board, colour: int) -> list[int]:
 
 @torch.no_grad()
 def play_context(layout: str, context: int, tokenizer, ldm, states: np.ndarray, moves: list[int], n2: int,
-                 device="cpu") -> tuple[np.ndarray, np.ndarray]:
+                 device="cpu", perspective: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """What a player has observed, as the model reads it: the frame values of the last ``context`` states
     ``(k, G)`` and the codes of the steps between them ``(k-1, H)``, each encoded by the LDM from the frames
     seen so far (a clip that reaches past the current frame repeats it). Training windows are built the
-    same way (``data.sequences.play_codes``); a test checks that the two agree token for token."""
+    same way (``data.sequences.play_codes``); a test checks that the two agree token for token.
+    ``perspective`` 2: the frames drawn with black and white exchanged (a relative video model's window whose
+    first side to move is white, ``window_perspective``)."""
     k = min(context, len(states))
     recent = states[len(states) - k :]  # (k, N, N)
+    if layout != "state" and perspective == 2:
+        recent = swap_colours(recent)
     if layout == "state":
         mv = np.array([n2 if p == PASS else p for p in moves[len(moves) - (k - 1) :]] if k > 1 else [], np.int64)
         return recent.reshape(k, -1).astype(np.int64), mv.reshape(-1, 1)
@@ -120,15 +129,24 @@ class NeuralPlayer(Player):
         self.stats = {"moves": 0, "first_legal": 0, "resamples": 0, "failures": 0}
         self.last_fallback = False
 
-    def _context(self, states: np.ndarray, moves: list[int], n2: int) -> tuple[np.ndarray, np.ndarray]:
+    def perspective(self, board: Board, colour: int) -> int:
+        """The side drawn black in the prompt: 1, or for a relative video model the side to move at the first
+        frame of its window (``data.sequences.window_perspective``)."""
+        if not (self.gen.vocab.relative and self.gen.layout != "state"):
+            return 1
+        sides = to_move(board, colour)
+        return window_perspective(sides, len(sides) - min(self.gen.context, len(sides)))
+
+    def _context(self, states: np.ndarray, moves: list[int], n2: int, perspective: int = 1):
         return play_context(self.gen.layout, self.gen.context, self.gen.tokenizer, self.ldm, states, moves, n2,
-                            self.device)
+                            self.device, perspective)
 
     @torch.no_grad()
     def genmove(self, board: Board, colour: int) -> int:
         n2 = board.size * board.size
         states = history_states(board)
-        frames, codes = self._context(states, [p for _, p in board.history], n2)
+        side = self.perspective(board, colour)
+        frames, codes = self._context(states, [p for _, p in board.history], n2, side)
         prompt = self.gen.prompt(frames, codes, to_move(board, colour))
         self.stats["moves"] += 1
         self.last_fallback = False
@@ -136,8 +154,9 @@ class NeuralPlayer(Player):
         read_pass = False
         for attempt in range(self.retries + 1):
             out = self.gen.sample([prompt], board.size, temperature=self.temperature, generator=self.rng,
-                                  random_codes=self.random_codes, codes_only=self.gen.layout == "state")
-            move, scores = self._read(board, colour, out, n2)
+                                  random_codes=self.random_codes, codes_only=self.gen.layout == "state",
+                                  perspective=side)
+            move, scores = self._read(board, colour, out, n2, side)
             legal = move is not None and (move == PASS or board.is_legal(move, colour))
             self.stats["first_legal"] += attempt == 0 and legal
             best = np.maximum(best, scores)
@@ -171,23 +190,31 @@ class NeuralPlayer(Player):
         without an LDM), ``frames`` uint8 ``(H+1, S, S, 3)`` (the current frame, then the codes decoded by
         the LDM from it) and their ``boards`` ``H x (N, N)`` (without an LDM: the generated board)."""
         states = history_states(board)
-        frames, codes = self._context(states, [p for _, p in board.history], board.size ** 2)
+        side = self.perspective(board, colour)
+        frames, codes = self._context(states, [p for _, p in board.history], board.size ** 2, side)
         out = self.gen.sample([self.gen.prompt(frames, codes, to_move(board, colour))], board.size,
                               temperature=self.temperature, generator=self.rng, random_codes=self.random_codes,
-                              next_to_move=[3 - colour])
+                              next_to_move=[3 - colour], perspective=side)
         if self.ldm is None or out["codes"] is None:
             size = self.gen.tokenizer.cfg.image_size if self.gen.tokenizer else 64
             return {"codes": None, "boards": [out["boards"][0]], "generated": out["boards"][0],
                     "frames": render_boards(np.stack([board.array(), out["boards"][0]]), size)}
-        s = self.ldm.cfg.image_size
-        cur = frames_to_tensor(render_boards(board.array()[None], s)).to(self.device)  # (1, 3, S, S)
+        s, seen = self.ldm.cfg.image_size, self._drawn(board.array(), side)
+        cur = frames_to_tensor(render_boards(seen[None], s)).to(self.device)  # (1, 3, S, S)
         codes = np.asarray(out["codes"], np.int64)  # (1, H)
         x = self.ldm.decode(cur, torch.from_numpy(codes).to(self.device))[0].float().cpu()  # (H, 3, S, S)
-        return {"codes": codes[0], "boards": list(boards_from_frames(x, board.size)), "generated": out["boards"][0],
-                "frames": np.concatenate([render_boards(board.array()[None], s), tensor_to_frames(x)])}
+        boards = [self._drawn(b, side) for b in boards_from_frames(x, board.size)]  # back to black / white
+        return {"codes": codes[0], "boards": boards, "generated": out["boards"][0],
+                "frames": np.concatenate([render_boards(seen[None], s), tensor_to_frames(x)])}
 
-    def _read(self, board: Board, colour: int, out: dict, n2: int) -> tuple[int | None, np.ndarray]:
-        """The move read off one sample (None: unreadable) and a score for every move ``(N*N+1,)``."""
+    @staticmethod
+    def _drawn(board: np.ndarray, perspective: int) -> np.ndarray:
+        """A board as a prompt drawn from ``perspective`` shows it (and back: the swap is its own inverse)."""
+        return swap_colours(board) if perspective == 2 else board
+
+    def _read(self, board: Board, colour: int, out: dict, n2: int, side: int = 1) -> tuple[int | None, np.ndarray]:
+        """The move read off one sample (None: unreadable) and a score for every move ``(N*N+1,)``; the
+        generated frame is compared with the current one drawn the same way (``side``)."""
         scores = np.zeros(n2 + 1)
         if self.gen.layout == "state":
             m = int(out["codes"][0][0])
@@ -198,7 +225,7 @@ class NeuralPlayer(Player):
         if self.reader == "board":
             return move_from_boards(board, out["boards"][0], colour), scores
         size = self.gen.tokenizer.cfg.image_size
-        cur = render_boards(board.array()[None], size)[0]
+        cur = render_boards(self._drawn(board.array(), side)[None], size)[0]
         toks = torch.from_numpy(self.gen.vocab.tokens_to_frames(out["tokens"][:, -1 - self.gen.frame_len(n2) : -1]))
         nxt = self.gen.tokenizer.decode(toks.to(self.device)).float()  # (1, 3, S, S)
         if self.reader == "pixels":

@@ -25,6 +25,13 @@ every move ``t``: the last ``K`` played frames (with their codes) as context, th
 (its codes and the board after its best move) with the loss on that step only, so the played moves
 are never targets. ``dedup`` keeps one window per (board, side to move, target move) of its predicted
 step (the authors' ``filterdup`` sets); the count dropped is ``duplicates``.
+
+Boards as the side to move sees them (``Vocab.relative``): a ``state`` cell holds empty / own / other for the
+side to move at that board (``relative_boards``). Frames cannot be relabelled that way, so a relative window of
+the video layouts is drawn whole from one side: the side to move at the window's first frame (its
+``perspective``, ``window_perspective``) is drawn black, its frames and codes taken from the tokens'
+colour-swapped twin when that side is white (``TokenStore.swapped``). A play prompt is the prefix of the training
+window that starts at its first frame, so the player draws the frames it has seen the same way.
 """
 
 from __future__ import annotations
@@ -171,6 +178,12 @@ def board_colours(game: dict) -> np.ndarray:
     return np.append(c, 3 - c[-1] if len(c) else 1)
 
 
+def window_perspective(to_move, first: int) -> int:
+    """The side (1 black, 2 white) whose stones a relative video window draws black: the side to move at its first
+    frame ``first`` (``to_move``: the side to move at every board of the game)."""
+    return int(np.asarray(to_move)[first])
+
+
 def encode_window(vocab: Vocab, layout: str, frames: np.ndarray, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``frames (k+1, G)`` values, ``codes (k, H)`` values -> (tokens ``(L,)``, kind ``(L,)``).
 
@@ -206,10 +219,11 @@ def encode_prompt(vocab: Vocab, layout: str, context: int, frames: np.ndarray, c
                   to_move=None) -> np.ndarray:
     """The prompt of a window of ``context`` steps ending at the last of ``frames`` ``(k+1, G)`` (values),
     with the codes between them ``(k, H)``: the last ``context`` frames, then the opening of the next step.
-    A ``relative`` vocabulary also needs ``to_move``, the side to move at each of ``frames``."""
+    A relative ``state`` vocabulary also needs ``to_move``, the side to move at each of ``frames`` (relative video
+    frames come drawn from the window's perspective already: ``agent.players.play_context``)."""
     k = min(context - 1, len(frames) - 1)
     frames, codes = frames[len(frames) - 1 - k :], codes[len(codes) - k :] if k else codes[:0]
-    if vocab.relative:
+    if vocab.relative and vocab.cell_values:
         if to_move is None or len(to_move) < len(frames):
             raise BadValue("a relative state vocabulary reads each board as its side to move sees it: "
                            f"pass the colour to move at each of the {len(frames)} boards")
@@ -226,10 +240,15 @@ class SequenceDataset(Dataset):
     """Windows of up to ``context`` steps at every move of every game; targets -100 off-loss."""
 
     def __init__(self, tokens: TokenStore | str, layout: str, vocab: Vocab, context: int = 6, games=None,
-                 target: str = "played", dedup: bool = False, context_codes: str = "play"):
+                 target: str = "played", dedup: bool = False, context_codes: str = "play",
+                 swapped: TokenStore | None = None):
         if layout not in LAYOUTS:
             raise BadValue(f"unknown layout {layout!r}; choose from {LAYOUTS}")
         self.store = tokens if isinstance(tokens, TokenStore) else TokenStore(tokens)
+        # relative video windows: the colour-swapped twin draws the windows whose first side to move is white
+        self.swapped = None
+        if vocab.relative and layout != "state":
+            self.swapped = swapped if swapped is not None else self.store.swapped()
         if layout in ("videoworld", "codes-only") and self.store.horizon == 0:
             raise BadValue(f"{self.store.folder}: tokens have no LDM codes (tokenize with --ldm) for layout {layout}")
         if target not in ("played", "oracle"):
@@ -271,11 +290,14 @@ class SequenceDataset(Dataset):
     def __getitem__(self, i: int) -> dict:
         g, s = (int(x) for x in self.index[i])
         game = self.store.game(g)
+        ends = self.target == "oracle" or self.play_codes  # the window ends at move s (else starts there)
+        if self.swapped is not None and window_perspective(board_colours(game), max(0, s - self.context + 1) if ends else s) == 2:
+            game = self.swapped.game(g)  # the same game drawn with black and white exchanged
         frames, codes = step_values(self.layout, game)
-        colours = board_colours(game) if self.vocab.relative else None
+        colours = board_colours(game) if self.vocab.relative and self.layout == "state" else None
         if colours is not None:
             frames = relative_boards(frames, colours)
-        if self.target == "oracle" or self.play_codes:
+        if ends:
             # a play prompt: the context ending at move t = s (codes as a player computes them), then the
             # step at t (the oracle's, or the played one with its true codes), the loss on that step only
             t, s = s, max(0, s - self.context + 1)

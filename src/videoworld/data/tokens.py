@@ -19,6 +19,12 @@ step: ``oracle_frame_tokens`` (positions, g*g) and ``oracle_boards`` (positions,
 the oracle's best move, ``oracle_codes`` (positions, H) of the clip ``x_t, x_t + oracle move, ...``
 (repeated, as at a game's end) and ``oracle_moves`` (positions,).
 
+With ``colours="swapped"`` every frame is rendered with black and white exchanged before the tokenizer and the
+LDM see it (``boards`` and ``moves`` stay as played): the game as the other side would see it drawn, what a
+player that reads the board from its own side needs (``SequenceDataset``'s relative video windows). By
+convention a token folder keeps its swapped twin in ``<folder>/swapped`` (``SWAPPED``); ``colours="both"``
+writes the two.
+
 ``TokenStore`` reads them memory-mapped.
 """
 
@@ -40,6 +46,14 @@ from .store import SHARD_SUFFIX, GameStore
 
 TOKENS_VERSION = 2  # 2: context_codes (the codes a player can compute), so windows train as play prompts
 ORACLE_ARRAYS = ("oracle_frame_tokens", "oracle_codes", "oracle_boards", "oracle_moves")
+COLOURS = ("played", "swapped", "both")
+SWAPPED = "swapped"  # the subfolder holding a token folder's colour-swapped twin
+
+
+def swap_colours(boards: np.ndarray) -> np.ndarray:
+    """Boards (any shape) of 0 empty / 1 black / 2 white with black and white exchanged."""
+    b = np.asarray(boards)
+    return np.where(b == 0, b, 3 - b).astype(b.dtype)
 
 
 @torch.no_grad()
@@ -100,10 +114,12 @@ def _write_part(final: Path, arrays: dict) -> None:
         (tmp / "done").write_text("ok\n")
 
 
-def _tokenize_shard(tokenizer, ldm, shard, target: str, batch_size: int, device, context_depth, bar) -> dict:
+def _tokenize_shard(tokenizer, ldm, shard, target: str, batch_size: int, device, context_depth, bar,
+                    swapped: bool = False) -> dict:
     """The arrays of one token part: per game its boards, frame tokens, LDM codes (the true future's and the
     play-time ones), moves and colours, and with ``target="oracle"`` the oracle's branch; ``state_offsets``
-    delimit the games."""
+    delimit the games. ``swapped``: frames drawn with the colours exchanged (the boards stay as played)."""
+    look = swap_colours if swapped else (lambda b: b)
     cols = {"frame_tokens": [], "codes": [], "context_codes": [], "boards": [], "moves": [], "colours": []}
     if target == "oracle":
         cols.update({k: [] for k in ORACLE_ARRAYS})
@@ -114,9 +130,10 @@ def _tokenize_shard(tokenizer, ldm, shard, target: str, batch_size: int, device,
         boards = rec.replay()  # (n+1, N, N)
         n, n2 = len(boards) - 1, rec.size * rec.size
         cols["boards"].append(boards.reshape(len(boards), -1).astype(np.int8))
-        cols["frame_tokens"].append(_frame_tokens(tokenizer, boards, batch_size, device))
-        cols["codes"].append(_ldm_codes(ldm, boards, batch_size, device) if ldm else np.zeros((n, h), np.int32))
-        cols["context_codes"].append(_context_codes(ldm, boards, batch_size, device, context_depth) if ldm
+        seen = look(boards)
+        cols["frame_tokens"].append(_frame_tokens(tokenizer, seen, batch_size, device))
+        cols["codes"].append(_ldm_codes(ldm, seen, batch_size, device) if ldm else np.zeros((n, h), np.int32))
+        cols["context_codes"].append(_context_codes(ldm, seen, batch_size, device, context_depth) if ldm
                                      else np.zeros((n, 0, 0), np.int32))
         cols["moves"].append(np.array([n2 if p == PASS else p for _, p in rec.moves], np.int16))
         cols["colours"].append(np.array([c for c, _ in rec.moves], np.int8))
@@ -124,8 +141,8 @@ def _tokenize_shard(tokenizer, ldm, shard, target: str, batch_size: int, device,
             best = shard.oracle_moves(j)
             branch = rec.branch_states(best)  # (n, N, N)
             cols["oracle_boards"].append(branch.reshape(len(branch), -1).astype(np.int8))
-            cols["oracle_frame_tokens"].append(_frame_tokens(tokenizer, branch, batch_size, device))
-            cols["oracle_codes"].append(_ldm_codes(ldm, boards, batch_size, device, branch) if ldm
+            cols["oracle_frame_tokens"].append(_frame_tokens(tokenizer, look(branch), batch_size, device))
+            cols["oracle_codes"].append(_ldm_codes(ldm, seen, batch_size, device, look(branch)) if ldm
                                         else np.zeros((len(branch), h), np.int32))
             cols["oracle_moves"].append(best.astype(np.int16))
         offsets.append(offsets[-1] + len(boards))
@@ -137,11 +154,20 @@ def _tokenize_shard(tokenizer, ldm, shard, target: str, batch_size: int, device,
 
 def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int = 64, device="cpu",
              sources: dict | None = None, progress: bool = True, target: str = "played",
-             max_games: int | None = None, context_depth: int | None = None) -> dict:
+             max_games: int | None = None, context_depth: int | None = None, colours: str = "played") -> dict:
     """Tokenize every game of the store ``data`` into ``out``; ``ldm`` may be None (video / state layouts).
     ``max_games``: only the first shards, as many as hold at least that many games (a subset that stays a
     prefix of the store); ``context_depth``: how many steps back the play-time codes are kept (see
-    ``_context_codes``; windows of ``K`` steps need ``K - 1``)."""
+    ``_context_codes``; windows of ``K`` steps need ``K - 1``); ``colours``: frames as played, with black and
+    white exchanged (``swap_colours``), or ``both`` (as played in ``out``, swapped in ``out/swapped``)."""
+    if colours not in COLOURS:
+        raise BadValue(f"colours must be one of {COLOURS}, got {colours!r}")
+    if colours == "both":
+        kw = {"batch_size": batch_size, "device": device, "sources": sources, "progress": progress, "target": target,
+              "max_games": max_games, "context_depth": context_depth}
+        res = tokenize(tokenizer, ldm, data, out, colours="played", **kw)
+        twin = tokenize(tokenizer, ldm, data, Path(out) / SWAPPED, colours="swapped", **kw)
+        return {**res, "tokenized_now": res["tokenized_now"] + twin["tokenized_now"], "swapped": twin["out"]}
     store, out = GameStore(data), Path(out)
     check_target(store, target)
     out.mkdir(parents=True, exist_ok=True)
@@ -151,10 +177,11 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
     meta = {"version": TOKENS_VERSION, "data": str(data), "grid_tokens": tokenizer.cfg.grid ** 2,
             "frame_codebook": tokenizer.vocab_size, "horizon": ldm.cfg.horizon if ldm else 0,
             "code_codebook": ldm.codebook_size if ldm else 0, "target": target, "max_games": max_games,
-            "context_depth": context_depth, **(sources or {})}
+            "context_depth": context_depth, "colours": colours, **(sources or {})}
     prev = out / "tokens.json"
     if prev.exists():
-        old = {"target": "played", "max_games": None, "context_depth": None, **json.loads(prev.read_text())}
+        old = {"target": "played", "max_games": None, "context_depth": None, "colours": "played",
+               **json.loads(prev.read_text())}
         if {k: old.get(k) for k in meta} != meta:
             raise BadValue(f"{out} holds tokens made with other settings ({prev}); choose another --out")
     write_json_atomic(prev, meta)
@@ -172,7 +199,8 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
         if (part / "done").exists():
             bar.update(len(shard))
             continue
-        _write_part(part, _tokenize_shard(tokenizer, ldm, shard, target, batch_size, device, context_depth, bar))
+        _write_part(part, _tokenize_shard(tokenizer, ldm, shard, target, batch_size, device, context_depth, bar,
+                                          colours == "swapped"))
         done += len(shard)
     bar.close()
     return {**meta, "games": total, "tokenized_now": done, "out": str(out)}
@@ -211,6 +239,23 @@ class TokenStore:
     @property
     def horizon(self) -> int:
         return int(self.meta["horizon"])
+
+    @property
+    def colours(self) -> str:
+        return self.meta.get("colours", "played")
+
+    def swapped(self) -> TokenStore:
+        """The colour-swapped twin kept in ``<folder>/swapped`` (``tokenize(colours="swapped")``), checked to hold
+        the same games."""
+        twin_dir = self.folder / SWAPPED
+        if not (twin_dir / "tokens.json").exists():
+            raise NotFound(f"{self.folder}: no colour-swapped twin in {twin_dir} (videoworld tokenize --colours both, "
+                           f"or --colours swapped --out {twin_dir})")
+        twin = TokenStore(twin_dir)
+        if twin.colours != "swapped" or len(twin) != len(self) or twin.num_moves(len(self) - 1) != self.num_moves(len(self) - 1):
+            raise BadValue(f"{twin_dir}: not the colour-swapped twin of {self.folder} (colours {twin.colours}, "
+                           f"{len(twin)} games against {len(self)})")
+        return twin
 
     def __len__(self) -> int:
         return len(self.games)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..data.sequences import board_colours, step_values
+from ..data.sequences import board_colours, step_values, window_perspective
 from ..go.board import Board
 from ..go.reader import move_from_boards, new_stones
 
@@ -23,19 +23,21 @@ def next_step_stats(gen, store, positions: list[tuple[int, int]], batch_size: in
                     seed: int = 0) -> dict:
     """Share of samples that add exactly one stone, that a legal move explains, and that repeat the game's move."""
     g = torch.Generator(device=gen.device).manual_seed(seed)
+    twin = store.swapped() if gen.vocab.relative and gen.layout != "state" else None  # relative video windows
     one, legal, same, n = 0, 0, 0, 0
     for i in range(0, len(positions), batch_size):
         chunk = positions[i : i + batch_size]
-        prompts, ctx, after = [], [], []
+        prompts, ctx, after, sides = [], [], [], []
         for game, t in chunk:
             arrays = store.game(game)
-            frames, codes = step_values(gen.layout, arrays)
             colours = board_colours(arrays)  # the side to move at each board
+            sides.append(window_perspective(colours, max(0, t + 1 - gen.context)) if twin is not None else 1)
+            frames, codes = step_values(gen.layout, twin.game(game) if sides[-1] == 2 else arrays)
             prompts.append(gen.prompt(frames[: t + 1], codes[:t], colours[: t + 1]))
             after.append(colours[t + 1])
             ctx.append((arrays, t))
         size = int(round(np.sqrt(ctx[0][0]["boards"].shape[1])))
-        out = gen.sample(prompts, size, temperature=temperature, generator=g, next_to_move=after)
+        out = gen.sample(prompts, size, temperature=temperature, generator=g, next_to_move=after, perspective=sides)
         for (arrays, t), after in zip(ctx, out["boards"]):
             before = board_at(arrays["boards"], t, arrays["colours"][t], size)
             one += new_stones(before.array(), after) == 1

@@ -46,7 +46,8 @@ class DataConfig:
     loss_balance: str = "tokens"  # transformer: tokens (every loss token alike) | parts (codes and frame alike)
     # | codes (the codes alone: the frames are context)
     symmetries: bool = False  # transformer, state layout: one random board symmetry per batch
-    relative: bool = False  # transformer, state layout: boards as the side to move sees them (empty / own / other)
+    relative: bool = False  # transformer: boards as the side to move sees them (state: empty / own / other; video
+    # layouts: a window drawn with its first side to move as black, from the tokens' colour-swapped twin)
     all_actions: bool = False  # robot_bc: every demonstration's actions (the data's ceiling), not the labelled subset
 
 
@@ -243,9 +244,8 @@ class TransformerTask(Task):
         self._store = store
         lay = self.dcfg.layout
         points = store.parts[0]["boards"].shape[1]
-        for name in ("symmetries", "relative"):  # both transform board cells
-            if getattr(self.dcfg, name) and lay != "state":
-                raise BadValue(f"{name} transform board cells: they need the state layout (layout {lay})")
+        if self.dcfg.symmetries and lay != "state":
+            raise BadValue(f"symmetries transform board cells: they need the state layout (layout {lay})")
         for name in ("board_bias", "point_head", "cell_embed"):  # each names the state layout's board points
             n = getattr(self.model_config, name)
             if n and (lay != "state" or n ** 2 != points):
@@ -256,6 +256,9 @@ class TransformerTask(Task):
             self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"])
         elif self.dcfg.vocab in ("compact", "digits"):
             games = [store.game(g) for g in self._train_games]
+            if self.dcfg.relative:  # the windows drawn from white's side read the swapped twin's codes
+                twin = store.swapped()
+                games += [twin.game(g) for g in self._train_games]
             pre = ("", "oracle_") if self.dcfg.target == "oracle" else ("",)
             digits = self.dcfg.vocab == "digits"  # every frame code, read and written by its FSQ digits
             self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"],
@@ -267,6 +270,8 @@ class TransformerTask(Task):
                 self.model_config = replace(self.model_config, frame_levels=tokenizer_levels(store.meta))
         else:
             raise BadValue(f"unknown vocab {self.dcfg.vocab!r} (compact, digits or full)")
+        if self.dcfg.relative and lay != "state":  # frames drawn from the side to move (the tokens' swapped twin)
+            self.vocab = replace(self.vocab, relative=True)
         kw = {"target": self.dcfg.target, "dedup": self.dcfg.dedup, "context_codes": self.dcfg.context_codes}
         self._train = SequenceDataset(store, lay, self.vocab, self.dcfg.context, self._train_games, **kw)
         self._val_ds = SequenceDataset(self._val, lay, self.vocab, self.dcfg.context, val_games, **kw)
