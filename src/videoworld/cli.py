@@ -46,7 +46,9 @@ def cmd_pretrained(args) -> int:
         kind, sep, src = args.add.partition("=")
         if not sep or not src:
             raise BadValue(f"--add wants KIND=RUN (e.g. policy=runs/out/cpu/policy), got {args.add!r}")
-        m = add_agent(kind, src, {"retries": 3}, args.out or BUNDLE)  # as the other agents: 3 redraws
+        folder = args.out or BUNDLE  # a replaced agent keeps its options (its reader); a new one redraws 3 times
+        options = manifest(folder)["agents"].get(kind, {}).get("options", {"retries": 3})
+        m = add_agent(kind, src, options, folder)
     elif args.export:
         r = Path(args.export)
         models = {"tokenizer": r / "tokenizer", "ldm": r / "ldm", "idm": r / args.idm,
@@ -247,7 +249,9 @@ def _add_play_parsers(sub) -> None:
     x.add_argument("--out", help="the bundle folder (default: the package's own)")
     x.add_argument("--videoworld", default="transformer-videoworld", help="with --export: the videoworld run")
     x.add_argument("--idm", default="idm-frames", help="with --export: the IDM run both video agents read moves with")
-    x.add_argument("--add", metavar="KIND=RUN", help="add one self-contained agent to the bundle (e.g. policy=RUN)")
+    x.add_argument("--add", metavar="KIND=RUN", help="add or replace one agent whose model needs no other model or only the bundle's own "
+                        "files (e.g. policy=RUN, or videoworld=RUN trained on the bundle's tokenizer and LDM); a "
+                        "replaced agent keeps its options")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_pretrained)
 

@@ -135,3 +135,28 @@ def test_a_policy_run_joins_a_bundle_as_a_pretrained_agent(tmp_path):
     torch.testing.assert_close(torch.from_numpy(p.probabilities([Board(9)], [BLACK])),  # float16 weights, same net
                                torch.from_numpy(make_player(f"policy:{tmp_path / 'p.safetensors'}").probabilities(
                                    [Board(9)], [BLACK])), rtol=0.02, atol=0.002)
+
+
+def test_pretrained_add_replaces_an_agent_and_keeps_its_options(tmp_path):
+    """``videoworld pretrained --add KIND=RUN``: a new agent redraws 3 times; a replaced one keeps its options."""
+    import json
+
+    from videoworld.cli import main
+    from videoworld.models.checkpoint import save_model_file
+
+    torch.manual_seed(0)
+    net = PolicyNet(PRESETS["tiny"])
+    save_model_file(tmp_path / "p.safetensors", "policy", net.cfg, net.state_dict())
+    bundle = tmp_path / "bundle"
+    bundle.mkdir()
+    (bundle / "bundle.json").write_text(json.dumps({"format": "videoworld-pretrained", "version": 1, "agents": {},
+                                                     "files": {}, "bytes": 0}))
+    add = ["pretrained", "--out", str(bundle), "--add", f"policy={tmp_path / 'p.safetensors'}", "--json"]
+    assert main(add) == 0
+    m = json.loads((bundle / "bundle.json").read_text())
+    assert m["agents"]["policy"]["options"] == {"retries": 3}
+    m["agents"]["policy"]["options"] = {"retries": 5, "temperature": 0.5}
+    (bundle / "bundle.json").write_text(json.dumps(m))
+    assert main(add) == 0
+    assert json.loads((bundle / "bundle.json").read_text())["agents"]["policy"]["options"] == {"retries": 5,
+                                                                                              "temperature": 0.5}
