@@ -113,11 +113,10 @@ def test_a_policy_run_has_a_learning_curve_against_minutes(tmp_path):
     assert rows[0]["tokens"] == 10 * 16 and rows[0]["positions"] == 3
 
 
-def test_a_policy_run_joins_a_bundle_as_a_pretrained_agent(tmp_path):
+def _policy_and_empty_bundle(tmp_path):
+    """A tiny policy model file and an empty bundle folder beside it."""
     import json
 
-    from videoworld.agent.pretrained import add_agent, pretrained_player
-    from videoworld.go.players import make_player
     from videoworld.models.checkpoint import save_model_file
 
     torch.manual_seed(0)
@@ -127,6 +126,14 @@ def test_a_policy_run_joins_a_bundle_as_a_pretrained_agent(tmp_path):
     bundle.mkdir()
     (bundle / "bundle.json").write_text(json.dumps({"format": "videoworld-pretrained", "version": 1, "agents": {},
                                                      "files": {}, "bytes": 0}))
+    return tmp_path / "p.safetensors", bundle
+
+
+def test_a_policy_run_joins_a_bundle_as_a_pretrained_agent(tmp_path):
+    from videoworld.agent.pretrained import add_agent, pretrained_player
+    from videoworld.go.players import make_player
+
+    _, bundle = _policy_and_empty_bundle(tmp_path)
     m = add_agent("policy", tmp_path / "p.safetensors", {"retries": 3}, bundle)
     assert m["files"]["policy.safetensors"] == (bundle / "policy.safetensors").stat().st_size == m["bytes"]
     path, kw = pretrained_player("policy", {}, folder=bundle)
@@ -142,16 +149,9 @@ def test_pretrained_add_replaces_an_agent_and_keeps_its_options(tmp_path):
     import json
 
     from videoworld.cli import main
-    from videoworld.models.checkpoint import save_model_file
 
-    torch.manual_seed(0)
-    net = PolicyNet(PRESETS["tiny"])
-    save_model_file(tmp_path / "p.safetensors", "policy", net.cfg, net.state_dict())
-    bundle = tmp_path / "bundle"
-    bundle.mkdir()
-    (bundle / "bundle.json").write_text(json.dumps({"format": "videoworld-pretrained", "version": 1, "agents": {},
-                                                     "files": {}, "bytes": 0}))
-    add = ["pretrained", "--out", str(bundle), "--add", f"policy={tmp_path / 'p.safetensors'}", "--json"]
+    model, bundle = _policy_and_empty_bundle(tmp_path)
+    add = ["pretrained", "--out", str(bundle), "--add", f"policy={model}", "--json"]
     assert main(add) == 0
     m = json.loads((bundle / "bundle.json").read_text())
     assert m["agents"]["policy"]["options"] == {"retries": 3}
