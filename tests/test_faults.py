@@ -69,6 +69,7 @@ def _no_temporaries(folder: Path):
     assert not left, left
 
 
+@pytest.mark.slow
 @pytest.mark.engines
 def test_kill_generate(gnugo, tmp_path):
     def argv(out):
@@ -83,6 +84,7 @@ def test_kill_generate(gnugo, tmp_path):
     # once, so generate does not sweep others' temporaries)
 
 
+@pytest.mark.slow
 def test_kill_batched_katanet_selfplay(katanet_model, tmp_path):
     """Batched self-play killed mid-run: the rerun plays only the missing chunks, the store equals a clean run's."""
     def argv(out):
@@ -120,6 +122,7 @@ def test_kill_tokenize(tmp_path):
     _no_temporaries(tmp_path / "run")
 
 
+@pytest.mark.slow
 def test_kill_train(tiny_store, tmp_path):
     from videoworld.models.checkpoint import load_model
 
@@ -138,6 +141,7 @@ def test_kill_train(tiny_store, tmp_path):
     _no_temporaries(tmp_path / "run" / "checkpoints")
 
 
+@pytest.mark.slow
 @pytest.mark.engines
 def test_kill_tournament(gnugo, tmp_path):
     def argv(out):

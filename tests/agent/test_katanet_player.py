@@ -144,6 +144,7 @@ def test_eight_symmetry_average_plays_legal_moves(evaluator):
     assert ev8.evaluations == 8 and WHITE == 3 - BLACK
 
 
+@pytest.mark.slow
 def test_testset_and_annotate_accept_katanet(evaluator, tmp_path):
     from tests_support import random_store
 

@@ -80,6 +80,7 @@ def _cfg(**kw):
     return GenerateConfig(**base)
 
 
+@pytest.mark.slow
 def test_batched_selfplay_reproduces_shards_and_resumes(katanet_model, tmp_path):
     cfg = _cfg()
     whole = generate(cfg, tmp_path / "whole", workers=2, progress=False)
@@ -120,6 +121,7 @@ def test_repeated_games_are_replayed_then_dropped(katanet_model, tmp_path):
     assert rep.cross_chunk_duplicates == 1 and rep.store_games == 1
 
 
+@pytest.mark.slow
 def test_longer_argmax_games_keep_only_distinct_games(katanet_model, tmp_path):
     """However a CPU rounds near-tied moves: no two kept games are identical and every replay is counted."""
     cfg = _cfg(engine=("katanet:@temperature=0",), games=4, chunk=2, max_moves=8)

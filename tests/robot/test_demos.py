@@ -31,6 +31,7 @@ def serial(tmp_path_factory):
     return out, meta
 
 
+@pytest.mark.slow
 def test_shards_merged_equal_the_serial_recording(serial, tmp_path):
     out, meta = serial
     assert meta["recorded_now"] == meta["episodes"] == 6 - meta["failed_dropped"] and meta["labelled"] == 3

@@ -11,6 +11,7 @@ from videoworld.cli import main  # noqa: E402
 from videoworld.robot.evaluate import evaluate, evaluate_chains, make_policy, register_policy  # noqa: E402
 
 
+@pytest.mark.slow
 def test_expert_and_random_bracket_the_success_rate(tmp_path):
     tasks = ("turn_on_light", "open_drawer")
     good = evaluate("tabletop", "expert", 2, tasks, videos=str(tmp_path / "v"))
@@ -46,6 +47,7 @@ def test_expert_chains():
     assert res["average_length"] == 3.0 and res["success_at"]["3"] == 1.0
 
 
+@pytest.mark.slow
 def test_cli_experts_and_eval(capsys, tmp_path):
     assert main(["robot", "experts", "--episodes", "1", "--tasks", "turn_off_light", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["tasks"] == {"turn_off_light": 1.0}

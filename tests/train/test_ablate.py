@@ -27,6 +27,7 @@ def test_parse_and_typed_overrides():
         stage_recipe("ldm", "tiny", {"colour": "3"}, steps=None)
 
 
+@pytest.mark.slow
 def test_ablation_runs_shares_stages_and_resumes(tmp_path, gnugo, capsys):
     from videoworld.cli import main
     from videoworld.data.testset import TestsetConfig, build_testset
