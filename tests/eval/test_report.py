@@ -103,3 +103,17 @@ def test_report_cli_without_probes(run_dir, capsys):
 
     assert main(["report", str(run_dir), "--no-probes"]) == 0
     assert capsys.readouterr().out.strip().splitlines()[-1] == f"report: {run_dir / 'report.html'}"
+
+
+def test_the_win_rate_figure_fits_long_player_specs(tmp_path):
+    """Player specs with paths and options are shortened on the figure's axes, so its layout fits (no warning)."""
+    import warnings
+
+    from videoworld.eval.report import axis_label, winrate_heatmap
+
+    long = "videoworld:runs/out/vw/base@reader=idm@idm=src/videoworld/pretrained/idm.safetensors@retries=3"
+    assert axis_label("random") == "random" and len(axis_label(long)) == 32 and axis_label(long).endswith("retries=3")
+    games = [("random", long, "W"), (long, "random", "B"), ("random", long + "x", "B"), (long + "x", "random", "W")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert winrate_heatmap(games, tmp_path / "w.png").stat().st_size > 0

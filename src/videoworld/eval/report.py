@@ -32,6 +32,11 @@ def table1(ratings: Ratings, metrics: dict | None = None) -> str:
     return head + "\n".join(rows) + "\n"
 
 
+def axis_label(name: str, width: int = 32) -> str:
+    """A player spec short enough for a figure's axis: its start and its end (the tables keep the whole spec)."""
+    return name if len(name) <= width else f"{name[: width - 13]}...{name[-10:]}"
+
+
 def winrate_heatmap(games: list[tuple[str, str, str | None]], path: str | Path) -> Path:
     import matplotlib
 
@@ -41,8 +46,9 @@ def winrate_heatmap(games: list[tuple[str, str, str | None]], path: str | Path) 
     names, m = win_matrix(games)
     fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(names), 1 + 0.8 * len(names)))
     im = ax.imshow([[v if not math.isnan(v) else float("nan") for v in row] for row in m], vmin=0, vmax=1, cmap="RdBu")
-    ax.set_xticks(range(len(names)), names, rotation=45, ha="right")
-    ax.set_yticks(range(len(names)), names)
+    labels = [axis_label(n) for n in names]
+    ax.set_xticks(range(len(names)), labels, rotation=45, ha="right")
+    ax.set_yticks(range(len(names)), labels)
     for i, row in enumerate(m):
         for j, v in enumerate(row):
             if not math.isnan(v):
