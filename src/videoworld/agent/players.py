@@ -132,7 +132,7 @@ class NeuralPlayer(Player):
     def perspective(self, board: Board, colour: int) -> int:
         """The side drawn black in the prompt: 1, or for a relative video model the side to move at the first
         frame of its window (``data.sequences.window_perspective``)."""
-        if not (self.gen.vocab.relative and self.gen.layout != "state"):
+        if not self.gen.vocab.draws_sides:
             return 1
         sides = to_move(board, colour)
         return window_perspective(sides, len(sides) - min(self.gen.context, len(sides)))

@@ -69,6 +69,12 @@ class Vocab:
         return cls(fc, cc, len(fc) if fc else frame_codebook, len(cc) if cc else code_codebook)
 
     @property
+    def draws_sides(self) -> bool:
+        """Relative frames (the video layouts): each window drawn with its first side to move as black, the
+        windows of white read from the tokens' colour-swapped twin (a relative state vocabulary relabels cells)."""
+        return self.relative and not self.cell_values
+
+    @property
     def frame_range(self) -> tuple[int, int]:
         return 0, self.frame_size + 1  # including unknown
 
@@ -223,7 +229,7 @@ def encode_prompt(vocab: Vocab, layout: str, context: int, frames: np.ndarray, c
     frames come drawn from the window's perspective already: ``agent.players.play_context``)."""
     k = min(context - 1, len(frames) - 1)
     frames, codes = frames[len(frames) - 1 - k :], codes[len(codes) - k :] if k else codes[:0]
-    if vocab.relative and vocab.cell_values:
+    if vocab.relative and not vocab.draws_sides:  # relative cells
         if to_move is None or len(to_move) < len(frames):
             raise BadValue("a relative state vocabulary reads each board as its side to move sees it: "
                            f"pass the colour to move at each of the {len(frames)} boards")
@@ -247,7 +253,7 @@ class SequenceDataset(Dataset):
         self.store = tokens if isinstance(tokens, TokenStore) else TokenStore(tokens)
         # relative video windows: the colour-swapped twin draws the windows whose first side to move is white
         self.swapped = None
-        if vocab.relative and layout != "state":
+        if vocab.draws_sides:
             self.swapped = swapped if swapped is not None else self.store.swapped()
         if layout in ("videoworld", "codes-only") and self.store.horizon == 0:
             raise BadValue(f"{self.store.folder}: tokens have no LDM codes (tokenize with --ldm) for layout {layout}")
@@ -294,7 +300,7 @@ class SequenceDataset(Dataset):
         if self.swapped is not None and window_perspective(board_colours(game), max(0, s - self.context + 1) if ends else s) == 2:
             game = self.swapped.game(g)  # the same game drawn with black and white exchanged
         frames, codes = step_values(self.layout, game)
-        colours = board_colours(game) if self.vocab.relative and self.layout == "state" else None
+        colours = board_colours(game) if self.vocab.relative and self.vocab.cell_values else None
         if colours is not None:
             frames = relative_boards(frames, colours)
         if ends:

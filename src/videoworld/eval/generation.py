@@ -23,7 +23,7 @@ def next_step_stats(gen, store, positions: list[tuple[int, int]], batch_size: in
                     seed: int = 0) -> dict:
     """Share of samples that add exactly one stone, that a legal move explains, and that repeat the game's move."""
     g = torch.Generator(device=gen.device).manual_seed(seed)
-    twin = store.swapped() if gen.vocab.relative and gen.layout != "state" else None  # relative video windows
+    twin = store.swapped() if gen.vocab.draws_sides else None  # relative video windows
     one, legal, same, n = 0, 0, 0, 0
     for i in range(0, len(positions), batch_size):
         chunk = positions[i : i + batch_size]
