@@ -99,3 +99,36 @@ def test_overfits_a_handful_of_board_clips():
         opt.step()
         losses.append(loss.item())
     assert losses[-1] < 0.25 * losses[0]
+
+
+def test_change_weighted_loss_is_mse_without_change_and_weighs_the_changed_pixels():
+    from videoworld.models.ldm import reconstruction_loss
+
+    clip = _clip(seed=3)
+    recon = torch.rand_like(clip[:, 1:])
+    assert torch.allclose(reconstruction_loss(recon, clip, 0.0), torch.nn.functional.mse_loss(recon, clip[:, 1:]))
+    still = clip[:, :1].expand_as(clip).clone()  # nothing changes: every pixel weighs the same, plain MSE
+    assert torch.allclose(reconstruction_loss(recon, still, 30.0), torch.nn.functional.mse_loss(recon, still[:, 1:]))
+    moved = still.clone()
+    moved[:, 1:, :, 2:4, 2:4] += 0.5  # a "stone": 4 pixels change in every later frame
+    on_stone, off_stone = moved[:, 1:].clone(), moved[:, 1:].clone()
+    on_stone[:, :, :, 2, 2] += 1.0  # the same error, once on a changed pixel, once on an unchanged one
+    off_stone[:, :, :, 9, 9] += 1.0
+    assert reconstruction_loss(on_stone, moved, 30.0) > 20 * reconstruction_loss(off_stone, moved, 30.0)
+    assert torch.allclose(reconstruction_loss(on_stone, moved, 0.0), reconstruction_loss(off_stone, moved, 0.0))
+
+
+def test_new_stone_names_the_move_between_two_boards():
+    import numpy as np
+
+    from videoworld.eval.frames import new_stone
+    b = np.zeros((4, 4), int)  # . X O . / X O . . / empty rows (1 black, 2 white)
+    b[0, 1], b[0, 2], b[1, 0], b[1, 1] = 1, 2, 1, 2
+    a = b.copy()
+    a[1, 2] = 1  # black plays (1, 2)
+    capture = b.copy()
+    capture[0, 0], capture[0, 1], capture[1, 0] = 2, 0, 0  # (0, 0) filled, two stones gone as by a capture
+    two = a.copy()
+    two[3, 3] = 2
+    got = new_stone(np.stack([b, b, b, b]), np.stack([a, capture, b, two]))
+    assert got.tolist() == [1 * 4 + 2, 0, 16, -1]

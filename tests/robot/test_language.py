@@ -16,3 +16,15 @@ def test_embeddings_are_unit_vectors_and_meaningful():
     sim = e @ e.T
     assert sim[0, 1] > sim[0, 2] + 0.2  # two drawer instructions are closer than drawer vs light
     np.testing.assert_array_equal(embed(["open the drawer"])[0], e[0])  # cached, identical
+
+
+def test_pool_workers_start_knowing_the_parents_embeddings():
+    """A worker of ``embedding_pool`` answers with the parent's vectors without loading sentence-transformers."""
+    from videoworld.robot.language import embed, embedding_pool
+
+    known = "turn on the light"
+    with embedding_pool(1, [known]) as pool:
+        vec = pool.submit(embed, [known]).result()
+        loaded = pool.submit(eval, "'sentence_transformers' in __import__('sys').modules").result()
+        assert not loaded
+        np.testing.assert_array_equal(vec, embed([known]))

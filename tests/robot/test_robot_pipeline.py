@@ -18,7 +18,8 @@ def pipeline(tmp_path_factory):
     from videoworld.robot.metaworld_env import available
 
     tasks = ("turn_on_light", "button-press") if available() else ("turn_on_light",)  # joint training
-    cfg = RobotPipelineConfig(tasks=tasks, episodes=2, labelled=2, steps=2, eval_episodes=1, eval_max_steps=40,
+    # 16 steps: past the first imagined frame (H = 10), so every video policy's strip has a pair to compare
+    cfg = RobotPipelineConfig(tasks=tasks, episodes=2, labelled=2, steps=2, eval_episodes=1, eval_max_steps=16,
                               chains=1, workers=2)
     return out, cfg, run_pipeline(cfg, out, progress=False, log=lambda *a: None)
 
@@ -34,7 +35,7 @@ def test_pipeline_runs_every_stage_and_policy(pipeline):
         for pol in ("videoworld", "video", "actions", "bc", "bc-all"):
             r = res[pol][task]
             assert 0.0 <= r["low"] <= r["success"] <= r["high"] <= 1.0 and r["episodes"] == 1
-            assert 1 <= r["mean_steps"] <= 40
+            assert 1 <= r["mean_steps"] <= cfg.eval_max_steps
             assert list((out / "eval" / envs[task] / pol).glob(f"{task}-000-*.gif"))
     assert report["demos"]["episodes"] == 2 * len(cfg.tasks)
     assert json.loads((out / "results.json").read_text())["results"] == report["results"]

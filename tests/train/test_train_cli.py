@@ -15,6 +15,9 @@ def test_train_and_eval_tokenizer_and_ldm_from_the_cli(tiny_store, tmp_path, cap
         assert main(["eval", task, "--checkpoint", str(out), "--data", str(tiny_store), "--limit", "8", "--json"]) == 0
         res = json.loads(capsys.readouterr().out)
         assert {"board_recovery", "code_usage"} <= set(res) and 0 < res["code_usage"] <= 1
+        if task == "ldm":  # per step h, and the move read from frame t and the first code alone
+            assert len(res["board_recovery_by_step"]) == 5 and 0 <= res["move_from_code"] <= 1
+            assert abs(sum(res["board_recovery_by_step"]) / 5 - res["board_recovery"]) < 1e-9
         assert main(args) == 2  # the folder holds a run: refused without --resume
         assert "--resume" in capsys.readouterr().err
     out = tmp_path / "idm"

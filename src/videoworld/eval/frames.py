@@ -62,21 +62,37 @@ def evaluate_tokenizer(model, ds, batch_size: int = 64, device="cpu", limit: int
     return res
 
 
+def new_stone(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The move between two boards ``(..., n, n)`` as the stone it added: its point ``r * n + c``, ``n * n`` for
+    no new stone (a pass, or a clip past the end of its game), ``-1`` where more than one point was filled
+    (no single move explains it). Captures only empty points, so they do not hide the move."""
+    n = before.shape[-1]
+    added = ((before == 0) & (after != 0)).reshape(*before.shape[:-2], n * n)
+    count = added.sum(-1)
+    return np.where(count == 0, n * n, np.where(count == 1, added.argmax(-1), -1))
+
+
 @torch.no_grad()
 def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | None = None) -> dict:
-    """LDM reconstruction MSE, board recovery of the reconstructed frames (all H), code usage by position."""
+    """LDM reconstruction MSE, board recovery of the reconstructed frames (all H, and per step ``h``), code
+    usage by position, and ``move_from_code``: the share of clips whose move is read right from frame ``t`` and
+    the first code alone (the decoded ``x_{t+1}`` read as a board; its one new stone, or none for a pass)."""
     model.eval()
-    ok, n, se, codes = 0, 0, 0.0, []
+    n, se, codes, right, moves = 0, 0.0, [], np.zeros(model.cfg.horizon), 0
     for batch in _loader(spaced_subset(ds, limit), batch_size):
         clip = batch["frames"].to(device)  # (B, H+1, 3, S, S)
         recon, idx, _ = model(clip)
         se += float(((recon.float() - clip[:, 1:]) ** 2).mean(dim=(1, 2, 3, 4)).sum())
-        boards = batch["boards"][:, 1:].numpy()  # (B, H, N, N)
-        ok += int((boards_from_frames(recon.float().cpu(), boards.shape[-1]) == boards).all(axis=(-2, -1)).sum())
+        boards = batch["boards"].numpy()  # (B, H+1, N, N)
+        read = boards_from_frames(recon.float().cpu(), boards.shape[-1])  # (B, H, N, N)
+        right += (read == boards[:, 1:]).all(axis=(-2, -1)).sum(0)
+        moves += int((new_stone(boards[:, 0], read[:, 0]) == new_stone(boards[:, 0], boards[:, 1])).sum())
         n += len(clip)
         codes.append(idx.cpu().numpy())
     codes = np.concatenate(codes) if codes else np.zeros((0, model.cfg.horizon), int)
-    res = {"mse": se / max(n, 1), "board_recovery": ok / max(n * model.cfg.horizon, 1), "clips": n}
+    res = {"mse": se / max(n, 1), "board_recovery": float(right.sum()) / max(n * model.cfg.horizon, 1),
+           "board_recovery_by_step": [float(r) / max(n, 1) for r in right], "move_from_code": moves / max(n, 1),
+           "clips": n}
     res.update(usage_stats(codes, model.codebook_size))
     res["by_position"] = [usage_stats(codes[:, h], model.codebook_size) for h in range(codes.shape[1])]
     return res

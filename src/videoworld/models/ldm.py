@@ -48,6 +48,9 @@ class LDMConfig:
     depth: int = 2  # cross-attention layers
     levels: tuple = DEFAULT_LEVELS
     residual: bool = True
+    # > 0: a pixel that differs between x_t and the target x_{t+h} weighs 1 + change_weight in the loss (the
+    # move is ~1% of a frame's pixels; plain MSE, the paper's, is 0)
+    change_weight: float = 0.0
 
     @property
     def feature_grid(self) -> int:
@@ -297,7 +300,18 @@ class LatentDynamicsModel(nn.Module):
         feats = self.features(clip)  # (B, C, H+1, g, g)
         codes, idx = self.quantize(feats)
         recon = self._reconstruct(clip[:, 0], feats[:, :, 0], codes)  # (B, H, 3, S, S)
-        return recon, idx, F.mse_loss(recon, clip[:, 1:])
+        return recon, idx, reconstruction_loss(recon, clip, self.cfg.change_weight)
+
+
+def reconstruction_loss(recon: torch.Tensor, clip: torch.Tensor, change_weight: float = 0.0) -> torch.Tensor:
+    """MSE of ``recon (B, H, 3, S, S)`` against frames ``1..H`` of ``clip``; with ``change_weight`` a weighted
+    mean where the pixels that changed since frame 0 (new stones, captures) weigh ``1 + change_weight``."""
+    target = clip[:, 1:]
+    if not change_weight:
+        return F.mse_loss(recon, target)
+    changed = (target - clip[:, :1]).abs().amax(dim=2, keepdim=True) > 0  # (B, H, 1, S, S)
+    w = 1.0 + change_weight * changed.to(recon.dtype)
+    return ((recon - target) ** 2 * w).sum() / (w.sum() * recon.shape[2])
 
 
 PRESETS = {

@@ -22,12 +22,12 @@ from typing import Callable, Protocol
 import numpy as np
 
 from ..io import atomic_path
-from ..parallel import process_pool
 from ..registry import Registry
 from ..specs import parse_spec
 from ..stats import mean_interval, wilson
 from .calvin_sim import sample_chain
 from .experts import CALVIN_ENVS, env_tasks, expert_for, instruction, make_env
+from .language import embedding_pool
 
 
 class Policy(Protocol):
@@ -82,6 +82,14 @@ def make_policy(spec: str, env, env_name: str, seed: int = 0) -> Policy:
     if kind == "random":
         return RandomPolicy(seed)
     return POLICIES.require(kind, spec)(arg, env, env_name, seed)
+
+
+def evaluation_pool(workers: int, env_names, policy_specs):
+    """A process pool for evaluation jobs: where a learned policy (one that reads the instruction) is among
+    ``policy_specs``, its workers start knowing the embedding of every task's instruction in ``env_names``."""
+    learned = any(parse_spec(spec)[0] not in ("expert", "random") for spec in policy_specs)
+    texts = [instruction(e, t) for e in dict.fromkeys(env_names) for t in env_tasks(e)] if learned else []
+    return embedding_pool(workers, texts)
 
 
 def _save_video(frames: list, path: Path) -> None:
@@ -238,7 +246,7 @@ def evaluate_all(env_name: str, policy_spec: str, episodes: int, tasks=None, cha
               videos if c == 0 else None, image_size, max_steps) for c in range(0, chains, CHAINS_PER_JOB)]
     results = [None] * len(jobs)
     if workers > 1 and len(jobs) > 1:
-        with process_pool(min(workers, len(jobs))) as pool:
+        with evaluation_pool(min(workers, len(jobs)), [env_name], [policy_spec]) as pool:
             futures = {pool.submit(_job, j): i for i, j in enumerate(jobs)}
             for f in as_completed(futures):  # progress a job at a time
                 i = futures[f]

@@ -31,10 +31,9 @@ from pathlib import Path
 from ..data.robot_tokens import tokenize_split
 from ..io import write_json_atomic, write_text_atomic
 from ..models.checkpoint import load_model, resolve_checkpoint
-from ..parallel import process_pool
 from ..train.recipes import get_recipe, run
 from .demos import record_demos
-from .evaluate import evaluate, evaluate_chains
+from .evaluate import evaluate, evaluate_chains, evaluation_pool
 from .experts import CALVIN_ENVS, env_of
 from .strip import frame_strip
 
@@ -139,7 +138,7 @@ def _map_jobs(fn, jobs: list, cfg: RobotPipelineConfig) -> list:
     """``fn`` over ``jobs`` in ``cfg.workers`` processes (one thread each), results in job order."""
     workers = _workers(cfg, jobs)
     if workers > 1:
-        with process_pool(workers) as pool:
+        with evaluation_pool(workers, [j[0] for j in jobs], [j[2] for j in jobs]) as pool:
             return list(pool.map(fn, jobs))
     return [fn(j) for j in jobs]
 

@@ -127,6 +127,8 @@ RECIPES = {
 RECIPES["tokenizer"]["cpu"] = RECIPES["tokenizer"]["tiny"]
 RECIPES["ldm"]["cpu"] = replace(RECIPES["ldm"]["tiny"], train=replace(RECIPES["ldm"]["tiny"].train, steps=1200,
                                                                       ckpt_every=400, eval_every=400))
+# ... with the pixels that change (the move's stone, captures) weighing 31x in the loss: codes that name the move
+RECIPES["ldm"]["cpu-moves"] = replace(RECIPES["ldm"]["cpu"], model=replace(RECIPES["ldm"]["cpu"].model, change_weight=30.0))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),

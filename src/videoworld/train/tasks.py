@@ -172,14 +172,15 @@ class LDMTask(Task):
 
     def validate(self, model, val, batches, batch_size, device):
         r = evaluate_ldm(model, val, batch_size, device, limit=batches * batch_size)
-        return {"val_loss": r["mse"], "board_recovery": r["board_recovery"], "code_usage": r["code_usage"],
-                "perplexity": r["perplexity"]}
+        return {"val_loss": r["mse"], "board_recovery": r["board_recovery"], "move_from_code": r["move_from_code"],
+                "recovery_h1": r["board_recovery_by_step"][0], "code_usage": r["code_usage"], "perplexity": r["perplexity"]}
 
     def finish(self, model, val, out: Path, device):
         r = evaluate_ldm(model, val, 16, device, limit=1024)
         write_json_atomic(Path(out) / "code_usage.json", r)
         ldm_reconstruction_figure(model, val, Path(out) / "ldm_samples.png", device)
-        return {k: r[k] for k in ("board_recovery", "code_usage", "perplexity", "mse")}
+        return {k: r[k] for k in ("board_recovery", "board_recovery_by_step", "move_from_code", "code_usage", "perplexity",
+                                  "mse")}
 
 
 LOSS_BALANCES = ("tokens", "parts", "codes")
