@@ -141,12 +141,19 @@ def cmd_eval_frames(args) -> int:
     ds = GoClipDataset(args.data, horizon=horizon, size=model.cfg.image_size)
     fn = evaluate_ldm if args.what == "ldm" else evaluate_tokenizer
     res = fn(model, ds, args.batch_size, args.device, limit=args.limit)
+    if args.what == "ldm" and args.table_data:  # the first code as a move name, read by a table of training clips
+        from .eval.frames import code_table_accuracy, first_codes_and_moves
+
+        train = GoClipDataset(args.table_data, horizon=horizon, size=model.cfg.image_size)
+        res["move_from_code_table"] = code_table_accuracy(
+            first_codes_and_moves(model, train, args.batch_size, args.device, limit=args.table_limit),
+            first_codes_and_moves(model, ds, args.batch_size, args.device, limit=args.limit))
     if args.json:
         _print_json(res)
     else:
         for k, v in res.items():
             if k != "by_position":
-                print(f"{k:16s} {v:.4f}" if isinstance(v, float) else f"{k:16s} {v}")
+                print(f"{k:22s} {v:.4f}" if isinstance(v, float) else f"{k:22s} {v}")
     return 0
 
 
@@ -263,6 +270,11 @@ def add_evaluation_parsers(sub) -> None:
         x.add_argument("--batch-size", type=int, default=32)
         x.add_argument("--device", default="cpu")
         x.add_argument("--json", action="store_true")
+        if what == "ldm":
+            x.add_argument("--table-data", default=None,
+                           help="training games: also read each held-out clip's move from its first code alone, by "
+                                "a table of the moves played under each code in these games")
+            x.add_argument("--table-limit", type=int, default=4000, help="training clips for that table")
         x.set_defaults(fn=cmd_eval_frames)
     x = es.add_parser("gobench", help="legal rate, best-action accuracy, action-value of a player on a test set")
     x.add_argument("--player", required=True, help="any player spec: gnugo:10, videoworld:RUN, state:RUN, ...")

@@ -132,3 +132,14 @@ def test_new_stone_names_the_move_between_two_boards():
     two[3, 3] = 2
     got = new_stone(np.stack([b, b, b, b]), np.stack([a, capture, b, two]))
     assert got.tolist() == [1 * 4 + 2, 0, 16, -1]
+
+
+def test_code_table_names_the_move_most_often_played_under_a_code():
+    import numpy as np
+
+    from videoworld.eval.frames import code_table_accuracy
+
+    train = (np.array([5, 5, 5, 7, 9]), np.array([10, 10, 3, 4, 81]))  # code 5 -> 10 (2 of 3), 7 -> 4, 9 -> pass
+    held = (np.array([5, 5, 7, 8, 9]), np.array([10, 3, 4, 4, 81]))  # code 8 never seen in training: wrong
+    r = code_table_accuracy(train, held)
+    assert r == {"accuracy": 3 / 5, "unseen": 1 / 5, "codes": 3, "train_clips": 5}

@@ -18,6 +18,11 @@ def test_train_and_eval_tokenizer_and_ldm_from_the_cli(tiny_store, tmp_path, cap
         if task == "ldm":  # per step h, and the move read from frame t and the first code alone
             assert len(res["board_recovery_by_step"]) == 5 and 0 <= res["move_from_code"] <= 1
             assert abs(sum(res["board_recovery_by_step"]) / 5 - res["board_recovery"]) < 1e-9
+            assert main(["eval", task, "--checkpoint", str(out), "--data", str(tiny_store), "--limit", "8", "--json",
+                         "--table-data", str(tiny_store), "--table-limit", "8"]) == 0
+            table = json.loads(capsys.readouterr().out)["move_from_code_table"]
+            assert table["train_clips"] == 8 and table["unseen"] == 0  # the same clips: every code was seen
+            assert 0 < table["accuracy"] <= 1 and 1 <= table["codes"] <= 8
         assert main(args) == 2  # the folder holds a run: refused without --resume
         assert "--resume" in capsys.readouterr().err
     out = tmp_path / "idm"

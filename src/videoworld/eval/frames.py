@@ -96,3 +96,31 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
     res.update(usage_stats(codes, model.codebook_size))
     res["by_position"] = [usage_stats(codes[:, h], model.codebook_size) for h in range(codes.shape[1])]
     return res
+
+
+@torch.no_grad()
+def first_codes_and_moves(model, ds, batch_size: int = 64, device="cpu", limit: int | None = None):
+    """Each clip's first LDM code and the move it spans (``new_stone`` of frames 0 and 1): two ``[n]`` arrays."""
+    model.eval()
+    codes, moves = [], []
+    for batch in _loader(spaced_subset(ds, limit), batch_size):
+        codes.append(model.encode(batch["frames"].to(device))[:, 0].cpu().numpy())
+        boards = batch["boards"].numpy()
+        moves.append(new_stone(boards[:, 0], boards[:, 1]))
+    return np.concatenate(codes), np.concatenate(moves)
+
+
+def code_table_accuracy(train: tuple, held_out: tuple) -> dict:
+    """Does the first code name the move, whatever the decoder draws? A table learnt on ``train`` (codes, moves)
+    maps each code to the move most often played under it; ``accuracy``: the share of ``held_out`` clips whose
+    move it names (a code never seen in training names none: wrong), ``unseen``: the share of such codes."""
+    table: dict[int, dict[int, int]] = {}
+    for c, m in zip(*train):
+        row = table.setdefault(int(c), {})
+        row[int(m)] = row.get(int(m), 0) + 1
+    best = {c: max(row, key=row.get) for c, row in table.items()}
+    codes, moves = held_out
+    named = np.array([best.get(int(c), -2) for c in codes])
+    return {"accuracy": float((named == moves).mean()) if len(moves) else 0.0,
+            "unseen": float(np.mean([int(c) not in best for c in codes])) if len(codes) else 0.0,
+            "codes": len(best), "train_clips": int(len(train[0]))}

@@ -129,6 +129,10 @@ RECIPES["ldm"]["cpu"] = replace(RECIPES["ldm"]["tiny"], train=replace(RECIPES["l
                                                                       ckpt_every=400, eval_every=400))
 # ... with the pixels that change (the move's stone, captures) weighing 31x in the loss: codes that name the move
 RECIPES["ldm"]["cpu-moves"] = replace(RECIPES["ldm"]["cpu"], model=replace(RECIPES["ldm"]["cpu"].model, change_weight=30.0))
+# ... on 36 px frames: the 9 x 9 feature grid falls on the 9 x 9 intersections (32 px gives 8 x 8 features that
+# straddle them), so a query can find the new stone at its own key
+RECIPES["ldm"]["cpu-points"] = replace(RECIPES["ldm"]["cpu"], model=replace(RECIPES["ldm"]["cpu"].model, image_size=36),
+                                       data=replace(RECIPES["ldm"]["cpu"].data, image_size=36))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),
