@@ -22,10 +22,10 @@ def test_shapes():
     assert loss.ndim == 0 and loss.requires_grad
 
 
-@pytest.mark.parametrize("residual", [True, False])
-def test_code_h_sees_only_frames_up_to_h_plus_1(residual):
+@pytest.mark.parametrize("residual,value_position", [(True, False), (False, False), (True, True)])
+def test_code_h_sees_only_frames_up_to_h_plus_1(residual, value_position):
     torch.manual_seed(1)
-    m = LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "residual": residual}))
+    m = LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "residual": residual, "value_position": value_position}))
     x = _clip(seed=1)
     feats = m.features(x)
     z = m.queries(feats)  # continuous codes: a stricter check than the rounded indices
@@ -143,3 +143,18 @@ def test_code_table_names_the_move_most_often_played_under_a_code():
     held = (np.array([5, 5, 7, 8, 9]), np.array([10, 3, 4, 4, 81]))  # code 8 never seen in training: wrong
     r = code_table_accuracy(train, held)
     assert r == {"accuracy": 3 / 5, "unseen": 1 / 5, "codes": 3, "train_clips": 5}
+
+
+def test_value_position_puts_the_keys_position_in_what_a_query_reads():
+    torch.manual_seed(4)
+    plain = LatentDynamicsModel(CFG)
+    placed = LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "value_position": True}))
+    placed.load_state_dict(plain.state_dict())  # the same weights: the option adds no parameter
+    feats = plain.features(_clip(seed=4))
+    assert not torch.allclose(plain.queries(feats), placed.queries(feats))
+    with torch.no_grad():
+        placed.queries.pos.zero_()
+        placed.queries.frame.zero_()
+        plain.queries.pos.zero_()
+        plain.queries.frame.zero_()
+    assert torch.allclose(plain.queries(feats), placed.queries(feats))  # no position: the plain values

@@ -51,6 +51,9 @@ class LDMConfig:
     # > 0: a pixel that differs between x_t and the target x_{t+h} weighs 1 + change_weight in the loss (the
     # move is ~1% of a frame's pixels; plain MSE, the paper's, is 0)
     change_weight: float = 0.0
+    # the queries' values carry the key's image position too (by default only the keys do, so a code learns
+    # what changed, and where only as far as the features show it)
+    value_position: bool = False
 
     @property
     def feature_grid(self) -> int:
@@ -133,9 +136,9 @@ class CausalEncoder3d(nn.Module):
 
 
 class CrossAttentionLayer(nn.Module):
-    def __init__(self, dim: int, heads: int):
+    def __init__(self, dim: int, heads: int, value_position: bool = False):
         super().__init__()
-        self.heads = heads
+        self.heads, self.value_position = heads, value_position
         self.norm_q, self.norm_k, self.norm_mlp = nn.LayerNorm(dim), nn.LayerNorm(dim), nn.LayerNorm(dim)
         self.q, self.k, self.v, self.proj = nn.Linear(dim, dim), nn.Linear(dim, dim), nn.Linear(dim, dim), nn.Linear(dim, dim)
         self.mlp = nn.Sequential(nn.Linear(dim, 4 * dim), nn.GELU(), nn.Linear(4 * dim, dim))
@@ -145,7 +148,8 @@ class CrossAttentionLayer(nn.Module):
         hd = d // self.heads
         qh = self.q(self.norm_q(q)).view(b, nq, self.heads, hd).transpose(1, 2)  # (B, heads, H, hd)
         k = self.k(self.norm_k(feat) + pos).view(b, -1, self.heads, hd).transpose(1, 2)  # (B, heads, N, hd)
-        v = self.v(feat).view(b, -1, self.heads, hd).transpose(1, 2)  # (B, heads, N, hd): no norm, no position
+        v = self.v(feat + pos if self.value_position else feat)  # (B, N, D): no norm; the position if asked
+        v = v.view(b, -1, self.heads, hd).transpose(1, 2)  # (B, heads, N, hd)
         a = F.scaled_dot_product_attention(qh, k, v, attn_mask=mask)  # (B, heads, H, hd)
         q = q + self.proj(a.transpose(1, 2).reshape(b, nq, d))  # (B, H, D)
         return q + self.mlp(self.norm_mlp(q))
@@ -163,7 +167,7 @@ class LatentQueries(nn.Module):
         self.pos = nn.Parameter(torch.randn(g * g, cfg.dim))  # image position embedding (in the keys)
         self.frame = nn.Parameter(torch.randn(t, cfg.dim))  # which frame of the clip (in the keys)
         self.queries = nn.Parameter(torch.randn(cfg.horizon, cfg.dim) * 0.02)
-        self.layers = nn.ModuleList(CrossAttentionLayer(cfg.dim, cfg.heads) for _ in range(cfg.depth))
+        self.layers = nn.ModuleList(CrossAttentionLayer(cfg.dim, cfg.heads, cfg.value_position) for _ in range(cfg.depth))
         self.norm = nn.LayerNorm(cfg.dim)
         self.head = nn.Linear(cfg.dim, len(cfg.levels))
         # z standardised over the batch (per code position and channel): at the start the clips differ

@@ -133,6 +133,9 @@ RECIPES["ldm"]["cpu-moves"] = replace(RECIPES["ldm"]["cpu"], model=replace(RECIP
 # straddle them), so a query can find the new stone at its own key
 RECIPES["ldm"]["cpu-points"] = replace(RECIPES["ldm"]["cpu"], model=replace(RECIPES["ldm"]["cpu"].model, image_size=36),
                                        data=replace(RECIPES["ldm"]["cpu"].data, image_size=36))
+# ... and the key's position in the queries' values: a code can name the point where the stone went
+RECIPES["ldm"]["cpu-points-pos"] = replace(RECIPES["ldm"]["cpu-points"],
+                                           model=replace(RECIPES["ldm"]["cpu-points"].model, value_position=True))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),
