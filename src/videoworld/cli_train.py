@@ -139,15 +139,16 @@ def cmd_eval_frames(args) -> int:
     model, _ = load_model(args.checkpoint, kind=args.what, device=args.device)
     horizon = model.cfg.horizon if args.what == "ldm" else 0
     ds = GoClipDataset(args.data, horizon=horizon, size=model.cfg.image_size)
-    fn = evaluate_ldm if args.what == "ldm" else evaluate_tokenizer
-    res = fn(model, ds, args.batch_size, args.device, limit=args.limit)
-    if args.what == "ldm" and args.table_data:  # the first code as a move name, read by a table of training clips
-        from .eval.frames import code_table_accuracy, first_codes_and_moves
+    if args.what == "ldm":
+        table = None
+        if args.table_data:  # the first code as a move name, read by a table of training clips
+            from .eval.frames import first_codes_and_moves
 
-        train = GoClipDataset(args.table_data, horizon=horizon, size=model.cfg.image_size)
-        res["move_from_code_table"] = code_table_accuracy(
-            first_codes_and_moves(model, train, args.batch_size, args.device, limit=args.table_limit),
-            first_codes_and_moves(model, ds, args.batch_size, args.device, limit=args.limit))
+            train = GoClipDataset(args.table_data, horizon=horizon, size=model.cfg.image_size)
+            table = first_codes_and_moves(model, train, args.batch_size, args.device, limit=args.table_limit)
+        res = evaluate_ldm(model, ds, args.batch_size, args.device, limit=args.limit, table=table)
+    else:
+        res = evaluate_tokenizer(model, ds, args.batch_size, args.device, limit=args.limit)
     if args.json:
         _print_json(res)
     else:

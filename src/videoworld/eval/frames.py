@@ -73,12 +73,14 @@ def new_stone(before: np.ndarray, after: np.ndarray) -> np.ndarray:
 
 
 @torch.no_grad()
-def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | None = None) -> dict:
+def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | None = None, table=None) -> dict:
     """LDM reconstruction MSE, board recovery of the reconstructed frames (all H, and per step ``h``), code
     usage by position, and ``move_from_code``: the share of clips whose move is read right from frame ``t`` and
-    the first code alone (the decoded ``x_{t+1}`` read as a board; its one new stone, or none for a pass)."""
+    the first code alone (the decoded ``x_{t+1}`` read as a board; its one new stone, or none for a pass).
+    ``table``: training clips' ``(first codes, moves)`` (``first_codes_and_moves``): also ``move_from_code_table``,
+    the same clips' first codes read by that table (``code_table_accuracy``)."""
     model.eval()
-    n, se, codes, right, moves = 0, 0.0, [], np.zeros(model.cfg.horizon), 0
+    n, se, codes, right, moves, played = 0, 0.0, [], np.zeros(model.cfg.horizon), 0, []
     for batch in _loader(spaced_subset(ds, limit), batch_size):
         clip = batch["frames"].to(device)  # (B, H+1, 3, S, S)
         recon, idx, _ = model(clip)
@@ -86,7 +88,8 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
         boards = batch["boards"].numpy()  # (B, H+1, N, N)
         read = boards_from_frames(recon.float().cpu(), boards.shape[-1])  # (B, H, N, N)
         right += (read == boards[:, 1:]).all(axis=(-2, -1)).sum(0)
-        moves += int((new_stone(boards[:, 0], read[:, 0]) == new_stone(boards[:, 0], boards[:, 1])).sum())
+        played.append(new_stone(boards[:, 0], boards[:, 1]))
+        moves += int((new_stone(boards[:, 0], read[:, 0]) == played[-1]).sum())
         n += len(clip)
         codes.append(idx.cpu().numpy())
     codes = np.concatenate(codes) if codes else np.zeros((0, model.cfg.horizon), int)
@@ -95,6 +98,9 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
            "clips": n}
     res.update(usage_stats(codes, model.codebook_size))
     res["by_position"] = [usage_stats(codes[:, h], model.codebook_size) for h in range(codes.shape[1])]
+    if table is not None:
+        res["move_from_code_table"] = code_table_accuracy(table, (codes[:, 0], np.concatenate(played) if played else
+                                                                  np.zeros(0, int)))
     return res
 
 
