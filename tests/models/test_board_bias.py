@@ -74,3 +74,16 @@ def test_the_bias_depends_on_the_offset_only():
     assert (index < (2 * N - 1) ** 2).all()  # every pair names a point: no "no bias" entry
     specials = torch.tensor([[0, VOCAB.special("<im>")]])
     assert m.board_offsets(specials, None, 0)[0, :, 1].tolist() == [(2 * N - 1) ** 2] * 2
+
+
+def test_the_local_prior_weighs_near_points_by_their_distance():
+    cfg = TransformerConfig(**{**CFG.__dict__, "local_bias": 2.0})
+    m = Transformer(cfg).eval()
+    cells = torch.as_tensor(VOCAB.frames_to_tokens(torch.zeros((1, N * N), dtype=torch.long).numpy()), dtype=torch.long)
+    index = m.board_offsets(cells, None, 0)[0]  # (T, T): cell p's query against cell q's key
+    rows, cols = torch.arange(N * N) // N, torch.arange(N * N) % N
+    dist = ((rows[:, None] - rows[None]) ** 2 + (cols[:, None] - cols[None]) ** 2).float().sqrt()
+    for h, slope in enumerate([2.0, 1.0, 0.5, 0.25]):  # halving per head: the first looks near, the last far
+        torch.testing.assert_close(m.layers[1].offset_bias[h][index], -slope * dist)
+    plain = Transformer(CFG)
+    assert all(float(layer.offset_bias.abs().max()) == 0.0 for layer in plain.layers)  # no prior: zeros

@@ -11,6 +11,8 @@ Positions that know the board (``board_bias = N``, the ``state`` layout only): i
 (a cell token is ``point * 3 + value``, a move token ``3 N^2 + 1 + point``), so each layer adds to the
 attention logits a learned bias per head and board offset ``(dr, dc)`` between a query and a key that both
 name a point (zero at initialisation, so the model starts as the plain Llama); rotary positions stay.
+With ``local_bias = s`` the bias starts instead at ``-s / 2^h`` times the offset's length for head ``h``
+(``local_prior``): near points weigh more from the first step, as a convolution's neighbourhood, still learned.
 The point of each cached key is kept in the KV cache.
 
 The move read at the cells (``point_head = N``, the ``state`` layout only): at a ``<act>`` query, where the
@@ -64,6 +66,7 @@ class TransformerConfig:
     cond_tokens: int = 1  # ... projected to this many prefix embeddings before the tokens
     frame_levels: tuple = ()  # FSQ levels: the first prod(levels) ids are frame codes, read and written by digit
     board_bias: int = 0  # > 0: the state layout's board side N: a learned attention bias per head and board offset
+    local_bias: float = 0.0  # > 0: that bias starts at -s_h * distance, s_h = local_bias / 2^h (near points first)
     point_head: int = 0  # > 0: the state layout's board side N: the move's logits read at the board's cells
     cell_embed: int = 0  # > 0: the state layout's board side N: embeddings shared by value and by point
     whole_frames: bool = False  # the tokens of a frame see each other (frames as context only)
@@ -217,7 +220,7 @@ class Block(nn.Module):
         self.post_attention_layernorm = RMSNorm(cfg.dim, cfg.norm_eps)
         self.mlp = MLP(cfg)
         if cfg.board_bias:  # a bias per head and board offset (dr, dc), dr, dc in -(N-1)..N-1
-            self.offset_bias = nn.Parameter(torch.zeros(cfg.n_head, (2 * cfg.board_bias - 1) ** 2))
+            self.offset_bias = nn.Parameter(local_prior(cfg.n_head, cfg.board_bias, cfg.local_bias))
 
     def forward(self, x, cos, sin, cache=None, key_valid=None, offsets=None, see=None):
         """``offsets``: index ``(B, T, S)`` into the board-offset table, then two constant columns: no bias (a
@@ -230,6 +233,16 @@ class Block(nn.Module):
             bias = table[:, offsets].transpose(0, 1)  # (B, h, T, S)
         x = x + self.self_attn(self.input_layernorm(x), cos, sin, cache, key_valid, bias, see)
         return x + self.mlp(self.post_attention_layernorm(x))
+
+
+def local_prior(heads: int, n: int, slope: float) -> torch.Tensor:
+    """The board-offset bias at initialisation ``(heads, (2n-1)^2)``: ``-slope / 2^h`` times the Euclidean length
+    of the offset ``(dr, dc)`` for head ``h`` (ALiBi's geometric slopes over the board: the first head looks
+    at the neighbours, the last one far), all zeros for ``slope = 0`` (the plain Llama)."""
+    d = torch.arange(-(n - 1), n, dtype=torch.float32)
+    dist = (d[:, None] ** 2 + d[None, :] ** 2).sqrt().reshape(-1)  # row-major (dr, dc), as board_offsets indexes
+    slopes = slope / 2.0 ** torch.arange(heads, dtype=torch.float32)
+    return -slopes[:, None] * dist[None, :]
 
 
 def state_points(idx: torch.Tensor, n: int) -> torch.Tensor:

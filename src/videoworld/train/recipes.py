@@ -153,6 +153,9 @@ RECIPES["transformer"]["cpu-point-whole"] = replace(
 RECIPES["transformer"]["cpu-cells"] = replace(
     RECIPES["transformer"]["cpu"], model=replace(transformer.PRESETS["tiny"], board_bias=9, point_head=9, whole_frames=True,
                                                  cell_embed=9))
+# ... and the board-offset bias starting local (-distance / 2^h per head, ALiBi's slopes over the board)
+RECIPES["transformer"]["cpu-local"] = replace(
+    RECIPES["transformer"]["cpu-cells"], model=replace(RECIPES["transformer"]["cpu-cells"].model, local_bias=1.0))
 RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))
