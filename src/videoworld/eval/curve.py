@@ -13,6 +13,7 @@ import csv
 import json
 from pathlib import Path
 
+from ..errors import BadValue
 from ..go.players import make_player
 from ..io import write_figure_atomic, write_json_atomic
 from ..models.checkpoint import list_checkpoints
@@ -54,6 +55,21 @@ def _minutes_at(minutes: dict[int, float], step: int) -> float | None:
     return round(minutes[max(done)], 3) if done else None
 
 
+def _earlier_rows(path: Path) -> dict:
+    """The curve written by an earlier call (``{}`` when there is none); a file that is not one (a shell's
+    ``> RUN/curve.json`` truncates it before the call reads it) is a clear error, never silently replaced."""
+    if not path.exists():
+        return {}
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise BadValue(f"{path}: not a learning curve written by `videoworld eval curve` ({e}); move it away "
+                       f"to compute the curve again (the command writes it itself: do not redirect into it)") from e
+    if not isinstance(old, dict):
+        raise BadValue(f"{path}: not a learning curve written by `videoworld eval curve` (a JSON object expected)")
+    return old
+
+
 def learning_curve(run: str | Path, layout: str, testset: str | Path, options: str = "", limit: int = 200,
                    seed: int = 0, progress: bool = False) -> list[dict]:
     """One row per checkpoint: step, training tokens, first-sample legal rate, best-action accuracy,
@@ -61,7 +77,7 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
     the same settings are kept, so an interrupted curve resumes)."""
     path = Path(run, "curve.json")
     key = {"layout": layout, "testset": str(testset), "options": options, "limit": limit, "seed": seed}
-    old = json.loads(path.read_text()) if path.exists() else {}
+    old = _earlier_rows(path)
     rows = {r["step"]: r for r in old.get("rows", [])} if old.get("settings") == key else {}
     per_step, minutes = tokens_per_step(run), training_minutes(run)
     for step, ckpt in list_checkpoints(run):
