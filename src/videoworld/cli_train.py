@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .cli_gobench import _print_json, _register_neural_players
+from .errors import BadValue
 
 
 def cmd_ablate(args) -> int:
@@ -121,6 +122,18 @@ def cmd_eval_curve(args) -> int:
     for r in [] if args.json else rows:
         print(f"step {r['step']:6d}  minutes {r['minutes']}  tokens {r['tokens']:>10d}  legal(first) {r['legal_rate_first_sample']}  "
               f"best-action {r['action_accuracy']:.3f}  action-value {r['action_value']}")
+    if args.figure:
+        from .eval.curve import curve_figure, read_curve
+
+        curves = {args.name or Path(args.run).name: rows}
+        for spec in args.beside:
+            name, sep, run = spec.partition("=")
+            if not sep or not name or not run:
+                raise BadValue(f"--beside {spec!r}: expected NAME=RUN")
+            curves[name] = read_curve(run)
+        path = curve_figure(curves, args.figure)
+        if not args.json:
+            print(f"figure: {path}")
     return 0
 
 
@@ -292,5 +305,9 @@ def add_evaluation_parsers(sub) -> None:
     x.add_argument("--options", default="", help="player options for every checkpoint, e.g. @reader=idm@idm=RUN")
     x.add_argument("--limit", type=int, default=200, help="test positions per checkpoint")
     x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--figure", default=None, help="also plot the curve (PNG) against training minutes ...")
+    x.add_argument("--name", default=None, help="the run's label on the figure (default: its folder's name)")
+    x.add_argument("--beside", action="append", default=[], metavar="NAME=RUN",
+                   help="... beside another run's curve (its curve.json from an earlier `eval curve`); repeatable")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_eval_curve)

@@ -13,7 +13,7 @@ import csv
 import json
 from pathlib import Path
 
-from ..errors import BadValue
+from ..errors import BadValue, NotFound
 from ..go.players import make_player
 from ..io import write_figure_atomic, write_json_atomic
 from ..models.checkpoint import list_checkpoints
@@ -68,6 +68,14 @@ def _earlier_rows(path: Path) -> dict:
     if not isinstance(old, dict):
         raise BadValue(f"{path}: not a learning curve written by `videoworld eval curve` (a JSON object expected)")
     return old
+
+
+def read_curve(run: str | Path) -> list[dict]:
+    """The rows an earlier ``learning_curve`` of ``run`` wrote to ``RUN/curve.json`` (a clear error when none)."""
+    path = Path(run, "curve.json")
+    if not path.exists():
+        raise NotFound(f"{path}: no learning curve yet (run `videoworld eval curve --run {run} ...` first)")
+    return list(_earlier_rows(path).get("rows", []))
 
 
 def learning_curve(run: str | Path, layout: str, testset: str | Path, options: str = "", limit: int = 200,
