@@ -224,7 +224,7 @@ def cmd_tournament(args) -> int:
     for f in _specs(args.metrics or ""):
         m = json.loads(Path(f).read_text())
         metrics[m["player"]] = m
-    md = write_report(args.out, r, games, metrics)
+    md = write_report(args.out, r, games, metrics, rows)
     if args.json:
         _print_ratings(r, True)
     else:

@@ -189,6 +189,21 @@ def test_eye_detection():
     assert not b.is_eye(gtp("C5", 5), BLACK)
 
 
+def test_own_eye_fills_count_each_side_s_moves_into_its_own_eyes():
+    from videoworld.go.board import own_eye_fills
+
+    b = board_from_ascii("""
+    . X . . .
+    X X . . .
+    . . . . .
+    . . . O O
+    . . . O .
+    """)
+    moves = [(BLACK, gtp("A5", 5)), (WHITE, gtp("E4", 5)), (BLACK, PASS), (WHITE, gtp("E1", 5)), (BLACK, gtp("C3", 5))]
+    # black filled A5 (its eye), passed (not a move), played C3; white's E4 was no eye, E1 was
+    assert own_eye_fills(b, moves) == {BLACK: (2, 1), WHITE: (2, 1)}
+
+
 def _random_game(rng, n=9, moves=150):
     b = Board(n)
     seq = []

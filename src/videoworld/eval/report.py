@@ -5,8 +5,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from ..go.board import BLACK, WHITE, own_eye_fills
 from ..go.elo import Ratings, win_matrix
+from ..go.sgf import read_sgf
 from ..io import write_figure_atomic, write_text_atomic
+from ..stats import wilson
 
 
 def agent_kind(name: str) -> tuple[str, str, str]:
@@ -74,11 +77,32 @@ def _anchor_words(ratings: Ratings) -> str:
     return f"anchor {ratings.anchor[0]} fixed at {ratings.anchor[1]:.0f}"
 
 
-def write_report(out: str | Path, ratings: Ratings, games, metrics: dict | None = None) -> str:
+def eye_fill_table(out: str | Path, rows) -> str:
+    """Per player, the share of its moves played into one of its own one-point eyes (``own_eye_fills``) over the
+    tournament's games (``rows``: result lines naming ``black``, ``white`` and their ``sgf`` under ``out``)."""
+    counts: dict[str, list[int]] = {}
+    for r in rows:
+        rec = read_sgf(Path(out, r["sgf"]).read_bytes(), name=str(Path(out, r["sgf"])))
+        fills = own_eye_fills(rec.initial_board(), rec.moves)
+        for colour, name in ((BLACK, r["black"]), (WHITE, r["white"])):
+            c = counts.setdefault(name, [0, 0])
+            c[0], c[1] = c[0] + fills[colour][0], c[1] + fills[colour][1]
+    lines = ["| player | moves | own-eye fills |", "|---|---|---|"]
+    for name in sorted(counts):
+        n, k = counts[name]
+        lo, hi = wilson(k, n)
+        lines.append(f"| {name} | {n} | {100 * k / max(n, 1):.1f}% [{100 * lo:.1f}, {100 * hi:.1f}] |")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(out: str | Path, ratings: Ratings, games, metrics: dict | None = None, rows=None) -> str:
+    """``report.md`` and ``winrate.png`` in ``out``; with the result lines ``rows``, also each player's own-eye fills."""
     md = "# Tournament\n\n" + table1(ratings, metrics) + (
         f"\n{ratings.games} games; BayesElo fit: advantage {ratings.adv:.1f}, drawElo {ratings.draw_elo:.1f}, "
         f"scale {ratings.scale:.3f}; {_anchor_words(ratings)}. Win rates: `winrate.png`; games: `games/*.sgf`.\n"
     ) + los_line(ratings)
+    if rows:
+        md += "\nMoves into the player's own one-point eyes (95% intervals; passes not counted):\n\n" + eye_fill_table(out, rows)
     write_text_atomic(Path(out) / "report.md", md)
     winrate_heatmap(games, Path(out) / "winrate.png")
     return md

@@ -377,3 +377,16 @@ def replay(board: Board, moves) -> Iterator[Board]:
             e.index = i
             raise
     yield board
+
+
+def own_eye_fills(board: Board, moves) -> dict[int, tuple[int, int]]:
+    """Per colour, ``(moves played, moves played into one of its own one-point eyes)`` over ``moves`` replayed
+    on ``board`` (in place; passes are not moves here): the self-harm of a player that lets its groups die."""
+    counts = {BLACK: [0, 0], WHITE: [0, 0]}
+    for (colour, point), b in zip(moves, replay(board, moves)):
+        if point == PASS:
+            continue
+        counts[colour][0] += 1
+        counts[colour][1] += b.is_eye(point, colour)
+    return {c: (n, k) for c, (n, k) in counts.items()}
+
