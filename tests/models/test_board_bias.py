@@ -86,4 +86,4 @@ def test_the_local_prior_weighs_near_points_by_their_distance():
     for h, slope in enumerate([2.0, 1.0, 0.5, 0.25]):  # halving per head: the first looks near, the last far
         torch.testing.assert_close(m.layers[1].offset_bias[h][index], -slope * dist)
     plain = Transformer(CFG)
-    assert all(float(layer.offset_bias.abs().max()) == 0.0 for layer in plain.layers)  # no prior: zeros
+    assert all(float(layer.offset_bias.detach().abs().max()) == 0.0 for layer in plain.layers)  # no prior: zeros
