@@ -55,7 +55,7 @@ def _minutes_at(minutes: dict[int, float], step: int) -> float | None:
     return round(minutes[max(done)], 3) if done else None
 
 
-def _earlier_rows(path: Path) -> dict:
+def _earlier_curve(path: Path) -> dict:
     """The curve written by an earlier call (``{}`` when there is none); a file that is not one (a shell's
     ``> RUN/curve.json`` truncates it before the call reads it) is a clear error, never silently replaced."""
     if not path.exists():
@@ -75,7 +75,7 @@ def read_curve(run: str | Path) -> list[dict]:
     path = Path(run, "curve.json")
     if not path.exists():
         raise NotFound(f"{path}: no learning curve yet (run `videoworld eval curve --run {run} ...` first)")
-    return list(_earlier_rows(path).get("rows", []))
+    return list(_earlier_curve(path).get("rows", []))
 
 
 def learning_curve(run: str | Path, layout: str, testset: str | Path, options: str = "", limit: int = 200,
@@ -85,7 +85,7 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
     the same settings are kept, so an interrupted curve resumes)."""
     path = Path(run, "curve.json")
     key = {"layout": layout, "testset": str(testset), "options": options, "limit": limit, "seed": seed}
-    old = _earlier_rows(path)
+    old = _earlier_curve(path)
     rows = {r["step"]: r for r in old.get("rows", [])} if old.get("settings") == key else {}
     per_step, minutes = tokens_per_step(run), training_minutes(run)
     for step, ckpt in list_checkpoints(run):

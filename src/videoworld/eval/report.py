@@ -82,7 +82,8 @@ def eye_fill_table(out: str | Path, rows) -> str:
     tournament's games (``rows``: result lines naming ``black``, ``white`` and their ``sgf`` under ``out``)."""
     counts: dict[str, list[int]] = {}
     for r in rows:
-        rec = read_sgf(Path(out, r["sgf"]).read_bytes(), name=str(Path(out, r["sgf"])))
+        path = Path(out, r["sgf"])
+        rec = read_sgf(path.read_bytes(), name=str(path))
         fills = own_eye_fills(rec.initial_board(), rec.moves)
         for colour, name in ((BLACK, r["black"]), (WHITE, r["white"])):
             c = counts.setdefault(name, [0, 0])

@@ -389,4 +389,3 @@ def own_eye_fills(board: Board, moves) -> dict[int, tuple[int, int]]:
         counts[colour][0] += 1
         counts[colour][1] += b.is_eye(point, colour)
     return {c: (n, k) for c, (n, k) in counts.items()}
-
