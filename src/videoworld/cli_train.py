@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .cli_gobench import _print_json, _register_neural_players
+from .cli_gobench import _print_json, _register_neural_players, _shard
 from .errors import BadValue
 
 
@@ -77,7 +77,7 @@ def cmd_tokenize(args) -> int:
                "ldm": str(resolve_checkpoint(args.ldm).resolve()) if args.ldm else None}
     res = tokenize(tok, ldm, args.data, args.out, args.batch_size, dev, sources, progress=not args.no_progress,
                    target=args.target, max_games=args.max_games, context_depth=args.context_depth,
-                   colours=args.colours)
+                   colours=args.colours, shard=args.shard)
     if args.json:
         _print_json(res)
     else:
@@ -184,8 +184,9 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--layout", choices=["videoworld", "video", "state", "codes-only", "actions"], default=None,
                    help="transformer sequence layout (default videoworld)")
     x.add_argument("--context", type=int, default=None, help="transformer: steps per window (Go: 6)")
-    x.add_argument("--vocab", choices=["compact", "digits", "full"], default=None,
-                   help="transformer: codes seen in training, every frame code by its FSQ digits, or both codebooks")
+    x.add_argument("--vocab", choices=["compact", "digits", "cells", "full"], default=None,
+                   help="transformer: codes seen in training, every frame code by its FSQ digits, a token per frame "
+                        "slot and code (a tokenizer with a token on every intersection), or both codebooks")
     x.add_argument("--ldm", default=None, help="idm: the frozen LDM whose codes it reads")
     x.add_argument("--labelled", type=int, default=None, help="idm: games with move labels to train on")
     x.add_argument("--target", choices=["played", "oracle"], default=None,
@@ -254,6 +255,8 @@ def add_training_parsers(sub) -> None:
     x.add_argument("--colours", choices=["played", "swapped", "both"], default="played",
                    help="frames as played, drawn with black and white exchanged, or both (the swapped twin in "
                         "OUT/swapped: what --relative video layouts read)")
+    x.add_argument("--shard", type=_shard, default=(0, 1),
+                   help="i/n: only the store shards k with k %% n == i (n jobs into one --out, side by side)")
     x.add_argument("--batch-size", type=int, default=64)
     x.add_argument("--device", default=None)
     x.add_argument("--no-progress", action="store_true")

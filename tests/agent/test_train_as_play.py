@@ -155,3 +155,64 @@ def test_a_swapped_twin_draws_the_same_games_with_the_colours_exchanged(tokens, 
     tokenize(tok, None, store.folder, tmp_path / "alone", batch_size=16, progress=False)
     with pytest.raises(NotFound, match="colour-swapped twin"):
         SequenceDataset(TokenStore(tmp_path / "alone"), "video", vocab, context=2)
+
+
+@pytest.fixture(scope="module")
+def points_tokens(tmp_path_factory):
+    """Tokens of a tokenizer with a token on every intersection (36 px, 9 x 9 tokens of 3 codes)."""
+    from tests_support import random_store
+
+    tmp = tmp_path_factory.mktemp("points")
+    store = random_store(tmp / "games")
+    torch.manual_seed(0)
+    tok = FrameTokenizer(TokenizerConfig(image_size=36, grid=9, width=4, channel_mult=(1, 2), levels=(3,))).eval()
+    ldm = _FrameSums()
+    tokenize(tok, ldm, store, tmp / "tokens", batch_size=16, progress=False)
+    return TokenStore(tmp / "tokens"), GameStore(store), tok, ldm
+
+
+@pytest.mark.parametrize("layout", ["videoworld", "video"])
+@pytest.mark.parametrize("context", [1, 3])
+def test_a_cells_window_starts_with_the_play_prompt(points_tokens, layout, context):
+    """``--vocab cells`` (a token per frame slot and code): the training window's prompt is the player's, token for
+    token, and each frame token names its slot."""
+    from videoworld.data.sequences import cells_vocab
+
+    ts, store, tok, ldm = points_tokens
+    vocab = cells_vocab(ts.meta, 81)
+    ds = SequenceDataset(ts, layout, vocab, context=context)
+    checked = 0
+    for i in range(0, len(ds), 5):
+        g, t = (int(x) for x in ds.index[i])
+        if layout == "video" and t + context > ts.num_moves(g):
+            continue
+        window = torch.cat([ds[i]["tokens"], ds[i]["targets"][-1:]]).numpy()
+        board = store[g].board_at(t)
+        states, moves = history_states(board), [p for _, p in board.history]
+        if layout == "video":
+            states, moves = states[-1:], []
+        frames, codes = play_context(layout, context, tok, ldm if layout == "videoworld" else None, states, moves, 81)
+        prompt = encode_prompt(vocab, layout, context, frames, codes)
+        assert np.array_equal(window[: len(prompt)], prompt), (layout, context, g, t)
+        cells = prompt[prompt < vocab.frame_size]
+        assert np.array_equal(cells.reshape(-1, 81) // 3, np.broadcast_to(np.arange(81), (len(cells) // 81, 81)))
+        checked += 1
+    assert checked >= 10
+
+
+def test_two_shards_tokenize_what_one_job_does(points_tokens, tmp_path):
+    """``tokenize --shard i/n``: n jobs into one folder write, together, the one job's parts, array for array."""
+    from videoworld.data.store import write_shard
+
+    ts, store, tok, ldm = points_tokens
+    for k, name in enumerate("abc"):  # three store shards: job 0 takes a and c, job 1 takes b
+        write_shard(tmp_path / "games" / name, [store[k]])
+    tokenize(tok, ldm, tmp_path / "games", tmp_path / "one", batch_size=16, progress=False)
+    done = [tokenize(tok, ldm, tmp_path / "games", tmp_path / "two", batch_size=16, progress=False, shard=(i, 2))
+            for i in range(2)]
+    assert [d["games"] for d in done] == [2, 1]
+    a, b = TokenStore(tmp_path / "one"), TokenStore(tmp_path / "two")
+    assert len(a) == len(b) == 3
+    for g in range(3):
+        for k, v in a.game(g).items():
+            assert np.array_equal(v, b.game(g)[k]), (g, k)

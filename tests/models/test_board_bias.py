@@ -87,3 +87,25 @@ def test_the_local_prior_weighs_near_points_by_their_distance():
         torch.testing.assert_close(m.layers[1].offset_bias[h][index], -slope * dist)
     plain = Transformer(CFG)
     assert all(float(layer.offset_bias.detach().abs().max()) == 0.0 for layer in plain.layers)  # no prior: zeros
+
+
+@pytest.mark.parametrize("values", [3, 9])
+def test_frame_cells_name_their_points_and_latent_codes_none(values):
+    """``board_moves=False`` (a ``cells`` frame vocabulary): frame tokens name their slot's point; the ids after the
+    cells are latent codes, which name no point (the state layout's move ids there would); the cache still agrees."""
+    from videoworld.data.sequences import cells_vocab
+
+    vocab = cells_vocab({"grid_tokens": N * N, "frame_codebook": values, "code_codebook": 40}, N * N)
+    cfg = TransformerConfig(**{**CFG.__dict__, "vocab_size": vocab.size, "board_moves": False, "cell_embed": N,
+                               "local_bias": 1.0, "cell_values": values})
+    torch.manual_seed(5)
+    m = Transformer(cfg).eval()
+    frame = torch.as_tensor(vocab.frames_to_tokens(torch.randint(0, values, (1, N * N)).numpy()), dtype=torch.long)[0]
+    codes = torch.as_tensor(vocab.codes_to_tokens(torch.arange(40).numpy()), dtype=torch.long)
+    pts = m.token_points(torch.cat([frame, codes])[None])[0]
+    assert pts[: N * N].tolist() == list(range(N * N)) and pts[N * N :].tolist() == [-1] * 40
+    assert float(m.cell_embed(codes[None]).detach().abs().max()) == 0.0  # no shared row for a latent code
+    x = torch.cat([frame, codes[:5], frame])[None].repeat(2, 1)
+    torch.testing.assert_close(cached_forward(m, x, [30, 1, 24]), m(x), rtol=1e-4, atol=1e-4)
+    with pytest.raises(ValueError, match="point_head"):
+        Transformer(TransformerConfig(**{**cfg.__dict__, "point_head": N}))

@@ -1,5 +1,6 @@
 """The state layout's options (``point_head``, ``whole_frames``, ``symmetries``, ``relative``) are checked against the data and
-the loss before training, and a run with all of them trains, saves and loads."""
+the loss before training, and a run with all of them trains, saves and loads; so does a video run over a points
+tokenizer's frames (``--vocab cells``), which then plays."""
 
 from dataclasses import replace
 
@@ -40,7 +41,7 @@ TINY = replace(PRESETS["tiny"], n_layer=1, dim=32, n_head=2)
 
 @pytest.mark.parametrize("model, data, message", [
     (replace(TINY, point_head=5, whole_frames=True), {"loss_balance": "tokens"}, "whole_frames"),
-    (replace(TINY, point_head=9), {"loss_balance": "codes"}, "point_head 9 needs the state layout of a 9x9"),
+    (replace(TINY, point_head=9), {"loss_balance": "codes"}, "point_head 9 needs the cell tokens of a 9x9 board"),
     (TINY, {"layout": "video", "symmetries": True}, "symmetries"),
     (TINY, {"layout": "video", "relative": True}, "no colour-swapped twin"),  # relative video: tokenize --colours both
 ])
@@ -56,3 +57,47 @@ def test_a_run_with_every_option_trains_saves_and_loads(tokens, tmp_path):
     m, _ = load_model(tmp_path / "run", kind="transformer")
     assert m.cfg.whole_frames and m.cfg.point_head == 5 and m.cfg.frame_ids == 3 * 25 + 1
     assert Generator.load(tmp_path / "run").vocab.relative
+
+
+@pytest.fixture(scope="module")
+def points_tokens(tmp_path_factory):
+    """Tokens of a tokenizer with a token on every intersection of a 9x9 board, and a tiny LDM's codes."""
+    from tests_support import random_store
+
+    from videoworld.models.checkpoint import save_model_file
+    from videoworld.models.ldm import LatentDynamicsModel, LDMConfig
+
+    root = tmp_path_factory.mktemp("cells")
+    torch.manual_seed(0)
+    tcfg = TokenizerConfig(image_size=36, grid=9, width=4, channel_mult=(1, 2), levels=(3, 3))  # 9 codes a cell
+    lcfg = LDMConfig(image_size=16, horizon=3, width=8, channel_mult=(1, 2), dim=32, heads=2, depth=1)
+    save_model_file(root / "tok.safetensors", "tokenizer", tcfg, FrameTokenizer(tcfg).state_dict())
+    save_model_file(root / "ldm.safetensors", "ldm", lcfg, LatentDynamicsModel(lcfg).state_dict())
+    tokenize(load_model(root / "tok.safetensors")[0], load_model(root / "ldm.safetensors")[0],
+             random_store(root / "games"), root / "tokens", progress=False,
+             sources={"tokenizer": str(root / "tok.safetensors"), "ldm": str(root / "ldm.safetensors")})
+    return root / "tokens"
+
+
+def test_a_cells_run_reads_frames_as_cells_and_plays(points_tokens, tokens, tmp_path):
+    from videoworld.go.board import PASS, Board
+    from videoworld.go.players import make_player
+    from videoworld.agent.players import register
+
+    model = replace(TINY, board_bias=9, cell_embed=9, local_bias=1.0)
+    r = _recipe(model, layout="videoworld", vocab="cells", loss_balance="parts")
+    run("transformer", r, points_tokens, tmp_path / "run", progress=False)
+    m, _ = load_model(tmp_path / "run", kind="transformer")
+    assert m.cfg.board_bias == 9 and not m.cfg.board_moves  # the ids after the cells are latent codes
+    assert m.cfg.cell_values == 9 and Generator.load(tmp_path / "run").vocab.cell_values == 9
+    register()
+    p = make_player(f"videoworld:{tmp_path / 'run'}@reader=board@retries=2", seed=1)
+    b = Board(9)
+    b.play(40)
+    mv = p.genmove(b, b.to_play)
+    assert mv == PASS or b.is_legal(mv)
+    with pytest.raises(UserError, match="point_head 9 needs the cell tokens"):  # no moves follow the frames here
+        run("transformer", _recipe(replace(model, point_head=9), layout="videoworld", vocab="cells"), points_tokens,
+            tmp_path / "bad", progress=False)
+    with pytest.raises(UserError, match="a token on every intersection"):  # 16 tokens a frame: no cells
+        run("transformer", _recipe(TINY, layout="video", vocab="cells"), tokens, tmp_path / "bad2", progress=False)

@@ -164,6 +164,21 @@ def state_vocab(board_points: int, relative: bool = False) -> Vocab:
     return Vocab((), (), 3 * board_points, board_points + 1, cell_values=3, relative=relative)
 
 
+CELL_CODES = 16  # the most frame codes a cells vocabulary writes per slot
+
+
+def cells_vocab(meta: dict, board_points: int, codes: np.ndarray | None = None) -> Vocab:
+    """Frames of a tokenizer with a token on every intersection (``grid_tokens == board_points``) and a small
+    codebook, written as the state layout writes its cells: a token per (slot, code), so a frame token says where
+    it is as well as what it holds; the LDM codes as ``Vocab.build`` keeps them (those in ``codes``, or all)."""
+    g, k = int(meta["grid_tokens"]), int(meta["frame_codebook"])
+    if g != board_points or k > CELL_CODES:
+        raise BadValue(f"vocab cells needs a token on every intersection from at most {CELL_CODES} codes (a points "
+                       f"tokenizer): these tokens have {g} tokens per frame for {board_points} points, {k} codes")
+    base = Vocab.build(k, int(meta["code_codebook"]), None, codes)
+    return Vocab((), base.code_codes, g * k, base.code_size, cell_values=k)
+
+
 def relative_boards(boards: np.ndarray, to_move) -> np.ndarray:
     """Boards ``(k, G)`` of 0 empty / 1 black / 2 white as the side to move at each (``to_move (k,)``, 1 or 2)
     sees them: 0 empty, 1 its own stones, 2 the other side's (the reference policy's planes). A player knows

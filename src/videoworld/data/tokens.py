@@ -154,17 +154,20 @@ def _tokenize_shard(tokenizer, ldm, shard, target: str, batch_size: int, device,
 
 def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int = 64, device="cpu",
              sources: dict | None = None, progress: bool = True, target: str = "played",
-             max_games: int | None = None, context_depth: int | None = None, colours: str = "played") -> dict:
+             max_games: int | None = None, context_depth: int | None = None, colours: str = "played",
+             shard: tuple[int, int] = (0, 1)) -> dict:
     """Tokenize every game of the store ``data`` into ``out``; ``ldm`` may be None (video / state layouts).
     ``max_games``: only the first shards, as many as hold at least that many games (a subset that stays a
     prefix of the store); ``context_depth``: how many steps back the play-time codes are kept (see
     ``_context_codes``; windows of ``K`` steps need ``K - 1``); ``colours``: frames as played, with black and
-    white exchanged (``swap_colours``), or ``both`` (as played in ``out``, swapped in ``out/swapped``)."""
+    white exchanged (``swap_colours``), or ``both`` (as played in ``out``, swapped in ``out/swapped``).
+    ``shard (i, n)``: only the store shards ``k`` with ``k % n == i`` (jobs ``0..n-1`` into one ``out`` side by
+    side, each writing its own parts; the folder is complete when all have run)."""
     if colours not in COLOURS:
         raise BadValue(f"colours must be one of {COLOURS}, got {colours!r}")
     if colours == "both":
         kw = {"batch_size": batch_size, "device": device, "sources": sources, "progress": progress, "target": target,
-              "max_games": max_games, "context_depth": context_depth}
+              "max_games": max_games, "context_depth": context_depth, "shard": shard}
         res = tokenize(tokenizer, ldm, data, out, colours="played", **kw)
         twin = tokenize(tokenizer, ldm, data, Path(out) / SWAPPED, colours="swapped", **kw)
         return {**res, "tokenized_now": res["tokenized_now"] + twin["tokenized_now"], "swapped": twin["out"]}
@@ -185,25 +188,33 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
         if {k: old.get(k) for k in meta} != meta:
             raise BadValue(f"{out} holds tokens made with other settings ({prev}); choose another --out")
     write_json_atomic(prev, meta)
-    remove_stale_temporaries(out)  # parts a killed run was writing (one tokenize per folder)
-    pairs, total = [], 0
-    for path, shard in zip(store.paths, store.shards):
-        if max_games is not None and total >= max_games:
-            break
-        pairs.append((path, shard))
-        total += len(shard)
+    if shard[1] == 1:  # parts a killed run was writing (one job per folder; a sharded job cleans its own parts)
+        remove_stale_temporaries(out)
+    pairs = _store_prefix(store, max_games)[shard[0] :: shard[1]]
+    total = sum(len(games) for _, games in pairs)
     bar = tqdm(total=total, desc="tokenize", unit="game", disable=not progress)
     done = 0
-    for path, shard in pairs:
+    for path, games in pairs:
         part = out / path.name[: -len(SHARD_SUFFIX)]
         if (part / "done").exists():
-            bar.update(len(shard))
+            bar.update(len(games))
             continue
-        _write_part(part, _tokenize_shard(tokenizer, ldm, shard, target, batch_size, device, context_depth, bar,
+        _write_part(part, _tokenize_shard(tokenizer, ldm, games, target, batch_size, device, context_depth, bar,
                                           colours == "swapped"))
-        done += len(shard)
+        done += len(games)
     bar.close()
     return {**meta, "games": total, "tokenized_now": done, "out": str(out)}
+
+
+def _store_prefix(store: GameStore, max_games: int | None) -> list:
+    """(path, shard) of the store's first shards, as many as hold at least ``max_games`` games (all: None)."""
+    pairs, total = [], 0
+    for path, games in zip(store.paths, store.shards):
+        if max_games is not None and total >= max_games:
+            break
+        pairs.append((path, games))
+        total += len(games)
+    return pairs
 
 
 class TokenStore:

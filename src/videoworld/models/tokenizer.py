@@ -133,4 +133,8 @@ PRESETS = {
     "small": TokenizerConfig(image_size=64, grid=4, width=32, channel_mult=(1, 2, 2, 4, 4)),
     # the authors' 256 px setting: width 128, mults (1, 1, 1, 2, 2, 4, 4), six downsamplings -> 4x4
     "paper": TokenizerConfig(image_size=256, grid=4, width=128, channel_mult=(1, 1, 1, 2, 2, 4, 4), blocks=2),
+    # a token on every intersection of a 9x9 board (36 px, two downsamplings -> 9x9) from a 3-code book: a
+    # frame reads as the board's cells, still learned from pixels alone (the 4x4 x 64,000 grid straddles them)
+    "points": TokenizerConfig(image_size=36, grid=9, width=16, channel_mult=(1, 2, 4), levels=(3,)),
+    "points9": TokenizerConfig(image_size=36, grid=9, width=16, channel_mult=(1, 2, 4), levels=(3, 3)),  # 9 codes
 }

@@ -13,7 +13,9 @@ attention logits a learned bias per head and board offset ``(dr, dc)`` between a
 name a point (zero at initialisation, so the model starts as the plain Llama); rotary positions stay.
 With ``local_bias = s`` the bias starts instead at ``-s / 2^h`` times the offset's length for head ``h``
 (``local_prior``): near points weigh more from the first step, as a convolution's neighbourhood, still learned.
-The point of each cached key is kept in the KV cache.
+The point of each cached key is kept in the KV cache. The same options read the frames of a tokenizer with a
+token on every intersection (``--vocab cells``, a token per slot and code, written as the state layout writes
+its cells): ``board_moves = False`` then says that the ids after the cells are latent codes, naming no point.
 
 The move read at the cells (``point_head = N``, the ``state`` layout only): at a ``<act>`` query, where the
 move is written, the logit of playing point ``p`` gains ``q . k_p / sqrt(dim)``, with ``q`` from the query's
@@ -69,6 +71,8 @@ class TransformerConfig:
     local_bias: float = 0.0  # > 0: that bias starts at -s_h * distance, s_h = local_bias / 2^h (near points first)
     point_head: int = 0  # > 0: the state layout's board side N: the move's logits read at the board's cells
     cell_embed: int = 0  # > 0: the state layout's board side N: embeddings shared by value and by point
+    board_moves: bool = True  # the tokens after the cells are moves naming a point (state); False: latent codes
+    cell_values: int = 3  # tokens per cell: the state layout's 3 values, or a cells frame vocabulary's codes
     whole_frames: bool = False  # the tokens of a frame see each other (frames as context only)
     frame_ids: int = 0  # ids [0, frame_ids) are frame tokens (set from the vocabulary; whole_frames)
 
@@ -245,12 +249,14 @@ def local_prior(heads: int, n: int, slope: float) -> torch.Tensor:
     return -slopes[:, None] * dist[None, :]
 
 
-def state_points(idx: torch.Tensor, n: int) -> torch.Tensor:
+def state_points(idx: torch.Tensor, n: int, moves: bool = True, values: int = 3) -> torch.Tensor:
     """The board point each token of an ``n x n`` state vocabulary names ``(B, T)`` (cells and moves), -1 for the
-    rest (the pass, specials)."""
+    rest (the pass, specials); ``moves`` False: the ids after the cells are latent codes (a ``cells`` frame
+    vocabulary of ``values`` codes per cell, ``data.sequences.cells_vocab``), which name no point."""
     n2 = n * n
     move = idx - state_ids(n)[0]
-    return torch.where(idx < 3 * n2, idx // 3, torch.where((move >= 0) & (move < n2), move, -1))
+    named = (move >= 0) & (move < n2) if moves else torch.zeros_like(idx, dtype=torch.bool)
+    return torch.where(idx < values * n2, idx // values, torch.where(named, move, -1))
 
 
 class CellEmbedding(nn.Module):
@@ -258,14 +264,14 @@ class CellEmbedding(nn.Module):
 
     def __init__(self, cfg: TransformerConfig):
         super().__init__()
-        self.n = cfg.cell_embed
-        self.value = nn.Embedding(4, cfg.dim)  # empty / black / white (or own / other), then "a move"
+        self.n, self.moves, self.values = cfg.cell_embed, cfg.board_moves, cfg.cell_values
+        self.value = nn.Embedding(cfg.cell_values + 1, cfg.dim)  # empty / black / white (or own / other), "a move"
         self.point = nn.Embedding(self.n * self.n, cfg.dim)
 
     def forward(self, idx: torch.Tensor) -> torch.Tensor:
         """Tokens ``(B, T)`` -> the shared part of their embeddings ``(B, T, dim)`` (zero where no point is named)."""
-        p = state_points(idx, self.n)
-        value = torch.where(idx < 3 * self.n ** 2, idx % 3, 3)
+        p = state_points(idx, self.n, self.moves, self.values)
+        value = torch.where(idx < self.values * self.n ** 2, idx % self.values, self.values)
         x = self.value(value) + self.point(p.clamp(min=0))
         return x * (p >= 0)[..., None].to(x.dtype)
 
@@ -323,8 +329,9 @@ class Transformer(nn.Module):
         self.norm = RMSNorm(cfg.dim, cfg.norm_eps)
         self.lm_head = nn.Linear(cfg.dim, cfg.vocab_size - self.frame_codes, bias=False)
         self.cond_proj = nn.Linear(cfg.cond_dim, cfg.cond_tokens * cfg.dim) if cfg.cond_dim else None
-        if cfg.point_head and cfg.frame_levels:
-            raise ValueError("point_head reads state cells; it does not combine with frame_levels")
+        if cfg.point_head and (cfg.frame_levels or not cfg.board_moves or cfg.cell_values != 3):
+            raise ValueError("point_head reads state cells and moves; it does not combine with frame_levels "
+                             "or latent codes (board_moves False)")
         if cfg.whole_frames and not cfg.frame_ids:
             raise ValueError("whole_frames needs frame_ids (the count of frame token ids)")
         self.point_head = PointHead(cfg) if cfg.point_head else None
@@ -453,7 +460,7 @@ class Transformer(nn.Module):
 
     def token_points(self, idx: torch.Tensor) -> torch.Tensor:
         """The board point each token names ``(B, T)`` (state vocabulary: cells and moves), -1 for the rest."""
-        return state_points(idx, self.cfg.board_bias)
+        return state_points(idx, self.cfg.board_bias, self.cfg.board_moves, self.cfg.cell_values)
 
     def board_offsets(self, idx: torch.Tensor, cache: KVCache | None, n_cond: int) -> torch.Tensor:
         """For the queries ``idx`` and every key (cached ones first): each pair's index into the offset table

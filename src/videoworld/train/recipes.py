@@ -125,6 +125,10 @@ RECIPES = {
 # the `cpu` recipe (runs/cpu_recipe.sh, 2 cores): the tiny models, trained longer on the cpu Video-GoBench;
 # windows of 2 steps (the authors' release uses one step of context; a second frame shows who moved last)
 RECIPES["tokenizer"]["cpu"] = RECIPES["tokenizer"]["tiny"]
+# ... with a token on each intersection (36 px, 9 x 9 tokens of 3 codes): frames that read as cells
+RECIPES["tokenizer"]["cpu-points"] = replace(RECIPES["tokenizer"]["tiny"], model=tokenizer.PRESETS["points"],
+                                             data=replace(RECIPES["tokenizer"]["tiny"].data, image_size=36))
+RECIPES["tokenizer"]["cpu-points9"] = replace(RECIPES["tokenizer"]["cpu-points"], model=tokenizer.PRESETS["points9"])
 RECIPES["ldm"]["cpu"] = replace(RECIPES["ldm"]["tiny"], train=replace(RECIPES["ldm"]["tiny"].train, steps=1200,
                                                                       ckpt_every=400, eval_every=400))
 # ... with the pixels that change (the move's stone, captures) weighing 31x in the loss: codes that name the move
@@ -156,6 +160,11 @@ RECIPES["transformer"]["cpu-cells"] = replace(
 # ... and the board-offset bias starting local (-distance / 2^h per head, ALiBi's slopes over the board)
 RECIPES["transformer"]["cpu-local"] = replace(
     RECIPES["transformer"]["cpu-cells"], model=replace(RECIPES["transformer"]["cpu-cells"].model, local_bias=1.0))
+# the same positions for the frames of the points tokenizer (--vocab cells: a token per intersection and code): the
+# board-offset bias starting local and the shared cell embeddings; the frames are targets there (no whole frames),
+# and what follows them are latent codes (no point head)
+RECIPES["transformer"]["cpu-local-frames"] = replace(
+    RECIPES["transformer"]["cpu"], model=replace(transformer.PRESETS["tiny"], board_bias=9, cell_embed=9, local_bias=1.0))
 RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))

@@ -7,7 +7,7 @@ A task has ``kind``, ``model_config``, ``build_model()``, ``datasets() -> (train
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,7 @@ from torch.utils.data import ConcatDataset, Dataset
 from ..agent.generator import Generator
 from ..data.clips import GoClipDataset, frames_to_tensor
 from ..data.positions import PositionDataset
-from ..data.sequences import SequenceDataset, Vocab, collate_sequences, state_symmetry, state_vocab
+from ..data.sequences import SequenceDataset, Vocab, cells_vocab, collate_sequences, state_symmetry, state_vocab
 from ..data.store import GameStore
 from ..data.tokens import TokenStore
 from ..errors import BadValue
@@ -39,6 +39,7 @@ class DataConfig:
     layout: str = "videoworld"  # transformer: videoworld | video | state | codes-only
     context: int = 6  # transformer: steps per window (Go: 6)
     vocab: str = "compact"  # transformer: compact (codes seen in training) | digits (frame codes by FSQ digit) | full
+    # | cells (a token per frame slot and code: a tokenizer with a token on every intersection)
     labelled: int = 10**9  # idm: games with move labels (the paper's small labelled subset)
     target: str = "played"  # played | oracle: the next frame is the oracle's best move (gobench annotate)
     dedup: bool = False  # transformer: one window per (board, side, target move)
@@ -233,8 +234,6 @@ class TransformerTask(Task):
     kind: str = "transformer"
 
     def __post_init__(self):
-        from dataclasses import replace
-
         store = TokenStore(self.data)
         if self.val_data is not None:
             self._train_games, self._val = range(len(store)), TokenStore(self.val_data)
@@ -247,30 +246,8 @@ class TransformerTask(Task):
         points = store.parts[0]["boards"].shape[1]
         if self.dcfg.symmetries and lay != "state":
             raise BadValue(f"symmetries transform board cells: they need the state layout (layout {lay})")
-        for name in ("board_bias", "point_head", "cell_embed"):  # each names the state layout's board points
-            n = getattr(self.model_config, name)
-            if n and (lay != "state" or n ** 2 != points):
-                raise BadValue(f"{name} {n} needs the state layout of a {n}x{n} board (layout {lay}, {points} points)")
-        if lay == "state":
-            self.vocab = state_vocab(points, self.dcfg.relative)
-        elif self.dcfg.vocab == "full":
-            self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"])
-        elif self.dcfg.vocab in ("compact", "digits"):
-            games = [store.game(g) for g in self._train_games]
-            if self.dcfg.relative:  # the windows drawn from white's side read the swapped twin's codes
-                twin = store.swapped()
-                games += [twin.game(g) for g in self._train_games]
-            pre = ("", "oracle_") if self.dcfg.target == "oracle" else ("",)
-            digits = self.dcfg.vocab == "digits"  # every frame code, read and written by its FSQ digits
-            self.vocab = Vocab.build(store.meta["frame_codebook"], store.meta["code_codebook"],
-                                     None if digits else
-                                     np.concatenate([g[p + "frame_tokens"].ravel() for g in games for p in pre]),
-                                     np.concatenate([g[p + "codes"].ravel() for g in games for p in pre]
-                                                    + [g["context_codes"][g["context_codes"] >= 0] for g in games]))
-            if digits:
-                self.model_config = replace(self.model_config, frame_levels=tokenizer_levels(store.meta))
-        else:
-            raise BadValue(f"unknown vocab {self.dcfg.vocab!r} (compact, digits or full)")
+        self.vocab = self._vocabulary(store, points)
+        self._check_board_options(points)
         if self.dcfg.relative and lay != "state":  # frames drawn from the side to move (the tokens' swapped twin)
             self.vocab = replace(self.vocab, relative=True)
         kw = {"target": self.dcfg.target, "dedup": self.dcfg.dedup, "context_codes": self.dcfg.context_codes}
@@ -282,6 +259,47 @@ class TransformerTask(Task):
                 raise BadValue("whole_frames reads frames as context only: train with loss_balance codes "
                                f"(or the codes-only layout), not {self.dcfg.loss_balance!r} on {lay}")
             self.model_config = replace(self.model_config, frame_ids=self.vocab.frame_range[1])
+
+    def _vocabulary(self, store: TokenStore, points: int) -> Vocab:
+        """The layout's vocabulary: the state layout's cells and moves, or the frame and LDM codes of the tokens
+        (``full``, ``compact``: those seen in training, ``digits``: frames by FSQ digit, ``cells``: a token per
+        frame slot and code, for a tokenizer with a token on every intersection)."""
+        lay, kind = self.dcfg.layout, self.dcfg.vocab
+        if lay == "state":
+            return state_vocab(points, self.dcfg.relative)
+        meta = store.meta
+        if kind == "full":
+            return Vocab.build(meta["frame_codebook"], meta["code_codebook"])
+        if kind not in ("compact", "digits", "cells"):
+            raise BadValue(f"unknown vocab {kind!r} (compact, digits, cells or full)")
+        games = [store.game(g) for g in self._train_games]
+        if self.dcfg.relative:  # the windows drawn from white's side read the swapped twin's codes
+            if kind == "cells":
+                raise BadValue("vocab cells reads frames as played: it does not combine with --relative")
+            twin = store.swapped()
+            games += [twin.game(g) for g in self._train_games]
+        pre = ("", "oracle_") if self.dcfg.target == "oracle" else ("",)
+        codes = np.concatenate([g[p + "codes"].ravel() for g in games for p in pre]
+                               + [g["context_codes"][g["context_codes"] >= 0] for g in games])
+        if kind == "cells":
+            return cells_vocab(meta, points, codes)
+        digits = kind == "digits"  # every frame code, read and written by its FSQ digits
+        if digits:
+            self.model_config = replace(self.model_config, frame_levels=tokenizer_levels(meta))
+        frames = None if digits else np.concatenate([g[p + "frame_tokens"].ravel() for g in games for p in pre])
+        return Vocab.build(meta["frame_codebook"], meta["code_codebook"], frames, codes)
+
+    def _check_board_options(self, points: int) -> None:
+        """The options that name board points need cell tokens on a board of ``points``: the state layout's, or a
+        ``cells`` frame vocabulary (whose next tokens are latent codes, not moves: no point head there)."""
+        lay, cells = self.dcfg.layout, bool(self.vocab.cell_values)
+        for name in ("board_bias", "point_head", "cell_embed"):
+            n = getattr(self.model_config, name)
+            if n and (not cells or n ** 2 != points or (name == "point_head" and lay != "state")):
+                raise BadValue(f"{name} {n} needs the cell tokens of a {n}x{n} board: the state layout"
+                               f"{'' if name == 'point_head' else ' or --vocab cells'} (layout {lay}, {points} points)")
+        if cells and lay != "state":  # the tokens after a frame's cells are latent codes, not moves
+            self.model_config = replace(self.model_config, board_moves=False, cell_values=self.vocab.cell_values)
 
     def datasets(self):
         return self._train, self._val_ds
