@@ -39,6 +39,13 @@ def cmd_engines(args) -> int:
 
 
 # --------------------------------------------------------------------------- play
+def _stem_run(arg: str) -> tuple[str, str]:
+    stem, sep, src = arg.partition("=")
+    if not sep or not stem or not src or "/" in stem:
+        raise BadValue(f"--with wants STEM=RUN (e.g. tokenizer-points=runs/tok), got {arg!r}")
+    return stem, src
+
+
 def cmd_pretrained(args) -> int:
     from .agent.pretrained import BUNDLE, add_agent, export_bundle, manifest
 
@@ -48,7 +55,11 @@ def cmd_pretrained(args) -> int:
             raise BadValue(f"--add wants KIND=RUN (e.g. policy=runs/out/cpu/policy), got {args.add!r}")
         folder = args.out or BUNDLE  # a replaced agent keeps its options (its reader); a new one redraws 3 times
         options = manifest(folder)["agents"].get(kind, {}).get("options", {"retries": 3})
-        m = add_agent(kind, src, options, folder)
+        if args.options is not None:  # the player's options, as a player spec writes them: @reader=board@retries=3
+            from .agent.players import parse_options
+
+            options = parse_options(f"{kind}{args.options}")[1]
+        m = add_agent(kind, src, options, folder, files=dict(_stem_run(w) for w in args.with_files))
     elif args.export:
         r = Path(args.export)
         models = {"tokenizer": r / "tokenizer", "ldm": r / "ldm", "idm": r / args.idm,
@@ -252,6 +263,11 @@ def _add_play_parsers(sub) -> None:
     x.add_argument("--add", metavar="KIND=RUN", help="add or replace one agent whose model needs no other model or only the bundle's own "
                         "files (e.g. policy=RUN, or videoworld=RUN trained on the bundle's tokenizer and LDM); a "
                         "replaced agent keeps its options")
+    x.add_argument("--with", dest="with_files", metavar="STEM=RUN", action="append", default=[],
+                   help="with --add: a model the agent needs that the bundle lacks (e.g. tokenizer-points=RUN), "
+                        "written as STEM.safetensors")
+    x.add_argument("--options", metavar="@KEY=VALUE...", default=None,
+                   help="with --add: the agent's options, replacing those kept (e.g. @reader=board@retries=3)")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_pretrained)
 

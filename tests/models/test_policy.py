@@ -160,3 +160,17 @@ def test_pretrained_add_replaces_an_agent_and_keeps_its_options(tmp_path):
     assert main(add) == 0
     assert json.loads((bundle / "bundle.json").read_text())["agents"]["policy"]["options"] == {"retries": 5,
                                                                                               "temperature": 0.5}
+
+
+def test_pretrained_add_with_new_options_and_a_malformed_with(tmp_path):
+    """``--options @k=v...`` replaces the kept options (typed as a player spec types them); ``--with`` wants STEM=RUN."""
+    import json
+
+    from videoworld.cli import main
+
+    model, bundle = _policy_and_empty_bundle(tmp_path)
+    assert main(["pretrained", "--out", str(bundle), "--add", f"policy={model}", "--options", "@retries=5@temperature=0.5",
+                 "--json"]) == 0
+    assert json.loads((bundle / "bundle.json").read_text())["agents"]["policy"]["options"] == {"retries": 5,
+                                                                                              "temperature": 0.5}
+    assert main(["pretrained", "--out", str(bundle), "--add", f"policy={model}", "--with", "tokenizer"]) == 2

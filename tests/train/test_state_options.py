@@ -96,6 +96,22 @@ def test_a_cells_run_reads_frames_as_cells_and_plays(points_tokens, tokens, tmp_
     b.play(40)
     mv = p.genmove(b, b.to_play)
     assert mv == PASS or b.is_legal(mv)
+    # shipped with its own tokenizer and LDM (``pretrained --add videoworld=RUN --with tokenizer-points=...``)
+    import json
+
+    from videoworld.agent.pretrained import add_agent, pretrained_player
+
+    bundle = tmp_path / "bundle"
+    bundle.mkdir()
+    (bundle / "bundle.json").write_text(json.dumps({"format": "videoworld-pretrained", "version": 1, "agents": {},
+                                                     "files": {}, "bytes": 0}))
+    root = points_tokens.parent
+    m = add_agent("videoworld", tmp_path / "run", {"reader": "board", "retries": 2}, bundle,
+                  files={"tokenizer-points": root / "tok.safetensors", "ldm": root / "ldm.safetensors"})
+    assert set(m["files"]) == {"tokenizer-points.safetensors", "ldm.safetensors", "videoworld.safetensors"}
+    path, kw = pretrained_player("videoworld", {}, folder=bundle)
+    mv = make_player(f"videoworld:{path}@reader={kw['reader']}@retries=2", seed=1).genmove(b, b.to_play)
+    assert mv == PASS or b.is_legal(mv)
     with pytest.raises(UserError, match="point_head 9 needs the cell tokens"):  # no moves follow the frames here
         run("transformer", _recipe(replace(model, point_head=9), layout="videoworld", vocab="cells"), points_tokens,
             tmp_path / "bad", progress=False)

@@ -94,17 +94,22 @@ def export_bundle(models: dict, agents: dict, out: str | Path, cards: dict | Non
 
 
 def add_agent(kind: str, src: str | Path, options: dict | None = None, folder: str | Path = BUNDLE,
-              card: dict | None = None) -> dict:
+              card: dict | None = None, files: dict | None = None) -> dict:
     """Add (or replace) one agent whose model needs no other model, or only the bundle's own files (a ``state``
     model's tokens name the bundle's tokenizer), e.g. the reference ``policy``: its model written as
-    ``KIND.safetensors`` and its entry in ``bundle.json``; returns the manifest."""
+    ``KIND.safetensors`` and its entry in ``bundle.json``; returns the manifest. ``files`` {stem: run or
+    checkpoint}: models it needs that the bundle lacks (a tokenizer of its own), written first as ``STEM.safetensors``."""
     folder = Path(folder)
     m = manifest(folder)
     name = f"{kind}.safetensors"
-    own = {str((folder / f).resolve()): f for f in m["files"] if f != name}  # it may name the bundle's own files
+    sizes = {f"{stem}.safetensors": export_model(path, folder / f"{stem}.safetensors", {})
+             for stem, path in (files or {}).items()}  # the models it depends on (themselves depending on none)
+    named = {**m["files"], **sizes}
+    own = {str((folder / f).resolve()): f for f in named if f != name}  # it may name the bundle's own files
+    own.update({str(resolve_checkpoint(path).resolve()): f"{stem}.safetensors" for stem, path in (files or {}).items()})
     size = export_model(src, folder / name, own)
     m["agents"] = {**m["agents"], kind: {"model": name, "options": dict(options or {}), **(card or {})}}
-    m["files"] = {**m["files"], name: size}
+    m["files"] = {**named, name: size}
     m["bytes"] = sum(m["files"].values())
     write_json_atomic(folder / "bundle.json", m)
     return m
