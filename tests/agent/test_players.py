@@ -49,11 +49,11 @@ def test_neural_players_return_legal_moves_and_count_resamples(runs, layout):
     b = Board(9)
     for mv in (40, 41, 30):
         b.play(mv)
-    for reader in ("board", "pixels"):
+    for reader in ("board", "stone", "pixels"):
         p.reader = reader
         m = p.genmove(b, b.to_play)
         assert m == PASS or b.is_legal(m)
-    assert p.stats["moves"] == 2 and 0 <= p.stats["resamples"] <= 2 * 2
+    assert p.stats["moves"] == 3 and 0 <= p.stats["resamples"] <= 3 * 2
     with pytest.raises(ValueError, match="asked for"):
         make_player(f"{'state' if layout != 'state' else 'video'}:{run_dir}")
     with pytest.raises(ValueError, match="unknown neural player option"):

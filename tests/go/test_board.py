@@ -287,6 +287,34 @@ def test_move_from_boards_reads_plays_captures_and_passes():
     assert move_from_boards(b, white) is None and move_from_boards(b, white, colour=2) == 12
 
 
+def test_move_from_new_stone_reads_the_movers_one_new_stone_whatever_else_differs():
+    from videoworld.go.reader import move_from_new_stone
+
+    b = board_from_ascii("""
+        O X . . .
+        . . . . .
+        . . X . .
+        . . . . .
+        . . . . .
+    """, to_play=BLACK)
+    after = board_from_ascii("""
+        O X . . .
+        . . X . .
+        . . . . .
+        . . . . O
+        . . . . .
+    """).array()  # black's new stone at row 1, column 2; the stone at (2, 2) lost, a white one added
+    assert move_from_new_stone(b.array(), after, BLACK) == 7
+    assert move_from_new_stone(b.array(), after, 2) == 19  # read for white: its one new stone
+    assert move_from_new_stone(b.array(), b.array(), BLACK) == PASS
+    two = after.copy()
+    two[4, 4] = BLACK
+    assert move_from_new_stone(b.array(), two, BLACK) is None  # two new stones: which one?
+    lost = b.array().copy()
+    lost[2, 2] = 0
+    assert move_from_new_stone(b.array(), lost, BLACK) is None  # changed, but no new stone
+
+
 def test_replay_yields_before_each_move_and_after_the_last_and_names_the_illegal_one():
     moves = [(BLACK, gtp("E5", 9)), (WHITE, gtp("C3", 9)), (BLACK, gtp("E5", 9))]
     seen = []

@@ -4,8 +4,9 @@ The player renders the game so far as board frames, tokenizes the last frames (a
 ``videoworld`` layout, encodes the past steps with the LDM; a step whose future is not yet played is
 replicate-padded with the current frame, as at a game's end), samples the next step and reads the move
 off the generated board: ``reader=pixels`` (the default, the authors' frame difference),
-``reader=board`` (the legal move that turns the current board into the decoded one exactly) or
-``reader=idm@idm=RUN`` (the paper's inverse dynamics model on the current frame, the generated frame and
+``reader=board`` (the legal move that turns the current board into the decoded one exactly),
+``reader=stone`` (the one point where the decoded board shows a new stone of the mover, whatever else differs;
+none or several: unreadable; an unchanged board: a pass) or ``reader=idm@idm=RUN`` (the paper's inverse dynamics model on the current frame, the generated frame and
 the generated codes). An unreadable or illegal move is resampled up to ``retries`` times (authors: 10),
 and so is a pass (``passes=resample``, the default: the player passes only when every sample reads a
 pass, as the authors' frame difference finds no move in an unchanged frame; ``passes=accept`` plays the
@@ -33,7 +34,7 @@ from ..errors import BadValue
 from ..eval.frames import boards_from_frames
 from ..go.board import PASS, Board, replay
 from ..go.players import Player, register_player
-from ..go.reader import move_from_boards, move_from_pixels
+from ..go.reader import move_from_boards, move_from_new_stone, move_from_pixels
 from ..go.render import render_boards
 from ..models.checkpoint import load_model
 from ..specs import parse_options as parse
@@ -88,8 +89,8 @@ class NeuralPlayer(Player):
     def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "pixels", retries: int = 10,
                  seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None,
                  intervene: str | None = None, passes: str = "resample"):
-        if reader not in ("board", "pixels", "idm"):
-            raise BadValue(f"reader must be board, pixels or idm, got {reader!r}")
+        if reader not in ("board", "stone", "pixels", "idm"):
+            raise BadValue(f"reader must be board, stone, pixels or idm, got {reader!r}")
         if passes not in ("resample", "accept"):
             raise BadValue(f"passes must be resample or accept, got {passes!r}")
         self.passes = passes
@@ -224,6 +225,8 @@ class NeuralPlayer(Player):
             scores[:n2] = (out["boards"][0].reshape(-1) == colour) & (board.array().reshape(-1) != colour)
         if self.reader == "board":
             return move_from_boards(board, out["boards"][0], colour), scores
+        if self.reader == "stone":
+            return move_from_new_stone(board.array(), out["boards"][0], colour), scores
         size = self.gen.tokenizer.cfg.image_size
         cur = render_boards(self._drawn(board.array(), side)[None], size)[0]
         toks = torch.from_numpy(self.gen.vocab.tokens_to_frames(out["tokens"][:, -1 - self.gen.frame_len(n2) : -1]))

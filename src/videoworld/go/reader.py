@@ -30,6 +30,17 @@ def move_from_boards(board: Board, after: np.ndarray, colour: int | None = None)
     return None
 
 
+def move_from_new_stone(before: np.ndarray, after: np.ndarray, colour: int) -> int | None:
+    """The one point empty in ``before`` that holds a stone of ``colour`` in ``after``, whatever else differs (a
+    generated board whose other points are copied imperfectly still names its move); ``PASS`` when nothing
+    changed; None when no point or several do (legality is the caller's check)."""
+    before, after = np.asarray(before).ravel(), np.asarray(after).ravel()
+    if np.array_equal(before, after):
+        return PASS
+    new = np.flatnonzero((before == 0) & (after == colour))
+    return int(new[0]) if len(new) == 1 else None
+
+
 def _morph(mask: np.ndarray, k: int, close: bool = False) -> np.ndarray:
     """Morphological opening (erode, dilate) or closing (dilate, erode) with a (2k+1)^2 square, numpy only."""
     if k <= 0:
