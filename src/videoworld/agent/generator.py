@@ -52,10 +52,14 @@ class Generator:
         the side to move at each frame (needed by a relative state vocabulary)."""
         return torch.from_numpy(encode_prompt(self.vocab, self.layout, self.context, frames, codes, to_move))
 
-    def template(self, board_points: int, forced_codes: dict | None = None) -> list[Slot]:
-        """Slots of one generated step; ``forced_codes`` {h: token} fixes code h (an intervention)."""
+    def template(self, board_points: int, forced_codes: dict | None = None, drafts=None) -> list[Slot]:
+        """Slots of one generated step; ``forced_codes`` {h: token} fixes code h (an intervention); ``drafts`` a
+        proposed token for each frame slot (``copy_drafts``; checked by the sampler, ``models.sampling``)."""
         v = self.vocab
-        frame = [Slot(lo=lo, hi=hi) for lo, hi in map(v.frame_slot_range, range(self.frame_len(board_points)))]
+        ranges = list(map(v.frame_slot_range, range(self.frame_len(board_points))))
+        drafts = [None] * len(ranges) if drafts is None else [int(d) if lo <= d < hi else None
+                                                              for d, (lo, hi) in zip(drafts, ranges)]
+        frame = [Slot(lo=lo, hi=hi, draft=d) for (lo, hi), d in zip(ranges, drafts)]
         end = [Slot(forced=v.special("</im>"))]
         if self.layout == "video":
             return frame + end
@@ -74,10 +78,21 @@ class Generator:
         probs[self.vocab.tokens_to_codes(np.arange(lo, hi - 1)[None])[0]] = logits.softmax(-1).cpu().numpy()
         return probs
 
+    def copy_drafts(self, prompt: torch.Tensor, board_points: int) -> np.ndarray | None:
+        """The next frame proposed as a copy of the prompt's last frame (its tokens before the last ``</im>``): most
+        of a move's next frame is the current one, so drafted slots check it in a few forwards (None: no frame)."""
+        g, end = self.frame_len(board_points), self.vocab.special("</im>")
+        at = (prompt == end).nonzero()
+        if not len(at) or int(at[-1]) < g:
+            return None
+        i = int(at[-1])
+        return prompt[i - g : i].numpy()
+
     @torch.no_grad()
     def sample(self, prompts: list[torch.Tensor], board_size: int = 9, temperature: float = 1.0, top_k: int = 0,
                top_p: float = 1.0, generator: torch.Generator | None = None, use_cache: bool = True,
-               random_codes: tuple = (), codes_only: bool = False, next_to_move=None, perspective=1) -> dict:
+               random_codes: tuple = (), codes_only: bool = False, next_to_move=None, perspective=1,
+               draft_frames: bool = True) -> dict:
         """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video) and the raw tokens.
 
         ``random_codes``: code indices h (0-based) replaced by a uniformly random code before the frame
@@ -86,12 +101,15 @@ class Generator:
         player that reads only the codes skips the frame (``boards`` None). ``next_to_move`` ``(B,)``: the side
         to move at the generated board, which a relative state vocabulary writes as that side sees it;
         ``perspective`` 2 (one for the batch or one per row): the prompt was drawn with the colours exchanged (a relative video model), so is the
-        generated frame, and its board comes back exchanged again (black / white as played)."""
+        generated frame, and its board comes back exchanged again (black / white as played). ``draft_frames``: one
+        prompt's next frame proposed as a copy of its last one and checked in a few forwards (the same
+        distribution as one cell at a time, ``models.sampling``)."""
         n2 = board_size * board_size
         lo, hi = self.vocab.code_range
         dev = generator.device if generator is not None else "cpu"
         forced = {h: lo + int(torch.randint(hi - 1 - lo, (1,), generator=generator, device=dev)) for h in random_codes}
-        template = self.template(n2, forced)
+        drafts = self.copy_drafts(prompts[0], n2) if draft_frames and len(prompts) == 1 and use_cache else None
+        template = self.template(n2, forced, drafts)
         if codes_only:
             if self.layout == "video":
                 raise BadValue("the video layout has no codes to stop after")

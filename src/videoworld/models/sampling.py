@@ -3,6 +3,13 @@
 A step is a *template*: each slot either forces a token or samples one from an allowed token range
 (latent codes only where codes belong, frame codes only inside a frame). Prompts of different lengths
 are left-padded and their padding hidden from attention.
+
+Drafted slots (``Slot.draft``, speculative sampling with a draft that is one token for sure, Leviathan et al.
+2023, Sec. 2.3): a run of slots each proposing a token (the next frame's cells proposed as copies of the current
+frame's) is fed in one forward; slot ``j``'s draft is kept with probability ``p_j(draft)``, else the slot samples
+from ``p_j`` without the draft, renormalised, and the run stops there (the KV cache rolled back to it). Every
+token is then distributed exactly as one-by-one sampling draws it (greedy: the same tokens); a frame that mostly
+copies the last one costs a few forwards instead of one per cell. One prompt at a time; otherwise slot by slot.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ class Slot:
     forced: int | None = None  # this token, or
     lo: int = 0  # sample from [lo, hi)
     hi: int = 0
+    draft: int | None = None  # a proposed token in [lo, hi), checked against the model's distribution
 
 
 def filter_logits(logits: torch.Tensor, top_k: int = 0, top_p: float = 1.0) -> torch.Tensor:
@@ -67,6 +75,51 @@ def _read_last(model, toks, cache, key_valid, cond=None) -> tuple[torch.Tensor, 
     return h[:, -1], None if points is None else points[:, -1]
 
 
+def accept_drafts(logits: torch.Tensor, drafts: torch.Tensor, temperature: float, top_k: int = 0, top_p: float = 1.0,
+                  generator: torch.Generator | None = None) -> tuple[int, int | None]:
+    """A run of drafted slots: ``logits (m, V)`` (each slot's disallowed ids already -inf), ``drafts (m,)``. Slot
+    ``j``'s draft is kept with probability ``p_j(draft)`` (greedy: when it is the argmax); at the first one not kept
+    the slot draws from ``p_j`` without its draft, renormalised, so its token is distributed as ``sample`` draws
+    it. Returns (drafts kept, the first slot's replacing token or None when all are kept)."""
+    m = len(drafts)
+    if temperature <= 0:
+        best = logits.argmax(-1)  # (m,)
+        miss = (best != drafts).nonzero()
+        return (m, None) if not len(miss) else (int(miss[0]), int(best[int(miss[0])]))
+    probs = filter_logits(logits.float() / temperature, top_k, top_p).softmax(-1)  # (m, V)
+    u = torch.rand(m, generator=generator, device=probs.device)
+    miss = (u >= probs.gather(1, drafts[:, None])[:, 0]).nonzero()
+    if not len(miss):
+        return m, None
+    j = int(miss[0])
+    rest = probs[j].clone()
+    rest[drafts[j]] = 0.0
+    return j, int(torch.multinomial(rest / rest.sum(), 1, generator=generator))
+
+
+def _drafted_run(model, cache, h, pending: list, slots: list[Slot], temperature, top_k, top_p, generator):
+    """Feed the pending tokens and the drafts of ``slots`` (one prompt) in one forward. Returns the run's tokens
+    (the drafts kept, then the token replacing the first one not kept), the state after the last token fed
+    ``(1, dim)`` and the tokens chosen but not fed (the replacing token, or none); the cache ends after the last
+    draft kept."""
+    dev, n, m = h.device, len(pending), len(slots)
+    drafts = torch.tensor([sl.draft for sl in slots], dtype=torch.long, device=dev)
+    feed = torch.cat([torch.stack(pending, 1)[0] if pending else drafts[:0], drafts])[None]  # (1, n + m)
+    start = cache.pos
+    states = model.hidden(feed, cache=cache)[0]  # (n + m, dim)
+    before = states[n - 1 : n - 1 + m] if n else torch.cat([h, states[: m - 1]])  # (m, dim): the state predicting slot j
+    logits = model.logits(before)  # (m, V)
+    allowed = torch.full_like(logits, float("-inf"))
+    for j, sl in enumerate(slots):
+        allowed[j, sl.lo : sl.hi] = 0
+    kept, tok = accept_drafts(logits + allowed, drafts, temperature, top_k, top_p, generator)
+    toks = drafts[:kept].tolist()
+    if tok is None:  # every draft kept: the last one's state predicts what follows
+        return toks, states[-1:], []
+    cache.pos = start + n + kept  # the keys of the drafts from the first one not kept on are discarded
+    return toks + [tok], before[kept][None], [torch.tensor([tok], device=dev)]
+
+
 @torch.no_grad()
 def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int, temperature: float = 1.0,
              top_k: int = 0, top_p: float = 1.0, use_cache: bool = True,
@@ -87,8 +140,20 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
     h, points = _read_last(model, toks, cache, valid if padded else None, cond)  # (B, dim), (B, N^2) or None
     digits = getattr(model, "frame_digits", None)  # frame codes by digit: a whole-frame slot samples digits
     direct = digits is not None and top_k == 0 and top_p >= 1.0
+    drafting = use_cache and b == 1 and not padded and digits is None and points is None
     out, pending = [], []  # tokens chosen but not yet fed: a forced token is only read when a sample follows
-    for slot in template:
+    i = 0
+    while i < len(template):
+        slot = template[i]
+        if drafting and slot.forced is None and slot.draft is not None:
+            end = i
+            while end < len(template) and template[end].forced is None and template[end].draft is not None:
+                end += 1
+            run, h, pending = _drafted_run(model, cache, h, pending, template[i:end], temperature, top_k, top_p,
+                                           generator)
+            out += [torch.tensor([t], device=dev) for t in run]
+            i += len(run)
+            continue
         if slot.forced is None and pending:
             step = torch.stack(pending, 1)  # (B, n): the last sample and the forced tokens after it, one forward
             valid = torch.cat([valid, torch.ones(b, step.shape[1], dtype=torch.bool, device=dev)], 1)
@@ -112,4 +177,5 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
             nxt = sample(logits + allowed, temperature, top_k, top_p, generator)
         out.append(nxt)
         pending.append(nxt)
+        i += 1
     return torch.stack(out, 1)
