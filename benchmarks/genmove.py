@@ -3,12 +3,15 @@
 ``videoworld gtp --player KIND:pretrained`` to its first ``genmove`` answer (what a GUI user waits for).
 
 Positions: mid-game boards of random legal games (with their move history, which the neural players read).
-Goal: each pretrained agent at least as fast as ``gnugo:1`` (ratio >= 1).
+Goal: each pretrained agent at least as fast as ``gnugo:1`` (ratio >= 1). For a neural player whose next frame
+is sampled slot by slot, also its genmove with the frame drafted as a copy of the current one (the default,
+``models.sampling``) against one slot per forward (the reference), same player, same positions.
 
     python benchmarks/genmove.py [--positions 30] [--players videoworld:pretrained,video:pretrained,state:pretrained]
 """
 
 import argparse
+import functools
 import random
 import statistics
 import subprocess
@@ -51,6 +54,22 @@ def latency(spec: str, boards: list[Board]) -> dict:
     return {"load_s": load, "median_s": statistics.median(times), "mean_s": statistics.fmean(times)}
 
 
+def drafted_ratio(spec: str, boards: list[Board]) -> float | None:
+    """Mean genmove time with one frame slot per forward over that with drafted frames (None: no frame sampled)."""
+    p = make_player(spec, seed=0)
+    gen = getattr(p, "gen", None)
+    if gen is None or gen.layout == "state":
+        return None
+    sample, means = gen.sample, {}
+    for drafts in (False, True, False, True):  # twice each, the second pass kept (warm caches)
+        gen.sample = functools.partial(sample, draft_frames=drafts)
+        t = time.perf_counter()
+        for b in boards:
+            p.genmove(b.copy(), b.to_play)
+        means[drafts] = (time.perf_counter() - t) / len(boards)
+    return means[False] / means[True]
+
+
 def first_answer(spec: str) -> float:
     """Seconds from starting the GTP server to its answer to the first ``genmove``."""
     t = time.perf_counter()
@@ -78,6 +97,9 @@ def main():
         print(f"{spec}: genmove median {r['median_s'] * 1e3:.0f} ms, mean {r['mean_s'] * 1e3:.0f} ms; "
               f"speed vs gnugo:1 {ref['mean_s'] / r['mean_s']:.2f}x (mean; goal >= 1); load {r['load_s']:.2f} s; "
               f"`videoworld gtp` start to first genmove answer {first:.1f} s")
+        ratio = drafted_ratio(spec, boards)
+        if ratio is not None:
+            print(f"{spec}: drafted next frame vs one frame slot per forward {ratio:.2f}x (mean genmove)")
 
 
 if __name__ == "__main__":
