@@ -140,7 +140,8 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
     h, points = _read_last(model, toks, cache, valid if padded else None, cond)  # (B, dim), (B, N^2) or None
     digits = getattr(model, "frame_digits", None)  # frame codes by digit: a whole-frame slot samples digits
     direct = digits is not None and top_k == 0 and top_p >= 1.0
-    # drafts fed together must not see each other: not with a frame read whole (its cells attend both ways)
+    # drafts fed together must not see each other: not with a frame read whole (its cells attend both ways); frame
+    # codes by digit would need every code's probability per slot (measured 0.78x on videoworld:pretrained's genmove)
     drafting = (use_cache and b == 1 and not padded and digits is None and points is None
                 and not getattr(model.cfg, "whole_frames", False))
     out, pending = [], []  # tokens chosen but not yet fed: a forced token is only read when a sample follows
