@@ -195,3 +195,13 @@ def point_head_model(cfg, seed: int):
     with torch.no_grad():
         m.point_head.q.weight.normal_(0, 0.5)
     return m
+
+
+def empty_bundle(folder: Path) -> Path:
+    """An empty pretrained bundle folder (``agent.pretrained``) at ``folder``."""
+    import json
+
+    Path(folder).mkdir(parents=True)
+    (Path(folder) / "bundle.json").write_text(json.dumps({"format": "videoworld-pretrained", "version": 1,
+                                                          "agents": {}, "files": {}, "bytes": 0}))
+    return Path(folder)

@@ -7,7 +7,8 @@ import torch
 from tests_support import cached_forward, state_window
 
 from videoworld.data.sequences import state_vocab
-from videoworld.models.transformer import Transformer, TransformerConfig, state_ids
+from videoworld.models.board_tokens import state_ids
+from videoworld.models.transformer import Transformer, TransformerConfig
 
 N = 5
 VOCAB = state_vocab(N * N)

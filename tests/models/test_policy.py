@@ -115,18 +115,14 @@ def test_a_policy_run_has_a_learning_curve_against_minutes(tmp_path):
 
 def _policy_and_empty_bundle(tmp_path):
     """A tiny policy model file and an empty bundle folder beside it."""
-    import json
+    from tests_support import empty_bundle
 
     from videoworld.models.checkpoint import save_model_file
 
     torch.manual_seed(0)
     net = PolicyNet(PRESETS["tiny"])
     save_model_file(tmp_path / "p.safetensors", "policy", net.cfg, net.state_dict())
-    bundle = tmp_path / "bundle"
-    bundle.mkdir()
-    (bundle / "bundle.json").write_text(json.dumps({"format": "videoworld-pretrained", "version": 1, "agents": {},
-                                                     "files": {}, "bytes": 0}))
-    return tmp_path / "p.safetensors", bundle
+    return tmp_path / "p.safetensors", empty_bundle(tmp_path / "bundle")
 
 
 def test_a_policy_run_joins_a_bundle_as_a_pretrained_agent(tmp_path):

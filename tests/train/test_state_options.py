@@ -97,14 +97,11 @@ def test_a_cells_run_reads_frames_as_cells_and_plays(points_tokens, tokens, tmp_
     mv = p.genmove(b, b.to_play)
     assert mv == PASS or b.is_legal(mv)
     # shipped with its own tokenizer and LDM (``pretrained --add videoworld=RUN --with tokenizer-points=...``)
-    import json
+    from tests_support import empty_bundle
 
     from videoworld.agent.pretrained import add_agent, pretrained_player
 
-    bundle = tmp_path / "bundle"
-    bundle.mkdir()
-    (bundle / "bundle.json").write_text(json.dumps({"format": "videoworld-pretrained", "version": 1, "agents": {},
-                                                     "files": {}, "bytes": 0}))
+    bundle = empty_bundle(tmp_path / "bundle")
     root = points_tokens.parent
     m = add_agent("videoworld", tmp_path / "run", {"reader": "board", "retries": 2}, bundle,
                   files={"tokenizer-points": root / "tok.safetensors", "ldm": root / "ldm.safetensors"})

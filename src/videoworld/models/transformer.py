@@ -7,27 +7,8 @@ optional grouped-query attention (``n_kv_head < n_head``), no biases; attention 
 ``scaled_dot_product_attention``; a KV cache for generation. The parameter layout follows Hugging Face
 ``LlamaForCausalLM`` one-to-one, so weights convert by renaming (``hf_state_dict`` / tests).
 
-Positions that know the board (``board_bias = N``, the ``state`` layout only): its tokens name their point
-(a cell token is ``point * 3 + value``, a move token ``3 N^2 + 1 + point``), so each layer adds to the
-attention logits a learned bias per head and board offset ``(dr, dc)`` between a query and a key that both
-name a point (zero at initialisation, so the model starts as the plain Llama); rotary positions stay.
-With ``local_bias = s`` the bias starts instead at ``-s / 2^h`` times the offset's length for head ``h``
-(``local_prior``): near points weigh more from the first step, as a convolution's neighbourhood, still learned.
-The point of each cached key is kept in the KV cache. The same options read the frames of a tokenizer with a
-token on every intersection (``--vocab cells``, a token per slot and code, written as the state layout writes
-its cells): ``board_moves = False`` then says that the ids after the cells are latent codes, naming no point.
-
-The move read at the cells (``point_head = N``, the ``state`` layout only): at a ``<act>`` query, where the
-move is written, the logit of playing point ``p`` gains ``q . k_p / sqrt(dim)``, with ``q`` from the query's
-last-layer state and ``k_p`` from the last-layer state of the latest cell token naming ``p`` (the board the
-player has just seen), like a policy network's per-point head; the pass keeps the plain head's logit. The query
-map starts at zero, so the model starts as the plain Llama. The last layer's states are kept in the KV cache.
-
-Cells that share what they hold (``cell_embed = N``, the ``state`` layout only): a token's embedding gains a
-row for what its cell holds (one of the three cell values, or "a move") and a row for the point it names (a
-cell and the move at the same point share it), each learned once for the whole board, as a policy network's
-planes are read by one filter everywhere; the token's own row stays (``N^2`` separate "empty" rows
-otherwise have to learn one by one that they mean the same thing).
+Positions that know the board (``board_bias``, ``local_bias``), the move read at the cells (``point_head``) and
+cells that share what they hold (``cell_embed``): the board's points as tokens name them (``models.board_tokens``).
 
 Frames read whole (``whole_frames``, with ``frame_ids`` the count of frame token ids, set from the vocabulary):
 the tokens of one frame attend to each other, not only to the ones before them, as an encoder reads an observed
@@ -49,6 +30,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from .board_tokens import CellEmbedding, PointHead, local_prior, state_points
 from .frame_digits import FrameDigits, factorised_log_probs, factorised_nll
 
 
@@ -237,78 +219,6 @@ class Block(nn.Module):
             bias = table[:, offsets].transpose(0, 1)  # (B, h, T, S)
         x = x + self.self_attn(self.input_layernorm(x), cos, sin, cache, key_valid, bias, see)
         return x + self.mlp(self.post_attention_layernorm(x))
-
-
-def local_prior(heads: int, n: int, slope: float) -> torch.Tensor:
-    """The board-offset bias at initialisation ``(heads, (2n-1)^2)``: ``-slope / 2^h`` times the Euclidean length
-    of the offset ``(dr, dc)`` for head ``h`` (ALiBi's geometric slopes over the board: the first head looks
-    at the neighbours, the last one far), all zeros for ``slope = 0`` (the plain Llama)."""
-    d = torch.arange(-(n - 1), n, dtype=torch.float32)
-    dist = (d[:, None] ** 2 + d[None, :] ** 2).sqrt().reshape(-1)  # row-major (dr, dc), as board_offsets indexes
-    slopes = slope / 2.0 ** torch.arange(heads, dtype=torch.float32)
-    return -slopes[:, None] * dist[None, :]
-
-
-def state_points(idx: torch.Tensor, n: int, moves: bool = True, values: int = 3) -> torch.Tensor:
-    """The board point each token of an ``n x n`` state vocabulary names ``(B, T)`` (cells and moves), -1 for the
-    rest (the pass, specials); ``moves`` False: the ids after the cells are latent codes (a ``cells`` frame
-    vocabulary of ``values`` codes per cell, ``data.sequences.cells_vocab``), which name no point."""
-    n2 = n * n
-    move = idx - state_ids(n)[0]
-    named = (move >= 0) & (move < n2) if moves else torch.zeros_like(idx, dtype=torch.bool)
-    return torch.where(idx < values * n2, idx // values, torch.where(named, move, -1))
-
-
-class CellEmbedding(nn.Module):
-    """What a state token's cell holds and where it is, each learned once for the whole board."""
-
-    def __init__(self, cfg: TransformerConfig):
-        super().__init__()
-        self.n, self.moves, self.values = cfg.cell_embed, cfg.board_moves, cfg.cell_values
-        self.value = nn.Embedding(cfg.cell_values + 1, cfg.dim)  # empty / black / white (or own / other), "a move"
-        self.point = nn.Embedding(self.n * self.n, cfg.dim)
-
-    def forward(self, idx: torch.Tensor) -> torch.Tensor:
-        """Tokens ``(B, T)`` -> the shared part of their embeddings ``(B, T, dim)`` (zero where no point is named)."""
-        p = state_points(idx, self.n, self.moves, self.values)
-        value = torch.where(idx < self.values * self.n ** 2, idx % self.values, self.values)
-        x = self.value(value) + self.point(p.clamp(min=0))
-        return x * (p >= 0)[..., None].to(x.dtype)
-
-
-def state_ids(n: int) -> tuple[int, int]:
-    """The state vocabulary of an ``n x n`` board (``data.sequences.state_vocab``): the first move token (point 0;
-    the moves of points ``0..n^2-1`` follow, then the pass) and the ``<act>`` token."""
-    n2 = n * n
-    return 3 * n2 + 1, 3 * n2 + 1 + (n2 + 2) + 3  # cells [0, 3n^2] (+ unknown), moves (+ pass, unknown), specials
-
-
-class PointHead(nn.Module):
-    """The move read at the cells: a score per point from the query and the latest cell naming it."""
-
-    def __init__(self, cfg: TransformerConfig):
-        super().__init__()
-        self.n2, (self.move_base, self.act) = cfg.point_head ** 2, state_ids(cfg.point_head)
-        self.q = nn.Linear(cfg.dim, cfg.dim, bias=False)
-        self.k = nn.Linear(cfg.dim, cfg.dim, bias=False)
-
-    def forward(self, h_all: torch.Tensor, ids_all: torch.Tensor, t0: int) -> torch.Tensor:
-        """Last-layer states ``(B, S, dim)`` and tokens ``(B, S)`` of every position so far -> scores
-        ``(B, S - t0, N^2)`` of the positions from ``t0`` on (zero except at ``<act>`` queries)."""
-        b, s = ids_all.shape
-        out = h_all.new_zeros(b, s - t0, self.n2)
-        rows, cols = (ids_all[:, t0:] == self.act).nonzero(as_tuple=True)  # the <act> queries (A,)
-        if not len(rows):  # most generated tokens: no move is read here
-            return out
-        cell = torch.where((ids_all >= 0) & (ids_all < 3 * self.n2), ids_all // 3, -1)  # (B, S) point named
-        at = torch.arange(s, device=ids_all.device)
-        mark = torch.where(cell[..., None] == torch.arange(self.n2, device=ids_all.device), at[:, None], -1)
-        latest = mark.cummax(1).values[:, t0:]  # (B, T, N^2) position of the latest cell naming p
-        keys = self.k(h_all[rows[:, None], latest[rows, cols].clamp(min=0)])  # (A, N^2, dim)
-        q = self.q(h_all[rows, t0 + cols])  # (A, dim)
-        score = (keys @ q[:, :, None]).squeeze(-1) / math.sqrt(q.shape[-1])  # (A, N^2)
-        out[rows, cols] = score * (latest[rows, cols] >= 0)
-        return out
 
 
 # ---------------------------------------------------------------------------------------------------
