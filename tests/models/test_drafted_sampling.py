@@ -58,3 +58,20 @@ def test_a_drafted_slot_draws_its_token_from_the_models_distribution():
     assert counts[4] == 0  # a disallowed id is never drawn
     kept, tok = accept_drafts(torch.tensor([[0.0, 3.0], [5.0, 0.0]]), torch.tensor([1, 1]), 0.0)
     assert (kept, tok) == (1, 0)  # greedy: the first draft is the argmax, the second is replaced by it
+
+
+def test_inverse_cdf_draws_match_the_probabilities_and_never_a_token_without_mass():
+    """``draw``, the sampler's categorical: frequencies within 4 standard errors of the probabilities, and a
+    token of probability 0 is never drawn, at either end of the uniforms' range or in the middle."""
+    from videoworld.models.sampling import draw
+
+    p = torch.tensor([0.0, 0.5, 0.0, 0.2, 0.3, 0.0])
+    n = 40_000
+    got = draw(p.expand(n, -1), torch.rand(n, generator=torch.Generator().manual_seed(0)))
+    freq = torch.bincount(got, minlength=6).float() / n
+    assert (freq[p == 0] == 0).all()
+    assert ((freq - p).abs() <= 4 * (p * (1 - p) / n).sqrt() + 1e-9).all()
+    edges = draw(p.expand(4, -1), torch.tensor([0.0, 0.49, 0.5, 1.0 - 2.0 ** -24]))
+    assert edges.tolist() == [1, 1, 3, 4]
+    unnormalised = draw(torch.tensor([[0.0, 3.0, 1.0]]), torch.tensor([0.74]))
+    assert unnormalised.tolist() == [1]

@@ -108,25 +108,25 @@ def test_generate_samples_frame_slots_by_digit_and_the_rest_from_the_vocabulary(
 
 
 def test_code_slots_skip_the_frame_digits_and_sample_the_same():
-    """A code or special slot of a digits model reads only the non-frame head: its log-probabilities equal the
-    whole distribution's there, so generation with and without the shortcut draws the same tokens."""
+    """A code or special slot of a digits model reads only the non-frame head over its own range: the same
+    distribution as the whole vocabulary's there, so generation with and without the shortcut draws the same
+    tokens."""
     from videoworld.models import sampling
 
     torch.manual_seed(2)
     m = Transformer(CFG).eval()
     h = torch.randn(3, CFG.dim)
-    fast, full = sampling._rest_log_probs(m, h), m.logits(h)
-    assert fast.shape == full.shape and torch.isinf(fast[:, :61]).all()
-    torch.testing.assert_close(fast[:, 61:], full[:, 61:])
+    fast, full = sampling.slot_logits(m, h, None, 61, 73), m.logits(h)[:, 61:73]
+    torch.testing.assert_close(fast.log_softmax(-1), full.log_softmax(-1))
     template = [sampling.Slot(None, 0, 60), sampling.Slot(None, 61, 73), sampling.Slot(75), sampling.Slot(None, 61, 73)]
     prompt = [torch.randint(0, 73, (6,)), torch.randint(0, 73, (4,))]
-    slow = sampling._rest_log_probs
+    fast_fn = sampling.slot_logits
     try:
         outs = []
-        for rest in (slow, lambda model, h: model.logits(h)):
-            sampling._rest_log_probs = rest
+        for fn in (fast_fn, lambda model, h, points, lo, hi: model.logits(h)[:, lo:hi]):
+            sampling.slot_logits = fn
             g = torch.Generator().manual_seed(5)
             outs.append(sampling.generate(m, prompt, template, pad=77, temperature=1.0, generator=g))
     finally:
-        sampling._rest_log_probs = slow
+        sampling.slot_logits = fast_fn
     assert torch.equal(outs[0], outs[1]) and ((outs[0][:, 1] >= 61) & (outs[0][:, 1] < 73)).all()

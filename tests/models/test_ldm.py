@@ -158,3 +158,19 @@ def test_value_position_puts_the_keys_position_in_what_a_query_reads():
         plain.queries.pos.zero_()
         plain.queries.frame.zero_()
     assert torch.allclose(plain.queries(feats), placed.queries(feats))  # no position: the plain values
+
+
+def test_a_clip_alone_runs_the_causal_convolutions_as_frames_and_gets_the_same_features():
+    """``CausalConv3d`` at a player's batch (one clip) runs one 2D convolution per frame over the frames it reads:
+    the same features as the 3D convolution of a training batch, frame for frame, and therefore the same codes up to
+    float rounding."""
+    from videoworld.models import ldm as L
+
+    torch.manual_seed(0)
+    m = L.LatentDynamicsModel(L.PRESETS["tiny"]).eval()
+    clips = torch.rand(3, 6, 3, 32, 32) * 2 - 1
+    with torch.no_grad():
+        batch = m.features(clips)  # 3 clips: the 3D convolutions
+        alone = torch.cat([m.features(clips[i : i + 1]) for i in range(3)])  # one clip: frames as 2D convolutions
+    assert clips.shape[0] > L.SMALL_BATCH
+    torch.testing.assert_close(alone, batch, rtol=1e-4, atol=1e-4)

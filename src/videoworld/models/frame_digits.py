@@ -15,6 +15,8 @@ import math
 import torch
 import torch.nn as nn
 
+from .sampling import draw
+
 
 class FrameDigits(nn.Module):
     def __init__(self, levels: tuple, dim: int):
@@ -28,6 +30,12 @@ class FrameDigits(nn.Module):
         self.register_buffer("offsets", offsets, persistent=False)
         # every code's rows in the digit table, computed once: (codes, d)
         self.register_buffer("table", self.digits(torch.arange(self.codes)) + offsets, persistent=False)
+        # the head's outputs laid out as one row per digit, padded to the largest level: (d, max level)
+        width = max(self.levels)
+        rows = offsets[:, None] + torch.arange(width)[None]  # (d, width)
+        real = torch.arange(width)[None] < torch.tensor(self.levels)[:, None]  # (d, width)
+        self.register_buffer("digit_rows", torch.where(real, rows, 0), persistent=False)
+        self.register_buffer("digit_real", real, persistent=False)
         self.embed = nn.Embedding(sum(self.levels), dim)
         self.head = nn.Linear(dim, sum(self.levels), bias=False)
 
@@ -51,12 +59,14 @@ class FrameDigits(nn.Module):
         """A frame code per hidden state ``(B, dim)`` -> ``(B,)``, digit by digit. Exact: given the context the
         digits are independent, so (tempered) ``p(code)`` over the frame codes is the product of the (tempered)
         per-digit distributions; temperature 0 is the most likely code."""
-        code = torch.zeros(h.shape[0], dtype=torch.long, device=h.device)
-        for x, base in zip(self.head(h).float().split(self.levels, -1), self.basis):
-            d = x.argmax(-1) if temperature <= 0 else torch.multinomial((x / temperature).softmax(-1), 1,
-                                                                        generator=generator)[:, 0]
-            code += d * base
-        return code
+        x = self.head(h).float()[:, self.digit_rows].masked_fill(~self.digit_real, float("-inf"))  # (B, d, width)
+        if temperature <= 0:
+            digits = x.argmax(-1)  # (B, d)
+        else:
+            b, d, w = x.shape
+            u = torch.rand(b * d, generator=generator, device=h.device)
+            digits = draw((x / temperature).softmax(-1).reshape(b * d, w), u).view(b, d)  # every digit in one draw
+        return (digits * self.basis).sum(-1)  # (B,)
 
     def all_log_probs(self, h: torch.Tensor) -> torch.Tensor:
         """``log p(code | h)`` of every code ``(..., codes)``: for sampling one position at a time."""

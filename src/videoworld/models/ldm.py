@@ -69,6 +69,10 @@ def _groups(c: int) -> int:
 # ---------------------------------------------------------------------------------------------------
 
 
+# clips per call up to which a causal convolution runs as 2D convolutions over stacked frames (a player's context)
+SMALL_BATCH = 2
+
+
 class CausalConv3d(nn.Module):
     """3D convolution padded only on the left in time (replicating the first frame), 'same' in space."""
 
@@ -82,7 +86,23 @@ class CausalConv3d(nn.Module):
         if self.pad[4]:  # time: replicate frame 0 on the left
             x = torch.cat([x[:, :, :1].expand(-1, -1, self.pad[4], -1, -1), x], dim=2)  # (B, C, T+kt-1, H, W)
         x = F.pad(x, self.pad[:4])  # space: zeros
+        if x.shape[0] <= SMALL_BATCH and self.conv.stride[0] == 1:
+            return self._as_frames(x)
         return self.conv(x)
+
+    def _as_frames(self, x):  # (B, C, T+kt-1, H, W) padded -> (B, C', T, H', W'): the same convolution
+        """One 2D convolution per output frame over the ``kt`` frames it reads stacked as channels: the same
+        function as the 3D convolution, ~3x faster on a CPU for one clip (a player's context), slower for
+        training batches (``benchmarks/genmove.py``)."""
+        w = self.conv.weight  # (C', C, kt, kh, kw)
+        b, c, tp, h, wd = x.shape
+        kt = w.shape[2]
+        t = tp - kt + 1
+        frames = torch.cat([x[:, :, i : i + t] for i in range(kt)], 1)  # (B, kt*C, T, H, W): frame t-kt+1+i at i*C
+        frames = frames.transpose(1, 2).reshape(b * t, kt * c, h, wd)  # (B*T, kt*C, H, W)
+        y = F.conv2d(frames, w.transpose(1, 2).reshape(w.shape[0], kt * c, *w.shape[3:]), self.conv.bias,
+                     stride=self.conv.stride[1:])  # (B*T, C', H', W')
+        return y.view(b, t, *y.shape[1:]).transpose(1, 2)  # (B, C', T, H', W')
 
 
 class FrameNorm(nn.Module):

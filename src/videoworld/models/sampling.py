@@ -40,13 +40,23 @@ def filter_logits(logits: torch.Tensor, top_k: int = 0, top_p: float = 1.0) -> t
     return logits
 
 
+def draw(probs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Categorical draws by the inverse CDF: ``probs (B, V)`` (rows summing to 1, or any positive total),
+    uniforms ``u (B,)`` in [0, 1) -> ``(B,)``, the first index whose cumulative mass exceeds ``u`` times the total.
+    A token of probability 0 is never drawn (not even at ``u`` = 0 or by the last bin's rounding)."""
+    c = probs.cumsum(-1)  # (B, V)
+    idx = (c <= u[:, None] * c[:, -1:]).sum(-1)  # (B,)
+    last = probs.shape[-1] - 1 - (probs > 0).flip(-1).to(torch.int8).argmax(-1)  # the last token with mass
+    return torch.minimum(idx, last)
+
+
 def sample(logits: torch.Tensor, temperature: float = 1.0, top_k: int = 0, top_p: float = 1.0,
            generator: torch.Generator | None = None) -> torch.Tensor:
     """``logits (B, V)`` -> tokens ``(B,)``; temperature 0 is greedy."""
     if temperature <= 0:
         return logits.argmax(-1)
     probs = filter_logits(logits.float() / temperature, top_k, top_p).softmax(-1)
-    return torch.multinomial(probs, 1, generator=generator).squeeze(-1)
+    return draw(probs, torch.rand(probs.shape[0], generator=generator, device=probs.device))
 
 
 def left_pad(prompts: list[torch.Tensor], pad: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -60,12 +70,16 @@ def left_pad(prompts: list[torch.Tensor], pad: int) -> tuple[torch.Tensor, torch
     return toks, valid
 
 
-def _rest_log_probs(model, h: torch.Tensor) -> torch.Tensor:
-    """``model.logits(h)`` where only ids past the frame codes are wanted (a code or special slot of a model
-    reading frames by digit): the same values there, the frame codes' entries -inf, without their digits."""
-    lp_rest = model.lm_head(h).float().log_softmax(-1)  # (B, V - F), id F ("some frame code") first
-    frames = torch.full((h.shape[0], model.frame_codes), float("-inf"), device=h.device)
-    return torch.cat([frames, torch.full_like(lp_rest[:, :1], float("-inf")), lp_rest[:, 1:]], -1)  # (B, V)
+def slot_logits(model, h: torch.Tensor, points: torch.Tensor | None, lo: int, hi: int) -> torch.Tensor:
+    """The logits of ids ``lo .. hi-1`` only ``(B, hi - lo)``: a slot samples from its own range, so the rest
+    of the vocabulary (64,000 frame codes beside a latent code's slot) is neither normalised nor drawn from.
+    A model reading frames by digit scores ids past its frame codes by its head alone (entry 0, "some frame
+    code", is never a slot's token): the same values, up to a constant, as ``model.logits`` there."""
+    digits = getattr(model, "frame_digits", None)
+    if digits is not None and lo > digits.codes:
+        return model.lm_head(h)[:, lo - digits.codes : hi - digits.codes]  # (B, hi - lo)
+    logits = model.logits(h) if points is None else model.logits(h, points)
+    return logits[:, lo:hi]
 
 
 def _read_last(model, toks, cache, key_valid, cond=None) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -94,7 +108,7 @@ def accept_drafts(logits: torch.Tensor, drafts: torch.Tensor, temperature: float
     j = int(miss[0])
     rest = probs[j].clone()
     rest[drafts[j]] = 0.0
-    return j, int(torch.multinomial(rest / rest.sum(), 1, generator=generator))
+    return j, int(draw(rest[None], torch.rand(1, generator=generator, device=probs.device))[0])
 
 
 def _drafted_run(model, cache, h, pending: list, slots: list[Slot], temperature, top_k, top_p, generator):
@@ -171,13 +185,7 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
         elif direct and (slot.lo, slot.hi) == (0, digits.codes):
             nxt = digits.sample(h, temperature, generator)
         else:
-            if digits is not None and slot.lo >= digits.codes:
-                logits = _rest_log_probs(model, h)
-            else:
-                logits = model.logits(h) if points is None else model.logits(h, points)
-            allowed = torch.full_like(logits, float("-inf"))
-            allowed[:, slot.lo : slot.hi] = 0
-            nxt = sample(logits + allowed, temperature, top_k, top_p, generator)
+            nxt = slot.lo + sample(slot_logits(model, h, points, slot.lo, slot.hi), temperature, top_k, top_p, generator)
         out.append(nxt)
         pending.append(nxt)
         i += 1

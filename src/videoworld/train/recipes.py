@@ -140,6 +140,10 @@ RECIPES["ldm"]["cpu-points"] = replace(RECIPES["ldm"]["cpu"], model=replace(RECI
 # ... and the key's position in the queries' values: a code can name the point where the stone went
 RECIPES["ldm"]["cpu-points-pos"] = replace(RECIPES["ldm"]["cpu-points"],
                                            model=replace(RECIPES["ldm"]["cpu-points"].model, value_position=True))
+# ... with FSQ levels (9, 9, 5, 5) in place of (8, 8, 8, 5, 5, 5): two digits of nine values each, as many as the
+# board's rows and columns (2,025 codes: a code can be a point and little else)
+RECIPES["ldm"]["cpu-points-grid"] = replace(RECIPES["ldm"]["cpu-points-pos"],
+                                            model=replace(RECIPES["ldm"]["cpu-points-pos"].model, levels=(9, 9, 5, 5)))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),
