@@ -174,3 +174,40 @@ def test_a_clip_alone_runs_the_causal_convolutions_as_frames_and_gets_the_same_f
         alone = torch.cat([m.features(clips[i : i + 1]) for i in range(3)])  # one clip: frames as 2D convolutions
     assert clips.shape[0] > L.SMALL_BATCH
     torch.testing.assert_close(alone, batch, rtol=1e-4, atol=1e-4)
+
+
+def test_either_mask_weighs_a_stone_drawn_where_none_came_like_one_missed():
+    """``change_mask="either"``: a pixel the reconstruction changes (by more than ``DRAWN``) weighs as much as one the
+    target changes, so painting stones everywhere costs what missing the one stone costs; "target" weighs the
+    drawn one as any unchanged pixel."""
+    import pytest
+
+    from videoworld.errors import BadValue
+    from videoworld.models.ldm import reconstruction_loss
+
+    still = _clip(seed=4)[:, :1].expand(-1, 6, -1, -1, -1).clone()  # nothing changes
+    moved = still.clone()
+    moved[:, 1:, :, 2:4, 2:4] += 0.5  # a stone in every later frame
+    missed = still[:, 1:].clone()  # the stone not drawn
+    painted = moved[:, 1:].clone()
+    painted[:, :, :, 9:11, 9:11] += 0.5  # the stone drawn, and a second where none came
+    either = [reconstruction_loss(r, moved, 30.0, "either") for r in (missed, painted)]
+    target = [reconstruction_loss(r, moved, 30.0, "target") for r in (missed, painted)]
+    assert either[1] > 0.5 * either[0]  # the false stone costs about what the missed one does
+    assert target[1] < 0.1 * target[0]  # weighed as an unchanged pixel, it is nearly free
+    with pytest.raises(BadValue, match="change_mask"):
+        reconstruction_loss(missed, moved, 30.0, "drawn")
+
+
+def test_stone_colour_reads_the_new_stone_and_nothing_for_a_pass_or_several():
+    import numpy as np
+
+    from videoworld.eval.frames import new_stone, stone_colour
+    before = np.zeros((3, 3, 3), int)
+    after = before.copy()
+    after[0, 1, 1] = 1  # black's move
+    after[1, 0, 2] = 2  # white's move
+    moves = new_stone(before, after)  # the third: a pass
+    assert moves.tolist() == [4, 2, 9]
+    assert stone_colour(after, moves).tolist() == [1, 2, 0]
+    assert stone_colour(after, np.array([-1, 2, 9])).tolist() == [0, 2, 0]

@@ -72,15 +72,25 @@ def new_stone(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     return np.where(count == 0, n * n, np.where(count == 1, added.argmax(-1), -1))
 
 
+def stone_colour(after: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    """The colour of each move's new stone on the board after it (``after (B, n, n)``, ``moves (B,)`` as
+    ``new_stone`` gives them): 1 black, 2 white, 0 for no single new stone."""
+    n2 = after.shape[-1] ** 2
+    flat = after.reshape(len(after), n2)
+    ok = (moves >= 0) & (moves < n2)
+    return np.where(ok, flat[np.arange(len(flat)), np.clip(moves, 0, n2 - 1)], 0)
+
+
 @torch.no_grad()
 def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | None = None, table=None) -> dict:
     """LDM reconstruction MSE, board recovery of the reconstructed frames (all H, and per step ``h``), code
     usage by position, and ``move_from_code``: the share of clips whose move is read right from frame ``t`` and
-    the first code alone (the decoded ``x_{t+1}`` read as a board; its one new stone, or none for a pass).
+    the first code alone (the decoded ``x_{t+1}`` read as a board; its one new stone, or none for a pass), and
+    ``move_from_code_by_colour`` the same over black's and white's moves apart.
     ``table``: training clips' ``(first codes, moves)`` (``first_codes_and_moves``): also ``move_from_code_table``,
     the same clips' first codes read by that table (``code_table_accuracy``)."""
     model.eval()
-    n, se, codes, right, moves, played = 0, 0.0, [], np.zeros(model.cfg.horizon), 0, []
+    n, se, codes, right, moves, played, by_colour = 0, 0.0, [], np.zeros(model.cfg.horizon), 0, [], []
     for batch in _loader(spaced_subset(ds, limit), batch_size):
         clip = batch["frames"].to(device)  # (B, H+1, 3, S, S)
         recon, idx, _ = model(clip)
@@ -89,7 +99,9 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
         read = boards_from_frames(recon.float().cpu(), boards.shape[-1])  # (B, H, N, N)
         right += (read == boards[:, 1:]).all(axis=(-2, -1)).sum(0)
         played.append(new_stone(boards[:, 0], boards[:, 1]))
-        moves += int((new_stone(boards[:, 0], read[:, 0]) == played[-1]).sum())
+        hit = new_stone(boards[:, 0], read[:, 0]) == played[-1]
+        moves += int(hit.sum())
+        by_colour.append(np.stack([stone_colour(boards[:, 1], played[-1]), hit], 1))
         n += len(clip)
         codes.append(idx.cpu().numpy())
     codes = np.concatenate(codes) if codes else np.zeros((0, model.cfg.horizon), int)
@@ -97,6 +109,9 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
            "board_recovery_by_step": [float(r) / max(n, 1) for r in right], "move_from_code": moves / max(n, 1),
            "clips": n}
     res.update(usage_stats(codes, model.codebook_size))
+    col = np.concatenate(by_colour) if by_colour else np.zeros((0, 2), int)
+    res["move_from_code_by_colour"] = {name: float(col[col[:, 0] == c, 1].mean()) if (col[:, 0] == c).any() else 0.0
+                                       for c, name in ((1, "black"), (2, "white"))}
     res["by_position"] = [usage_stats(codes[:, h], model.codebook_size) for h in range(codes.shape[1])]
     if table is not None:
         res["move_from_code_table"] = code_table_accuracy(table, (codes[:, 0], np.concatenate(played) if played else

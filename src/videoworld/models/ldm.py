@@ -32,6 +32,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..errors import BadValue
 from .fsq import DEFAULT_LEVELS, FSQ
 
 
@@ -51,6 +52,9 @@ class LDMConfig:
     # > 0: a pixel that differs between x_t and the target x_{t+h} weighs 1 + change_weight in the loss (the
     # move is ~1% of a frame's pixels; plain MSE, the paper's, is 0)
     change_weight: float = 0.0
+    # which pixels weigh 1 + change_weight: "target", those that change between x_t and x_{t+h}; "either", those
+    # or the ones the reconstruction changes (a stone drawn where none came weighs as much as one missed)
+    change_mask: str = "target"
     # the queries' values carry the key's image position too (by default only the keys do, so a code learns
     # what changed, and where only as far as the features show it)
     value_position: bool = False
@@ -324,16 +328,28 @@ class LatentDynamicsModel(nn.Module):
         feats = self.features(clip)  # (B, C, H+1, g, g)
         codes, idx = self.quantize(feats)
         recon = self._reconstruct(clip[:, 0], feats[:, :, 0], codes)  # (B, H, 3, S, S)
-        return recon, idx, reconstruction_loss(recon, clip, self.cfg.change_weight)
+        return recon, idx, reconstruction_loss(recon, clip, self.cfg.change_weight, self.cfg.change_mask)
 
 
-def reconstruction_loss(recon: torch.Tensor, clip: torch.Tensor, change_weight: float = 0.0) -> torch.Tensor:
+CHANGE_MASKS = ("target", "either")
+DRAWN = 0.25  # a reconstructed pixel this far from frame 0 (in [-1, 1], any channel) counts as drawn ("either")
+
+
+def reconstruction_loss(recon: torch.Tensor, clip: torch.Tensor, change_weight: float = 0.0,
+                        change_mask: str = "target") -> torch.Tensor:
     """MSE of ``recon (B, H, 3, S, S)`` against frames ``1..H`` of ``clip``; with ``change_weight`` a weighted
-    mean where the pixels that changed since frame 0 (new stones, captures) weigh ``1 + change_weight``."""
+    mean where the pixels that changed since frame 0 (new stones, captures) weigh ``1 + change_weight``, and with
+    ``change_mask="either"`` also the pixels the reconstruction changes by more than ``DRAWN`` (weights, no
+    gradient through the mask). At 36 px a black stone on an intersection changes 4 pixels (the grid lines'
+    cross is already black), a white one 9: plain MSE hardly sees a black move."""
+    if change_mask not in CHANGE_MASKS:
+        raise BadValue(f"change_mask must be one of {CHANGE_MASKS}, got {change_mask!r}")
     target = clip[:, 1:]
     if not change_weight:
         return F.mse_loss(recon, target)
     changed = (target - clip[:, :1]).abs().amax(dim=2, keepdim=True) > 0  # (B, H, 1, S, S)
+    if change_mask == "either":
+        changed = changed | ((recon.detach() - clip[:, :1]).abs().amax(dim=2, keepdim=True) > DRAWN)
     w = 1.0 + change_weight * changed.to(recon.dtype)
     return ((recon - target) ** 2 * w).sum() / (w.sum() * recon.shape[2])
 

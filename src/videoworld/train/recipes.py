@@ -144,6 +144,13 @@ RECIPES["ldm"]["cpu-points-pos"] = replace(RECIPES["ldm"]["cpu-points"],
 # board's rows and columns (2,025 codes: a code can be a point and little else)
 RECIPES["ldm"]["cpu-points-grid"] = replace(RECIPES["ldm"]["cpu-points-pos"],
                                             model=replace(RECIPES["ldm"]["cpu-points-pos"].model, levels=(9, 9, 5, 5)))
+# ... with the changed pixels weighing 1 + w, those the target changes and those the reconstruction draws alike
+# (a missed stone and a stone drawn where none came cost the same: "either"); at 36 px a black move changes 4
+# pixels, so plain MSE barely sees it
+for w in (10, 30):
+    RECIPES["ldm"][f"cpu-points-either{w}"] = replace(
+        RECIPES["ldm"]["cpu-points-pos"],
+        model=replace(RECIPES["ldm"]["cpu-points-pos"].model, change_weight=float(w), change_mask="either"))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),

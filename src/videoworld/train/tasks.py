@@ -174,13 +174,15 @@ class LDMTask(Task):
     def validate(self, model, val, batches, batch_size, device):
         r = evaluate_ldm(model, val, batch_size, device, limit=batches * batch_size)
         return {"val_loss": r["mse"], "board_recovery": r["board_recovery"], "move_from_code": r["move_from_code"],
+                "move_black": r["move_from_code_by_colour"]["black"], "move_white": r["move_from_code_by_colour"]["white"],
                 "recovery_h1": r["board_recovery_by_step"][0], "code_usage": r["code_usage"], "perplexity": r["perplexity"]}
 
     def finish(self, model, val, out: Path, device):
         r = evaluate_ldm(model, val, 16, device, limit=1024)
         write_json_atomic(Path(out) / "code_usage.json", r)
         ldm_reconstruction_figure(model, val, Path(out) / "ldm_samples.png", device)
-        return {k: r[k] for k in ("board_recovery", "board_recovery_by_step", "move_from_code", "code_usage", "perplexity",
+        return {k: r[k] for k in ("board_recovery", "board_recovery_by_step", "move_from_code", "move_from_code_by_colour",
+                                  "code_usage", "perplexity",
                                   "mse")}
 
 
