@@ -38,9 +38,10 @@ def test_code_h_sees_only_frames_up_to_h_plus_1(residual, value_position):
             assert not torch.allclose(z2[:, h + 1 :], z[:, h + 1 :]), "later codes should see the change"
 
 
-def test_encoder_features_are_causal_in_time():
+@pytest.mark.parametrize("change_input", [False, True])
+def test_encoder_features_are_causal_in_time(change_input):
     torch.manual_seed(2)
-    m = LatentDynamicsModel(CFG)
+    m = LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "change_input": change_input}))
     x = _clip(seed=2)
     f = m.features(x)
     x2 = x.clone()
@@ -143,6 +144,9 @@ def test_code_table_names_the_move_most_often_played_under_a_code():
     held = (np.array([5, 5, 7, 8, 9]), np.array([10, 3, 4, 4, 81]))  # code 8 never seen in training: wrong
     r = code_table_accuracy(train, held)
     assert r == {"accuracy": 3 / 5, "unseen": 1 / 5, "codes": 3, "train_clips": 5}
+    by = code_table_accuracy(train, held, colours=np.array([1, 1, 2, 2, 0]))  # black, black, white, white, a pass
+    assert by["by_colour"] == {"black": 1 / 2, "white": 1 / 2}
+    assert by["codes_by_colour"] == {"black": 1, "white": 2}  # black's two moves under one code
 
 
 def test_value_position_puts_the_keys_position_in_what_a_query_reads():
@@ -199,6 +203,29 @@ def test_either_mask_weighs_a_stone_drawn_where_none_came_like_one_missed():
         reconstruction_loss(missed, moved, 30.0, "drawn")
 
 
+def test_move_mask_weighs_every_move_alike_whatever_its_size_and_a_drawn_stone_like_a_missed_one():
+    """``change_mask="move"``: MSE + w x the error over a frame's changed (or drawn) pixels divided by how many
+    changed, so a missed 4-pixel stone (black's at 36 px) costs what a missed 9-pixel one (white's) costs, a stone
+    drawn on a frame where nothing changed costs what it costs in full, and a perfect frame costs nothing."""
+    from videoworld.models.ldm import move_loss, reconstruction_loss
+
+    still = _clip(seed=5)[:, :1].expand(-1, 6, -1, -1, -1).clone()  # nothing changes
+    small, big = still.clone(), still.clone()
+    small[:, 1:, :, 2:4, 2:4] += 0.5  # a stone of 4 pixels
+    big[:, 1:, :, 2:5, 2:5] += 0.5  # a stone of 9 pixels
+    missed = still[:, 1:]
+    plain = [reconstruction_loss(missed, c, 0.0) for c in (small, big)]
+    move = [reconstruction_loss(missed, c, 0.3, "move") - p for c, p in zip((small, big), plain)]
+    assert plain[1] > 2 * plain[0]  # plain MSE: the small stone is worth 4/9 of the big one
+    torch.testing.assert_close(move[0], move[1])  # per move: the same
+    torch.testing.assert_close(move[0], torch.tensor(0.3 * 0.25))  # its pixels' mean squared error, 0.5 ** 2
+    assert float(reconstruction_loss(small[:, 1:], small, 0.3, "move")) == 0.0
+    drawn = small[:, 1:].clone()  # a 4-pixel stone drawn on a frame where none came
+    changed = torch.zeros_like(drawn[:, :, :1], dtype=torch.bool)
+    hit = (drawn - still[:, 1:]).abs().amax(2, keepdim=True) > 0.25
+    torch.testing.assert_close(move_loss(drawn, still[:, 1:], changed, hit), torch.tensor(4 * 0.25))
+
+
 def test_stone_colour_reads_the_new_stone_and_nothing_for_a_pass_or_several():
     import numpy as np
 
@@ -211,3 +238,25 @@ def test_stone_colour_reads_the_new_stone_and_nothing_for_a_pass_or_several():
     assert moves.tolist() == [4, 2, 9]
     assert stone_colour(after, moves).tolist() == [1, 2, 0]
     assert stone_colour(after, np.array([-1, 2, 9])).tolist() == [0, 2, 0]
+
+
+def test_change_input_shows_where_a_frame_changed_whatever_the_colour():
+    """``change_input``: the encoder's stem reads a seventh channel, the mean over colours of ``|x_j - x_t|``: zero
+    on frame t and wherever nothing changed, the same sign for a black and a white stone (a signed change of a
+    black stone on the orange board is red and green down, of a white one blue up)."""
+    from videoworld.go.render import render_boards_torch
+
+    cfg = LDMConfig(**{**CFG.__dict__, "image_size": 36, "change_input": True})
+    m = LatentDynamicsModel(cfg)
+    assert m.encoder.stem.conv.in_channels == 7
+    seen = {}
+    m.encoder.stem.register_forward_hook(lambda mod, inp, out: seen.update(x=inp[0]))
+    boards = torch.zeros(2, cfg.horizon + 1, 9, 9, dtype=torch.long)
+    boards[0, 1:, 4, 4], boards[1, 1:, 4, 4] = 1, 2  # a black stone, a white stone at the centre
+    frames = render_boards_torch(boards.reshape(-1, 9, 9), 36).reshape(2, cfg.horizon + 1, 36, 36, 3)
+    clip = frames.permute(0, 1, 4, 2, 3).float() / 127.5 - 1  # (B, T, 3, S, S) in [-1, 1]
+    m.features(clip)
+    where = seen["x"][:, 6]  # (B, T, S, S)
+    changed = (clip - clip[:, :1]).abs().amax(2) > 0  # (B, T, S, S)
+    assert torch.equal(where > 0, changed) and not where[:, 0].any()
+    assert changed[0].any() and changed[1].any() and (where[0][changed[0]] > 0.5).all() and (where[1][changed[1]] > 0.5).all()

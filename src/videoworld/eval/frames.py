@@ -81,6 +81,9 @@ def stone_colour(after: np.ndarray, moves: np.ndarray) -> np.ndarray:
     return np.where(ok, flat[np.arange(len(flat)), np.clip(moves, 0, n2 - 1)], 0)
 
 
+COLOURS = ((1, "black"), (2, "white"))  # stone_colour's values and their names
+
+
 @torch.no_grad()
 def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | None = None, table=None) -> dict:
     """LDM reconstruction MSE, board recovery of the reconstructed frames (all H, and per step ``h``), code
@@ -111,11 +114,11 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
     res.update(usage_stats(codes, model.codebook_size))
     col = np.concatenate(by_colour) if by_colour else np.zeros((0, 2), int)
     res["move_from_code_by_colour"] = {name: float(col[col[:, 0] == c, 1].mean()) if (col[:, 0] == c).any() else 0.0
-                                       for c, name in ((1, "black"), (2, "white"))}
+                                       for c, name in COLOURS}
     res["by_position"] = [usage_stats(codes[:, h], model.codebook_size) for h in range(codes.shape[1])]
     if table is not None:
         res["move_from_code_table"] = code_table_accuracy(table, (codes[:, 0], np.concatenate(played) if played else
-                                                                  np.zeros(0, int)))
+                                                                  np.zeros(0, int)), colours=col[:, 0])
     return res
 
 
@@ -131,10 +134,13 @@ def first_codes_and_moves(model, ds, batch_size: int = 64, device="cpu", limit: 
     return np.concatenate(codes), np.concatenate(moves)
 
 
-def code_table_accuracy(train: tuple, held_out: tuple) -> dict:
+def code_table_accuracy(train: tuple, held_out: tuple, colours: np.ndarray | None = None) -> dict:
     """Does the first code name the move, whatever the decoder draws? A table learnt on ``train`` (codes, moves)
     maps each code to the move most often played under it; ``accuracy``: the share of ``held_out`` clips whose
-    move it names (a code never seen in training names none: wrong), ``unseen``: the share of such codes."""
+    move it names (a code never seen in training names none: wrong), ``unseen``: the share of such codes.
+    ``colours`` (each held-out clip's ``stone_colour``): also ``by_colour``, the accuracy over black's and white's
+    moves apart, and ``codes_by_colour``, how many distinct codes their clips get (an encoder that cannot tell
+    one colour's moves apart gives them a handful)."""
     table: dict[int, dict[int, int]] = {}
     for c, m in zip(*train):
         row = table.setdefault(int(c), {})
@@ -142,6 +148,12 @@ def code_table_accuracy(train: tuple, held_out: tuple) -> dict:
     best = {c: max(row, key=row.get) for c, row in table.items()}
     codes, moves = held_out
     named = np.array([best.get(int(c), -2) for c in codes])
-    return {"accuracy": float((named == moves).mean()) if len(moves) else 0.0,
-            "unseen": float(np.mean([int(c) not in best for c in codes])) if len(codes) else 0.0,
-            "codes": len(best), "train_clips": int(len(train[0]))}
+    res = {"accuracy": float((named == moves).mean()) if len(moves) else 0.0,
+           "unseen": float(np.mean([int(c) not in best for c in codes])) if len(codes) else 0.0,
+           "codes": len(best), "train_clips": int(len(train[0]))}
+    if colours is not None:
+        colours, hit = np.asarray(colours), named == np.asarray(moves)
+        res["by_colour"] = {name: float(hit[colours == c].mean()) if (colours == c).any() else 0.0
+                            for c, name in COLOURS}
+        res["codes_by_colour"] = {name: len(set(np.asarray(codes)[colours == c].tolist())) for c, name in COLOURS}
+    return res

@@ -58,6 +58,10 @@ class LDMConfig:
     # the queries' values carry the key's image position too (by default only the keys do, so a code learns
     # what changed, and where only as far as the features show it)
     value_position: bool = False
+    # the encoder also reads where each frame differs from frame t whatever the colour (the mean over channels of
+    # |x_j - x_t|): a white stone on the orange board moves blue up, a black one red and green down, so a signed
+    # change detector learnt for one colour is blind to the other
+    change_input: bool = False
 
     @property
     def feature_grid(self) -> int:
@@ -139,7 +143,9 @@ class CausalEncoder3d(nn.Module):
     def __init__(self, cfg: LDMConfig):
         super().__init__()
         w = [cfg.width * m for m in cfg.channel_mult]
-        self.stem = CausalConv3d(6, w[0], cfg.stem_kernel)  # each frame and its change since frame t
+        self.change_input = cfg.change_input
+        # each frame and its change since frame t (and where it changed, if asked)
+        self.stem = CausalConv3d(6 + int(cfg.change_input), w[0], cfg.stem_kernel)
         layers = []
         for i in range(len(w) - 1):
             layers.append(CausalResBlock3d(w[i], w[i], cfg.kernel_t))
@@ -150,7 +156,9 @@ class CausalEncoder3d(nn.Module):
         self.out_channels = w[-1]
 
     def forward(self, x):  # (B, 3, T, S, S) -> (B, C, T, g, g)
-        x = torch.cat([x, x - x[:, :, :1]], dim=1)  # (B, 6, T, S, S): x_j and x_j - x_t, still causal
+        d = x - x[:, :, :1]  # (B, 3, T, S, S): x_j - x_t, still causal
+        parts = [x, d, d.abs().mean(1, keepdim=True)] if self.change_input else [x, d]
+        x = torch.cat(parts, dim=1)  # (B, 6 or 7, T, S, S)
         return F.silu(self.norm(self.body(self.stem(x))))
 
 
@@ -331,7 +339,7 @@ class LatentDynamicsModel(nn.Module):
         return recon, idx, reconstruction_loss(recon, clip, self.cfg.change_weight, self.cfg.change_mask)
 
 
-CHANGE_MASKS = ("target", "either")
+CHANGE_MASKS = ("target", "either", "move")
 DRAWN = 0.25  # a reconstructed pixel this far from frame 0 (in [-1, 1], any channel) counts as drawn ("either")
 
 
@@ -341,17 +349,32 @@ def reconstruction_loss(recon: torch.Tensor, clip: torch.Tensor, change_weight: 
     mean where the pixels that changed since frame 0 (new stones, captures) weigh ``1 + change_weight``, and with
     ``change_mask="either"`` also the pixels the reconstruction changes by more than ``DRAWN`` (weights, no
     gradient through the mask). At 36 px a black stone on an intersection changes 4 pixels (the grid lines'
-    cross is already black), a white one 9: plain MSE hardly sees a black move."""
+    cross is already black), a white one 9: plain MSE hardly sees a black move.
+    ``change_mask="move"``: the MSE plus ``change_weight`` x each target frame's squared error over the pixels
+    that changed or were drawn, divided by the number that changed (``move_loss``): every move weighs the same
+    whatever its colour, and a stone drawn where none came costs what a missed one costs."""
     if change_mask not in CHANGE_MASKS:
         raise BadValue(f"change_mask must be one of {CHANGE_MASKS}, got {change_mask!r}")
     target = clip[:, 1:]
     if not change_weight:
         return F.mse_loss(recon, target)
     changed = (target - clip[:, :1]).abs().amax(dim=2, keepdim=True) > 0  # (B, H, 1, S, S)
+    drawn = (recon.detach() - clip[:, :1]).abs().amax(dim=2, keepdim=True) > DRAWN
+    if change_mask == "move":
+        return F.mse_loss(recon, target) + change_weight * move_loss(recon, target, changed, drawn)
     if change_mask == "either":
-        changed = changed | ((recon.detach() - clip[:, :1]).abs().amax(dim=2, keepdim=True) > DRAWN)
+        changed = changed | drawn
     w = 1.0 + change_weight * changed.to(recon.dtype)
     return ((recon - target) ** 2 * w).sum() / (w.sum() * recon.shape[2])
+
+
+def move_loss(recon, target, changed, drawn) -> torch.Tensor:
+    """Mean over target frames of the squared error (per channel) summed over the pixels that ``changed``
+    (``(B, H, 1, S, S)``) or were ``drawn``, divided by how many changed (at least one): a frame's move costs the
+    same whether its stone changes 4 pixels or 9, and on a frame where nothing changed every drawn pixel counts."""
+    err = ((recon - target) ** 2).mean(dim=2, keepdim=True) * (changed | drawn)  # (B, H, 1, S, S)
+    n = changed.flatten(2).sum(-1).clamp(min=1)  # (B, H)
+    return (err.flatten(2).sum(-1) / n).mean()
 
 
 PRESETS = {

@@ -151,6 +151,15 @@ for w in (10, 30):
     RECIPES["ldm"][f"cpu-points-either{w}"] = replace(
         RECIPES["ldm"]["cpu-points-pos"],
         model=replace(RECIPES["ldm"]["cpu-points-pos"].model, change_weight=float(w), change_mask="either"))
+# ... with the encoder reading where a frame changed whatever the colour (``change_input``): the LDMs above give
+# black's moves the codes of frames where nothing changed
+for name, base in (("cpu-points-where", "cpu-points-pos"), ("cpu-points-where30", "cpu-points-either30")):
+    RECIPES["ldm"][name] = replace(RECIPES["ldm"][base], model=replace(RECIPES["ldm"][base].model, change_input=True))
+# ... with each move weighing the same whatever its colour (``change_mask="move"``; at w = 0.3 a missed stone costs
+# ~17x a copied frame's MSE, at 0.1 ~6x)
+for name, w in (("cpu-points-move", 0.3), ("cpu-points-move-light", 0.1)):
+    RECIPES["ldm"][name] = replace(RECIPES["ldm"]["cpu-points-pos"],
+                                   model=replace(RECIPES["ldm"]["cpu-points-pos"].model, change_weight=w, change_mask="move"))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),
@@ -209,6 +218,7 @@ def get_recipe(task: str, preset: str, data: dict | None = None, **overrides) ->
 def describe_presets() -> list[str]:
     """One line per recipe with the model's parameter count."""
     lines = []
+    width = max(len(name) for presets in RECIPES.values() for name in presets)
     for task, presets in RECIPES.items():
         for name, r in presets.items():
             if task in ("transformer", "robot_transformer"):
@@ -217,7 +227,7 @@ def describe_presets() -> list[str]:
                 module = model_kinds()[ALL_TASKS.require(task).kind][1](r.model)
                 n = sum(p.numel() for p in module.parameters())
                 what = "board planes" if task == "policy" else f"{r.data.image_size} px"
-            lines.append(f"{task:12s} {name:6s} {n / 1e6:8.2f}M params ({what})  "
+            lines.append(f"{task:17s} {name:{width}s} {n / 1e6:6.2f}M params ({what})  "
                          f"{r.train.steps} steps x batch {r.train.batch_size}")
     return lines
 
