@@ -22,10 +22,12 @@ def test_shapes():
     assert loss.ndim == 0 and loss.requires_grad
 
 
-@pytest.mark.parametrize("residual,value_position", [(True, False), (False, False), (True, True)])
-def test_code_h_sees_only_frames_up_to_h_plus_1(residual, value_position):
+@pytest.mark.parametrize("residual,value_position,code_scale",
+                         [(True, False, "batch"), (False, False, "batch"), (True, True, "batch"), (True, True, "batch+clip")])
+def test_code_h_sees_only_frames_up_to_h_plus_1(residual, value_position, code_scale):
     torch.manual_seed(1)
-    m = LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "residual": residual, "value_position": value_position}))
+    m = LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "residual": residual, "value_position": value_position,
+                                         "code_scale": code_scale}))
     x = _clip(seed=1)
     feats = m.features(x)
     z = m.queries(feats)  # continuous codes: a stricter check than the rounded indices
@@ -260,3 +262,16 @@ def test_change_input_shows_where_a_frame_changed_whatever_the_colour():
     changed = (clip - clip[:, :1]).abs().amax(2) > 0  # (B, T, S, S)
     assert torch.equal(where > 0, changed) and not where[:, 0].any()
     assert changed[0].any() and changed[1].any() and (where[0][changed[0]] > 0.5).all() and (where[1][changed[1]] > 0.5).all()
+
+
+def test_clip_code_scale_puts_every_code_at_unit_rms_and_unknown_scales_are_refused():
+    from videoworld.errors import BadValue
+
+    torch.manual_seed(6)
+    m = LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "code_scale": "batch+clip"}))
+    x = _clip(b=4, seed=6)
+    x[0, 1:] = x[0, :1]  # a clip where nothing changes: its code is scaled like the others
+    z = m.queries(m.features(x))  # (B, H, d)
+    torch.testing.assert_close(z.pow(2).mean(-1), torch.ones(4, CFG.horizon), rtol=1e-4, atol=1e-4)
+    with pytest.raises(BadValue, match="code_scale"):
+        LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "code_scale": "clip"}))

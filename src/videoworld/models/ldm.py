@@ -62,6 +62,10 @@ class LDMConfig:
     # |x_j - x_t|): a white stone on the orange board moves blue up, a black one red and green down, so a signed
     # change detector learnt for one colour is blind to the other
     change_input: bool = False
+    # how the queries' outputs are scaled before FSQ: "batch", standardised over the batch (per code position and
+    # channel); "batch+clip", then each code's vector to unit RMS, so a clip whose change the encoder sees only
+    # faintly (a black stone) still spans the codebook instead of sharing the code of clips where nothing changed
+    code_scale: str = "batch"
 
     @property
     def feature_grid(self) -> int:
@@ -187,6 +191,9 @@ class CrossAttentionLayer(nn.Module):
         return q + self.mlp(self.norm_mlp(q))
 
 
+CODE_SCALES = ("batch", "batch+clip")
+
+
 class LatentQueries(nn.Module):
     """Features ``(B, C, T, g, g)`` -> continuous ``z (B, H, d)``, code h from frames ``0..h+1``."""
 
@@ -205,6 +212,9 @@ class LatentQueries(nn.Module):
         # z standardised over the batch (per code position and channel): at the start the clips differ
         # by far less than one FSQ step, so without it every clip gets the same code and stays there
         self.z_norm = nn.BatchNorm1d(cfg.horizon * len(cfg.levels), affine=False)
+        if cfg.code_scale not in CODE_SCALES:
+            raise BadValue(f"code_scale must be one of {CODE_SCALES}, got {cfg.code_scale!r}")
+        self.code_scale = cfg.code_scale
         frame_of_key = torch.arange(t).repeat_interleave(g * g)  # (T*g*g,)
         mask = frame_of_key[None, :] <= torch.arange(cfg.horizon)[:, None] + 1  # (H, T*g*g)
         self.register_buffer("mask", mask, persistent=False)
@@ -219,7 +229,10 @@ class LatentQueries(nn.Module):
         for layer in self.layers:
             q = layer(q, kv, pos, self.mask[:, : t * g * g])
         z = self.head(self.norm(q))  # (B, H, d)
-        return self.z_norm(z.flatten(1)).view_as(z)  # (B, H*d) normalised over B, back to (B, H, d)
+        z = self.z_norm(z.flatten(1)).view_as(z)  # (B, H*d) normalised over B, back to (B, H, d)
+        if self.code_scale == "batch+clip":
+            z = z * torch.rsqrt(z.pow(2).mean(-1, keepdim=True) + 1e-6)  # each code (B, H, d) at unit RMS
+        return z
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -160,6 +160,10 @@ for name, base in (("cpu-points-where", "cpu-points-pos"), ("cpu-points-where30"
 for name, w in (("cpu-points-move", 0.3), ("cpu-points-move-light", 0.1)):
     RECIPES["ldm"][name] = replace(RECIPES["ldm"]["cpu-points-pos"],
                                    model=replace(RECIPES["ldm"]["cpu-points-pos"].model, change_weight=w, change_mask="move"))
+# ... with the encoder reading where a frame changed and each code scaled to unit RMS per clip (``code_scale``)
+RECIPES["ldm"]["cpu-points-move-clip"] = replace(
+    RECIPES["ldm"]["cpu-points-move"],
+    model=replace(RECIPES["ldm"]["cpu-points-move"].model, change_input=True, code_scale="batch+clip"))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),
