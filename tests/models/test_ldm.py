@@ -24,10 +24,11 @@ def test_shapes():
 
 @pytest.mark.parametrize("residual,value_position,code_scale",
                          [(True, False, "batch"), (False, False, "batch"), (True, True, "batch"), (True, True, "batch+clip")])
-def test_code_h_sees_only_frames_up_to_h_plus_1(residual, value_position, code_scale):
+@pytest.mark.parametrize("change_pool", [False, True])
+def test_code_h_sees_only_frames_up_to_h_plus_1(residual, value_position, code_scale, change_pool):
     torch.manual_seed(1)
     m = LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "residual": residual, "value_position": value_position,
-                                         "code_scale": code_scale}))
+                                         "code_scale": code_scale, "change_pool": change_pool}))
     x = _clip(seed=1)
     feats = m.features(x)
     z = m.queries(feats)  # continuous codes: a stricter check than the rounded indices
@@ -275,3 +276,22 @@ def test_clip_code_scale_puts_every_code_at_unit_rms_and_unknown_scales_are_refu
     torch.testing.assert_close(z.pow(2).mean(-1), torch.ones(4, CFG.horizon), rtol=1e-4, atol=1e-4)
     with pytest.raises(BadValue, match="code_scale"):
         LatentDynamicsModel(LDMConfig(**{**CFG.__dict__, "code_scale": "clip"}))
+
+
+def test_change_pooling_points_at_the_change_whatever_its_size():
+    """``change_pooling``: one changed key pools to exactly its position, a faint change as a bright one; its change
+    comes out at unit RMS; a step where nothing changed pools to zero."""
+    from videoworld.models.ldm import change_pooling
+
+    torch.manual_seed(7)
+    n, c, dim = 9, 4, 5
+    pos = torch.randn(n, dim)
+    f = torch.randn(1, 1, n, c).expand(2, 3, n, c).clone()  # 2 clips, 3 frames, nothing changes
+    delta = torch.randn(c)
+    f[0, 1:, 3] += 0.01 * delta  # clip 0: a faint change at key 3 in frame 1
+    f[1, 1:, 3] += 10.0 * delta  # clip 1: the same change, 1,000x brighter
+    where, what = change_pooling(f, pos)  # (2, 2, dim), (2, 2, c)
+    torch.testing.assert_close(where[:, 0], pos[3].expand(2, dim))
+    torch.testing.assert_close(what[0, 0], what[1, 0], rtol=1e-3, atol=1e-3)
+    torch.testing.assert_close(what[:, 0].pow(2).mean(-1), torch.ones(2), rtol=1e-3, atol=1e-3)
+    assert where[:, 1].abs().max() == 0 and what[:, 1].abs().max() == 0  # frame 2 equals frame 1

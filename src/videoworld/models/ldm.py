@@ -66,6 +66,10 @@ class LDMConfig:
     # channel); "batch+clip", then each code's vector to unit RMS, so a clip whose change the encoder sees only
     # faintly (a black stone) still spans the codebook instead of sharing the code of clips where nothing changed
     code_scale: str = "batch"
+    # each query h starts from where frame h+1 differs from frame h: the positions and the change features pooled
+    # with weights proportional to each key's squared change, normalised over the frame (``change_pooling``), so a
+    # faint change (a black stone) points at its place as strongly as a bright one
+    change_pool: bool = False
 
     @property
     def feature_grid(self) -> int:
@@ -194,6 +198,19 @@ class CrossAttentionLayer(nn.Module):
 CODE_SCALES = ("batch", "batch+clip")
 
 
+def change_pooling(f: torch.Tensor, pos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Where and what changed between consecutive frames, whatever the change's size: features ``f (B, T, N, C)``
+    and key positions ``pos (N, D)`` -> for each step h = 0..T-2 the positions ``(B, T-1, D)`` and the changes
+    ``(B, T-1, C)`` of ``f_{h+1} - f_h`` pooled with weights ``|change at n|^2 / sum over n`` (the change pooled
+    is then scaled to unit RMS by those weights). Step h reads frames h and h+1 only; no change pools to zero."""
+    d = f[:, 1:] - f[:, :-1]  # (B, T-1, N, C)
+    e = d.pow(2).sum(-1)  # (B, T-1, N)
+    w = e / (e.sum(-1, keepdim=True) + 1e-12)  # (B, T-1, N): sums to 1 where anything changed
+    where = w @ pos  # (B, T-1, D)
+    what = (w[..., None] * d).sum(2) * torch.rsqrt((w * e).sum(-1, keepdim=True) / d.shape[-1] + 1e-12)  # (B, T-1, C)
+    return where, what
+
+
 class LatentQueries(nn.Module):
     """Features ``(B, C, T, g, g)`` -> continuous ``z (B, H, d)``, code h from frames ``0..h+1``."""
 
@@ -206,6 +223,9 @@ class LatentQueries(nn.Module):
         self.pos = nn.Parameter(torch.randn(g * g, cfg.dim))  # image position embedding (in the keys)
         self.frame = nn.Parameter(torch.randn(t, cfg.dim))  # which frame of the clip (in the keys)
         self.queries = nn.Parameter(torch.randn(cfg.horizon, cfg.dim) * 0.02)
+        self.change_pool = cfg.change_pool
+        if cfg.change_pool:
+            self.pool_pos, self.pool_change = nn.Linear(cfg.dim, cfg.dim), nn.Linear(channels, cfg.dim)
         self.layers = nn.ModuleList(CrossAttentionLayer(cfg.dim, cfg.heads, cfg.value_position) for _ in range(cfg.depth))
         self.norm = nn.LayerNorm(cfg.dim)
         self.head = nn.Linear(cfg.dim, len(cfg.levels))
@@ -226,6 +246,9 @@ class LatentQueries(nn.Module):
         kv = kv.reshape(b, t * g * g, -1)  # (B, T*g*g, D)
         pos = (self.pos + self.frame[:t, None]).reshape(t * g * g, -1)  # (T*g*g, D): image position + frame
         q = self.queries.expand(b, -1, -1)  # (B, H, D)
+        if self.change_pool:
+            where, what = change_pooling(f, self.pos)  # (B, H, D), (B, H, C)
+            q = q + self.pool_pos(where) + self.pool_change(what)
         for layer in self.layers:
             q = layer(q, kv, pos, self.mask[:, : t * g * g])
         z = self.head(self.norm(q))  # (B, H, d)

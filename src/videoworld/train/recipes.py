@@ -160,6 +160,9 @@ for name, base in (("cpu-points-where", "cpu-points-pos"), ("cpu-points-where30"
 for name, w in (("cpu-points-move", 0.3), ("cpu-points-move-light", 0.1)):
     RECIPES["ldm"][name] = replace(RECIPES["ldm"]["cpu-points-pos"],
                                    model=replace(RECIPES["ldm"]["cpu-points-pos"].model, change_weight=w, change_mask="move"))
+# ... with each query starting from where its frame changed, pooled by the change's share (``change_pool``)
+RECIPES["ldm"]["cpu-points-move-pool"] = replace(
+    RECIPES["ldm"]["cpu-points-move"], model=replace(RECIPES["ldm"]["cpu-points-move"].model, change_pool=True))
 # ... with the encoder reading where a frame changed and each code scaled to unit RMS per clip (``code_scale``)
 RECIPES["ldm"]["cpu-points-move-clip"] = replace(
     RECIPES["ldm"]["cpu-points-move"],
