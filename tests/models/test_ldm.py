@@ -295,3 +295,16 @@ def test_change_pooling_points_at_the_change_whatever_its_size():
     torch.testing.assert_close(what[0, 0], what[1, 0], rtol=1e-3, atol=1e-3)
     torch.testing.assert_close(what[:, 0].pow(2).mean(-1), torch.ones(2), rtol=1e-3, atol=1e-3)
     assert where[:, 1].abs().max() == 0 and what[:, 1].abs().max() == 0  # frame 2 equals frame 1
+
+
+def test_change_energy_reads_the_features_change_at_the_moves_point():
+    import numpy as np
+
+    from videoworld.eval.frames import change_energy
+
+    feats = torch.zeros(3, 2, 2, 3, 3)  # (B, C, T, n, n): 3 clips on a 3 x 3 board
+    feats[0, :, 1, 1, 2] = torch.tensor([3.0, 4.0])  # clip 0: a change of energy 25 at point 5, nothing else
+    feats[1, 0, 1, 0, 0], feats[1, 0, 1, 2, 2] = 1.0, 3.0  # clip 1: energy 1 at point 0 (its move), 9 elsewhere
+    got = change_energy(feats, np.array([5, 0, 9]))  # clip 2: a pass
+    np.testing.assert_allclose(got[:2], [[25.0, 1.0], [1.0, 0.1]])
+    assert np.isnan(got[2]).all()

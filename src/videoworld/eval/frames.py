@@ -84,6 +84,16 @@ def stone_colour(after: np.ndarray, moves: np.ndarray) -> np.ndarray:
 COLOURS = ((1, "black"), (2, "white"))  # stone_colour's values and their names
 
 
+def change_energy(feats: torch.Tensor, moves: np.ndarray) -> np.ndarray:
+    """Does the encoder see the move? Features ``(B, C, T, n, n)`` on the board's grid and each clip's move
+    (``new_stone``) -> ``(B, 2)``: the squared change ``|f_1 - f_0|^2`` of the features at the move's point, and
+    its share of the whole frame's change (NaN where the move is no single point)."""
+    d = (feats[:, :, 1] - feats[:, :, 0]).float().pow(2).sum(1).flatten(1).cpu().numpy()  # (B, n*n)
+    ok = (moves >= 0) & (moves < d.shape[1])
+    at = np.where(ok, d[np.arange(len(d)), np.clip(moves, 0, d.shape[1] - 1)], np.nan)
+    return np.stack([at, at / np.maximum(d.sum(1), 1e-12)], 1)
+
+
 @torch.no_grad()
 def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | None = None, table=None) -> dict:
     """LDM reconstruction MSE, board recovery of the reconstructed frames (all H, and per step ``h``), code
@@ -91,9 +101,11 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
     the first code alone (the decoded ``x_{t+1}`` read as a board; its one new stone, or none for a pass), and
     ``move_from_code_by_colour`` the same over black's and white's moves apart.
     ``table``: training clips' ``(first codes, moves)`` (``first_codes_and_moves``): also ``move_from_code_table``,
-    the same clips' first codes read by that table (``code_table_accuracy``)."""
+    the same clips' first codes read by that table (``code_table_accuracy``). Where the encoder's feature grid is
+    the board's, ``change_energy_by_colour``: ``change_energy`` averaged over black's and white's moves apart."""
     model.eval()
     n, se, codes, right, moves, played, by_colour = 0, 0.0, [], np.zeros(model.cfg.horizon), 0, [], []
+    energy = []
     for batch in _loader(spaced_subset(ds, limit), batch_size):
         clip = batch["frames"].to(device)  # (B, H+1, 3, S, S)
         recon, idx, _ = model(clip)
@@ -105,6 +117,8 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
         hit = new_stone(boards[:, 0], read[:, 0]) == played[-1]
         moves += int(hit.sum())
         by_colour.append(np.stack([stone_colour(boards[:, 1], played[-1]), hit], 1))
+        if model.cfg.feature_grid == boards.shape[-1]:
+            energy.append(change_energy(model.features(clip), played[-1]))
         n += len(clip)
         codes.append(idx.cpu().numpy())
     codes = np.concatenate(codes) if codes else np.zeros((0, model.cfg.horizon), int)
@@ -115,6 +129,11 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
     col = np.concatenate(by_colour) if by_colour else np.zeros((0, 2), int)
     res["move_from_code_by_colour"] = {name: float(col[col[:, 0] == c, 1].mean()) if (col[:, 0] == c).any() else 0.0
                                        for c, name in COLOURS}
+    if energy:
+        e = np.concatenate(energy)
+        res["change_energy_by_colour"] = {name: {"at_move": float(np.nanmean(e[col[:, 0] == c, 0])),
+                                                 "share": float(np.nanmean(e[col[:, 0] == c, 1]))}
+                                          for c, name in COLOURS if (col[:, 0] == c).any()}
     res["by_position"] = [usage_stats(codes[:, h], model.codebook_size) for h in range(codes.shape[1])]
     if table is not None:
         res["move_from_code_table"] = code_table_accuracy(table, (codes[:, 0], np.concatenate(played) if played else

@@ -160,6 +160,12 @@ for name, base in (("cpu-points-where", "cpu-points-pos"), ("cpu-points-where30"
 for name, w in (("cpu-points-move", 0.3), ("cpu-points-move-light", 0.1)):
     RECIPES["ldm"][name] = replace(RECIPES["ldm"]["cpu-points-pos"],
                                    model=replace(RECIPES["ldm"]["cpu-points-pos"].model, change_weight=w, change_mask="move"))
+# ... on 72 px frames (a third downsampling keeps the 9 x 9 feature grid): a black stone changes ~7x the pixels
+# it changes at 36 px
+RECIPES["ldm"]["cpu-points72-move"] = replace(
+    RECIPES["ldm"]["cpu-points-move"],
+    model=replace(RECIPES["ldm"]["cpu-points-move"].model, image_size=72, channel_mult=(1, 1, 2, 4)),
+    data=replace(RECIPES["ldm"]["cpu-points-move"].data, image_size=72))
 # ... with each query starting from where its frame changed, pooled by the change's share (``change_pool``)
 RECIPES["ldm"]["cpu-points-move-pool"] = replace(
     RECIPES["ldm"]["cpu-points-move"], model=replace(RECIPES["ldm"]["cpu-points-move"].model, change_pool=True))
