@@ -59,16 +59,18 @@ class LDMConfig:
     # what changed, and where only as far as the features show it)
     value_position: bool = False
     # the encoder also reads where each frame differs from frame t whatever the colour (the mean over channels of
-    # |x_j - x_t|): a white stone on the orange board moves blue up, a black one red and green down, so a signed
-    # change detector learnt for one colour is blind to the other
+    # |x_j - x_t|): a white stone on the orange board moves blue up, a black one red and green down (measured at
+    # 36 px: it does not open black's moves, RESULTS.md; the 72 px frames of ``cpu-points72-move`` do)
     change_input: bool = False
     # how the queries' outputs are scaled before FSQ: "batch", standardised over the batch (per code position and
     # channel); "batch+clip", then each code's vector to unit RMS, so a clip whose change the encoder sees only
     # faintly (a black stone) still spans the codebook instead of sharing the code of clips where nothing changed
+    # (measured at 36 px: black's codes collapse more slowly, none is drawn by step 1,200)
     code_scale: str = "batch"
     # each query h starts from where frame h+1 differs from frame h: the positions and the change features pooled
     # with weights proportional to each key's squared change, normalised over the frame (``change_pooling``), so a
-    # faint change (a black stone) points at its place as strongly as a bright one
+    # faint change (a black stone) points at its place as strongly as a bright one (measured at 36 px: white's
+    # moves learnt fastest of any run, black's not at all by step 1,200)
     change_pool: bool = False
 
     @property
