@@ -84,6 +84,11 @@ def stone_colour(after: np.ndarray, moves: np.ndarray) -> np.ndarray:
 COLOURS = ((1, "black"), (2, "white"))  # stone_colour's values and their names
 
 
+def mean_by_colour(values: np.ndarray, colours: np.ndarray) -> dict:
+    """The mean of ``values`` over black's and white's clips apart (NaNs skipped; 0 for a colour with no clip)."""
+    return {name: float(np.nanmean(values[colours == c])) if (colours == c).any() else 0.0 for c, name in COLOURS}
+
+
 def change_energy(feats: torch.Tensor, moves: np.ndarray) -> np.ndarray:
     """Does the encoder see the move? Features ``(B, C, T, n, n)`` on the board's grid and each clip's move
     (``new_stone``) -> ``(B, 2)``: the squared change ``|f_1 - f_0|^2`` of the features at the move's point, and
@@ -108,7 +113,8 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
     energy = []
     for batch in _loader(spaced_subset(ds, limit), batch_size):
         clip = batch["frames"].to(device)  # (B, H+1, 3, S, S)
-        recon, idx, _ = model(clip)
+        feats = model.features(clip)  # (B, C, H+1, g, g): once, for the codes and the change energy
+        recon, idx, _ = model.from_features(clip, feats)
         se += float(((recon.float() - clip[:, 1:]) ** 2).mean(dim=(1, 2, 3, 4)).sum())
         boards = batch["boards"].numpy()  # (B, H+1, N, N)
         read = boards_from_frames(recon.float().cpu(), boards.shape[-1])  # (B, H, N, N)
@@ -118,7 +124,7 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
         moves += int(hit.sum())
         by_colour.append(np.stack([stone_colour(boards[:, 1], played[-1]), hit], 1))
         if model.cfg.feature_grid == boards.shape[-1]:
-            energy.append(change_energy(model.features(clip), played[-1]))
+            energy.append(change_energy(feats, played[-1]))
         n += len(clip)
         codes.append(idx.cpu().numpy())
     codes = np.concatenate(codes) if codes else np.zeros((0, model.cfg.horizon), int)
@@ -127,12 +133,11 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
            "clips": n}
     res.update(usage_stats(codes, model.codebook_size))
     col = np.concatenate(by_colour) if by_colour else np.zeros((0, 2), int)
-    res["move_from_code_by_colour"] = {name: float(col[col[:, 0] == c, 1].mean()) if (col[:, 0] == c).any() else 0.0
-                                       for c, name in COLOURS}
+    res["move_from_code_by_colour"] = mean_by_colour(col[:, 1], col[:, 0])
     if energy:
         e = np.concatenate(energy)
-        res["change_energy_by_colour"] = {name: {"at_move": float(np.nanmean(e[col[:, 0] == c, 0])),
-                                                 "share": float(np.nanmean(e[col[:, 0] == c, 1]))}
+        at, share = mean_by_colour(e[:, 0], col[:, 0]), mean_by_colour(e[:, 1], col[:, 0])
+        res["change_energy_by_colour"] = {name: {"at_move": at[name], "share": share[name]}
                                           for c, name in COLOURS if (col[:, 0] == c).any()}
     res["by_position"] = [usage_stats(codes[:, h], model.codebook_size) for h in range(codes.shape[1])]
     if table is not None:
@@ -172,7 +177,6 @@ def code_table_accuracy(train: tuple, held_out: tuple, colours: np.ndarray | Non
            "codes": len(best), "train_clips": int(len(train[0]))}
     if colours is not None:
         colours, hit = np.asarray(colours), named == np.asarray(moves)
-        res["by_colour"] = {name: float(hit[colours == c].mean()) if (colours == c).any() else 0.0
-                            for c, name in COLOURS}
+        res["by_colour"] = mean_by_colour(hit.astype(float), colours)
         res["codes_by_colour"] = {name: len(set(np.asarray(codes)[colours == c].tolist())) for c, name in COLOURS}
     return res

@@ -371,7 +371,11 @@ class LatentDynamicsModel(nn.Module):
 
     def forward(self, clip: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Clip ``(B, H+1, 3, S, S)`` -> (reconstruction of frames 1..H, code indices ``(B, H)``, MSE)."""
-        feats = self.features(clip)  # (B, C, H+1, g, g)
+        return self.from_features(clip, self.features(clip))
+
+    def from_features(self, clip, feats):
+        """``forward`` given the clip's encoder features ``(B, C, H+1, g, g)`` (computed once by a caller that
+        also reads them)."""
         codes, idx = self.quantize(feats)
         recon = self._reconstruct(clip[:, 0], feats[:, :, 0], codes)  # (B, H, 3, S, S)
         return recon, idx, reconstruction_loss(recon, clip, self.cfg.change_weight, self.cfg.change_mask)
