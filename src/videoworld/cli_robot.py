@@ -93,6 +93,32 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def cmd_curve(args) -> int:
+    from .robot.curve import read_robot_curve, robot_curve, robot_curve_figure
+    from .robot.experts import env_tasks
+
+    tasks = _specs(args.tasks) if args.tasks else env_tasks(args.env)
+
+    def tick(step, row):
+        if not args.json:
+            print(f"step {step:6d}  minutes {row['minutes']}  val_loss {row.get('val_loss')}  success "
+                  f"{100 * row['success']:.1f}% [{100 * row['success_ci'][0]:.0f}, {100 * row['success_ci'][1]:.0f}]"
+                  f" ({row['episodes']} episodes)", flush=True)
+
+    rows = robot_curve(args.run, args.policy, args.env, tasks, args.episodes, seed=args.seed,
+                       max_steps=args.max_steps, workers=args.workers or os.cpu_count() or 1, progress=tick)
+    if args.figure:
+        from .eval.curve import curves_beside
+
+        name = args.name or os.path.basename(os.path.normpath(args.run))
+        path = robot_curve_figure(curves_beside(name, rows, args.beside, read_robot_curve), args.figure)
+        if not args.json:
+            print(f"figure: {path}")
+    if args.json:
+        _print_json(rows)
+    return 0
+
+
 def cmd_tokenize(args) -> int:
     import torch
 
@@ -198,6 +224,22 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--no-progress", action="store_true")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_pipeline)
+    x = rs.add_parser("curve", help="closed-loop success of every checkpoint of a run, beside its validation loss")
+    x.add_argument("--run", required=True, help="a training run folder (its checkpoints/step_*)")
+    x.add_argument("--policy", required=True, help="the spec with {ckpt} for each checkpoint: bc:{ckpt}, "
+                                                    "videoworld:{ckpt}@idm=IDM, ...")
+    x.add_argument("--env", default="calvin-tiny", choices=ENVS)
+    x.add_argument("--tasks", default="")
+    x.add_argument("--episodes", type=int, default=3, help="held-out seeds per task at every checkpoint")
+    x.add_argument("--seed", type=int, default=1000)
+    x.add_argument("--max-steps", type=int, default=None)
+    x.add_argument("--workers", type=int, default=0, help="simulator processes (0: one per core)")
+    x.add_argument("--figure", default=None, help="PNG of the curve (and of --beside runs' curves)")
+    x.add_argument("--name", default=None)
+    x.add_argument("--beside", action="append", default=[], help="NAME=RUN: another run's curve on the figure")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_curve)
+
     x = rs.add_parser("eval", help="closed-loop success rates (95% intervals), CALVIN-style chains, episode videos")
     x.add_argument("--env", default="tabletop", choices=ENVS)
     x.add_argument("--policy", default="expert", help="expert | random | a registered learned policy")

@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 from .cli_gobench import _print_json, _register_neural_players, _shard
-from .errors import BadValue
 
 
 def cmd_ablate(args) -> int:
@@ -54,7 +53,7 @@ def cmd_train(args) -> int:
     data = {"layout": args.layout, "context": args.context, "vocab": args.vocab, "labelled": args.labelled,
             "target": args.target, "dedup": args.dedup or None, "context_codes": args.context_codes,
             "loss_balance": args.loss_balance, "symmetries": args.symmetries or None,
-            "relative": args.relative or None}
+            "relative": args.relative or None, "shift": args.shift}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every,
@@ -123,15 +122,9 @@ def cmd_eval_curve(args) -> int:
         print(f"step {r['step']:6d}  minutes {r['minutes']}  tokens {r['tokens']:>10d}  legal(first) {r['legal_rate_first_sample']}  "
               f"best-action {r['action_accuracy']:.3f}  action-value {r['action_value']}")
     if args.figure:
-        from .eval.curve import curve_figure, read_curve
+        from .eval.curve import curve_figure, curves_beside
 
-        curves = {args.name or Path(args.run).name: rows}
-        for spec in args.beside:
-            name, sep, run = spec.partition("=")
-            if not sep or not name or not run:
-                raise BadValue(f"--beside {spec!r}: expected NAME=RUN")
-            curves[name] = read_curve(run)
-        path = curve_figure(curves, args.figure)
+        path = curve_figure(curves_beside(args.name or Path(args.run).name, rows, args.beside), args.figure)
         if not args.json:
             print(f"figure: {path}")
     return 0
@@ -204,6 +197,8 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--context-codes", choices=["play", "future"], default=None,
                    help="transformer: context codes as a player computes them (default), or from the true future "
                         "(the leaky ablation)")
+    x.add_argument("--shift", type=int, default=None,
+                   help="robot_bc: each training frame shifted by up to N pixels (edges replicated)")
     x.add_argument("--out", required=True, help="run folder")
     x.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     x.add_argument("--steps", type=int)

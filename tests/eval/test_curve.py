@@ -3,11 +3,11 @@
 import pytest
 
 from videoworld.errors import BadValue
-from videoworld.eval.curve import _earlier_curve, learning_curve
+from videoworld.eval.curve import earlier_curve, learning_curve
 
 
 def test_an_absent_curve_is_empty(tmp_path):
-    assert _earlier_curve(tmp_path / "curve.json") == {}
+    assert earlier_curve(tmp_path / "curve.json") == {}
 
 
 @pytest.mark.parametrize("text", ["", "{not json", "[1, 2]"])

@@ -39,3 +39,17 @@ def test_train_robot_ldm_then_idm(tmp_path, capsys):
                  "--steps", "6", "--no-progress"]) == 0
     ev = json.loads((idm / "eval_robot_idm.json").read_text())
     assert ev["val_loss"] > 0 and 0.0 <= ev["xyz_direction_accuracy"] <= 1.0
+
+
+def test_train_the_bc_reference_with_shifted_frames(tmp_path):
+    from videoworld.models.checkpoint import load_model
+
+    data = tmp_path / "demos"
+    write_split(data, _episodes(), labelled=2, embed=lambda texts: np.ones((len(texts), 384)))  # a fixed "embedding"
+    run = tmp_path / "bc"
+    assert main(["train", "robot_bc", "--preset", "tiny-all", "--data", str(data), "--out", str(run), "--steps", "4",
+                 "--shift", "2", "--no-progress"]) == 0
+    ev = json.loads((run / "eval_robot_bc.json").read_text())
+    assert ev["val_loss"] > 0
+    _, meta = load_model(str(run), kind="robot_bc")
+    assert json.loads(meta["shift"]) == 2 and json.loads(meta["all_actions"]) is True

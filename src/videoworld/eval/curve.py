@@ -49,13 +49,13 @@ def training_minutes(run: str | Path) -> dict[int, float]:
     return out
 
 
-def _minutes_at(minutes: dict[int, float], step: int) -> float | None:
+def minutes_at(minutes: dict[int, float], step: int) -> float | None:
     """Minutes at ``step`` (the last logged step at or before it)."""
     done = [s for s in minutes if s <= step]
     return round(minutes[max(done)], 3) if done else None
 
 
-def _earlier_curve(path: Path) -> dict:
+def earlier_curve(path: Path) -> dict:
     """The curve written by an earlier call (``{}`` when there is none); a file that is not one (a shell's
     ``> RUN/curve.json`` truncates it before the call reads it) is a clear error, never silently replaced."""
     if not path.exists():
@@ -63,7 +63,7 @@ def _earlier_curve(path: Path) -> dict:
     try:
         old = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise BadValue(f"{path}: not a learning curve written by `videoworld eval curve` ({e}); move it away "
+        raise BadValue(f"{path}: not a learning curve written by `videoworld eval curve` or `videoworld robot curve` ({e}); move it away "
                        f"to compute the curve again (the command writes it itself: do not redirect into it)") from e
     if not isinstance(old, dict):
         raise BadValue(f"{path}: not a learning curve written by `videoworld eval curve` (a JSON object expected)")
@@ -75,7 +75,19 @@ def read_curve(run: str | Path) -> list[dict]:
     path = Path(run, "curve.json")
     if not path.exists():
         raise NotFound(f"{path}: no learning curve yet (run `videoworld eval curve --run {run} ...` first)")
-    return list(_earlier_curve(path).get("rows", []))
+    return list(earlier_curve(path).get("rows", []))
+
+
+def curves_beside(name: str, rows: list[dict], beside: list[str], read=read_curve) -> dict[str, list[dict]]:
+    """``{name: rows}`` and, for each ``NAME=RUN`` of ``beside``, that run's curve as ``read`` finds it (the
+    figures' ``--beside``)."""
+    curves = {name: rows}
+    for spec in beside:
+        other, sep, run = spec.partition("=")
+        if not sep or not other or not run:
+            raise BadValue(f"--beside {spec!r}: expected NAME=RUN")
+        curves[other] = read(run)
+    return curves
 
 
 def learning_curve(run: str | Path, layout: str, testset: str | Path, options: str = "", limit: int = 200,
@@ -85,7 +97,7 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
     the same settings are kept, so an interrupted curve resumes)."""
     path = Path(run, "curve.json")
     key = {"layout": layout, "testset": str(testset), "options": options, "limit": limit, "seed": seed}
-    old = _earlier_curve(path)
+    old = earlier_curve(path)
     rows = {r["step"]: r for r in old.get("rows", [])} if old.get("settings") == key else {}
     per_step, minutes = tokens_per_step(run), training_minutes(run)
     for step, ckpt in list_checkpoints(run):
@@ -96,7 +108,7 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
             m = evaluate_player(player, testset, limit=limit, progress=progress)
         finally:
             player.close()
-        rows[step] = {"step": step, "tokens": step * per_step, "minutes": _minutes_at(minutes, step), **{k: m.get(k) for k in (
+        rows[step] = {"step": step, "tokens": step * per_step, "minutes": minutes_at(minutes, step), **{k: m.get(k) for k in (
             "positions", "legal_rate", "legal_rate_first_sample", "legal_rate_first_sample_ci", "action_accuracy",
             "action_accuracy_ci", "action_value", "action_value_ci")}}
         write_json_atomic(path, {"settings": key, "rows": [rows[s] for s in sorted(rows)]})

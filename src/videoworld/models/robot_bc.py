@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import torch
 import torch.nn as nn
+import torch.nn.functional as F
 
 from .robot_idm import ResNet18, masked_mse
 
@@ -46,4 +47,18 @@ class RobotBC(nn.Module):
     loss = staticmethod(masked_mse)
 
 
-PRESETS = {"tiny": RobotBCConfig(width=8, hidden=64), "paper": RobotBCConfig(width=64, hidden=512)}
+def random_shift(frames: torch.Tensor, pad: int, generator: torch.Generator | None = None) -> torch.Tensor:
+    """Each frame of ``[B, C, S, S]`` shifted by up to ``pad`` pixels along each axis (edges replicated; DrQ's
+    augmentation for policies learnt from pixels): the same scene, the camera a few pixels off."""
+    if pad <= 0:
+        return frames
+    b, _, s, _ = frames.shape
+    padded = F.pad(frames, (pad, pad, pad, pad), mode="replicate")  # [B, C, S+2p, S+2p]
+    dy, dx = torch.randint(0, 2 * pad + 1, (2, b), generator=generator)  # [B] each
+    rows = (dy[:, None] + torch.arange(s))[:, None, :, None]  # [B, 1, S, 1]
+    cols = (dx[:, None] + torch.arange(s))[:, None, None, :]  # [B, 1, 1, S]
+    return padded[torch.arange(b)[:, None, None, None], torch.arange(frames.shape[1])[None, :, None, None], rows, cols]
+
+
+PRESETS = {"tiny": RobotBCConfig(width=8, hidden=64), "cpu": RobotBCConfig(width=32, hidden=256),
+           "paper": RobotBCConfig(width=64, hidden=512)}

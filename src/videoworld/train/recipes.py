@@ -206,7 +206,12 @@ RECIPES["robot_transformer"]["paper"] = RECIPES["robot_transformer"]["300m"]  # 
 # the robots' reference learner (behaviour cloning with the IDM's backbone): the IDM's schedule, on the labelled
 # subset's actions, and ``*-all`` on every demonstration's
 RECIPES["robot_bc"] = {name: replace(RECIPES["robot_idm"][name], model=robot_bc.PRESETS[name]) for name in ("tiny", "paper")}
-for _name in ("tiny", "paper"):
+# ... and the CPU reference: the demos' own 64 px frames, a 4x wider network, 5x the steps of twice the batch
+RECIPES["robot_bc"]["cpu"] = Recipe(robot_bc.PRESETS["cpu"],
+                                    TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, ckpt_every=500,
+                                                eval_every=250),
+                                    DataConfig(image_size=64, horizon=10))
+for _name in ("tiny", "cpu", "paper"):
     _r = RECIPES["robot_bc"][_name]
     RECIPES["robot_bc"][f"{_name}-all"] = replace(_r, data=replace(_r.data, all_actions=True))
 # the video-only baseline's IDM: the same recipes without latent codes

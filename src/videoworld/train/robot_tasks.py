@@ -23,6 +23,7 @@ from ..data.robot_tokens import ActionBins, RobotTokens
 from ..errors import BadValue
 from ..eval.frames import spaced_subset, usage_stats
 from ..io import write_json_atomic
+from ..models.robot_bc import random_shift
 from .tasks import Only, Task, TransformerTask, frozen_ldm, holdout, tokenizer_levels
 
 
@@ -170,12 +171,16 @@ class RobotBCTask(RobotIDMTask):
                             all_actions=self.dcfg.all_actions)
         return Only(train, keys), Only(val, keys)
 
-    def _predict(self, model, batch, device):
+    def _predict(self, model, batch, device, shift: int = 0):
         frame = batch["frames"][:, 0].to(device, non_blocking=True)  # (B, 3, S, S): x_t only
-        return model(frame, batch["instruction"].to(device, non_blocking=True))
+        return model(random_shift(frame, shift), batch["instruction"].to(device, non_blocking=True))
+
+    def loss(self, model, batch, device):
+        pred = self._predict(model, batch, device, self.dcfg.shift)  # training frames shifted (``--shift``)
+        return model.loss(pred.float(), batch["actions"].to(device), batch["action_mask"].to(device)), {}
 
     def checkpoint_extra(self, run: Path) -> dict:
-        return {"image_size": self.dcfg.image_size, "all_actions": self.dcfg.all_actions}
+        return {"image_size": self.dcfg.image_size, "all_actions": self.dcfg.all_actions, "shift": self.dcfg.shift}
 
     def finish(self, model, val, out: Path, device):
         return _finish(self, model, val, out, device, "eval_robot_bc.json", 32)
