@@ -53,7 +53,8 @@ def cmd_train(args) -> int:
     data = {"layout": args.layout, "context": args.context, "vocab": args.vocab, "labelled": args.labelled,
             "target": args.target, "dedup": args.dedup or None, "context_codes": args.context_codes,
             "loss_balance": args.loss_balance, "symmetries": args.symmetries or None,
-            "relative": args.relative or None, "shift": args.shift}
+            "relative": args.relative or None, "shift": args.shift,
+            "plan_head": args.plan_head or None}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every,
@@ -197,6 +198,9 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--context-codes", choices=["play", "future"], default=None,
                    help="transformer: context codes as a player computes them (default), or from the true future "
                         "(the leaky ablation)")
+    x.add_argument("--plan-head", action="store_true",
+                   help="robot_transformer, actions layout: each step's H x 7 actions regressed at its <act> token "
+                        "(one forward a plan) instead of written as action tokens")
     x.add_argument("--shift", type=int, default=None,
                    help="robot_bc: each training frame shifted by up to N pixels (edges replicated)")
     x.add_argument("--out", required=True, help="run folder")

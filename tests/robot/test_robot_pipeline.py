@@ -242,3 +242,45 @@ def test_the_bc_reference_plays_from_what_it_was_trained_on(pipeline):
     policy.reset()
     first = policy.step(obs, ann["instruction"])  # executes the plan in order
     np.testing.assert_allclose(first, want[0], atol=1e-5)
+
+
+def test_the_action_oracle_plan_head_regresses_in_one_forward_what_it_trained_on(pipeline, tmp_path, monkeypatch):
+    """``--plan-head``: a window's action tokens are context without targets, each step's recorded actions are
+    regressed from the state at its ``<act>``; that state is the one a player's prompt (the window up to the
+    step's frame, then ``<act>``) gives, and the policy plays the plan without generating a token."""
+    import torch
+
+    from videoworld.data.robot_sequences import RobotSequenceDataset, step_actions
+    from videoworld.data.robot_tokens import RobotTokens
+    from videoworld.data.sequences import Vocab
+    from videoworld.models.checkpoint import load_model
+    from videoworld.robot.evaluate import make_policy
+    from videoworld.train.recipes import get_recipe, run
+
+    out, *_ = pipeline
+    recipe = get_recipe("robot_transformer", "tiny", data={"layout": "actions", "plan_head": True}, steps=2,
+                        ckpt_every=2, eval_every=2)
+    summary = run("robot_transformer", recipe, str(out / "tokens"), str(tmp_path / "plan"), progress=False)
+    assert summary["val_plan_mse"] > 0
+    model, meta = load_model(tmp_path / "plan", kind="transformer")
+    vocab, tokens = Vocab.from_dict(json.loads(meta["vocab"])), RobotTokens(out / "tokens")
+    assert model.cfg.plan_dim == 7 * tokens.horizon
+    ds = RobotSequenceDataset(tokens, "actions", vocab, int(json.loads(meta["context"])), plan=True)
+    item = ds[0]
+    toks, tgt, kind, pos = item["tokens"], item["targets"], item["kind"], item["plan_pos"]
+    assert (toks[pos] == vocab.special("<act>")).all() and len(pos) == ds.context
+    assert (tgt[kind == 1] == -100).all() and (tgt[kind == 2] != -100).any()  # frames keep their targets
+    t, end = (int(x) for x in ds.index[0])
+    np.testing.assert_allclose(item["plan"][0].numpy(), step_actions(tokens, t, end, tokens.horizon).reshape(-1))
+    with torch.no_grad():
+        whole = model.plan(model.hidden(toks[None], cond=item["cond"][None])[0, pos[-1]])
+        prefix = model.plan(model.hidden(toks[None, : pos[-1] + 1], cond=item["cond"][None])[0, -1])
+    torch.testing.assert_close(whole, prefix)  # causal: the training state is the play state
+    with pytest.raises(ValueError, match="not 'videoworld'"):
+        RobotSequenceDataset(tokens, "videoworld", vocab, 2, plan=True)
+    monkeypatch.setattr("videoworld.robot.policy.generate", lambda *a, **k: pytest.fail("generated tokens"))
+    pol = make_policy(f"actions:{tmp_path / 'plan'}", None, "tabletop")
+    obs = {"rgb_static": np.zeros((64, 64, 3), np.uint8)}
+    acts = [pol.step(obs, "press the button to turn on the light") for _ in range(12)]
+    assert all(a.shape == (7,) and np.all(np.abs(a) <= 1) for a in acts)
+    assert pol.prompt_context()[1].shape[1:] == (7 * tokens.horizon,)  # the executed actions as context

@@ -10,6 +10,12 @@ its prefix. Layouts (the tokens are ``sequences.encode_window``'s, so the Go cod
 - ``video``: frames only (the video-only baseline);
 - ``actions``: the action-oracle baseline: the ``videoworld`` sequence with the step's ground-truth
   actions (H x 7 ``ActionBins`` tokens, in the code range) in place of the latent codes.
+
+With ``plan`` (``actions`` only) the step's actions are regressed instead of written: an item also carries
+``plan (K, 7H)``, each step's H actions as recorded (continuous), and ``plan_pos (K,)``, where each step's
+``<act>`` token sits in ``tokens`` (its state, which has seen the step's frame and everything before, predicts
+the plan); the action tokens stay in the sequence as context (a player knows the actions it executed) and carry
+no target.
 """
 
 from __future__ import annotations
@@ -52,9 +58,12 @@ def step_actions(tokens: RobotTokens, t: int, end: int, horizon: int) -> np.ndar
 
 class RobotSequenceDataset(Dataset):
     def __init__(self, tokens: RobotTokens | str, layout: str, vocab: Vocab, context: int = 3, episodes=None,
-                 bins: ActionBins | None = None):
+                 bins: ActionBins | None = None, plan: bool = False):
         if layout not in ROBOT_LAYOUTS:
             raise BadValue(f"unknown robot layout {layout!r}; choose from {ROBOT_LAYOUTS}")
+        if plan and layout != "actions":
+            raise BadValue(f"a regressed plan replaces the action tokens of the actions layout, not {layout!r}")
+        self.plan = plan
         self.tokens = tokens if isinstance(tokens, RobotTokens) else RobotTokens(tokens)
         self.layout, self.vocab, self.context, self.bins = layout, vocab, context, bins or ActionBins()
         self.H = self.tokens.horizon
@@ -89,12 +98,20 @@ class RobotSequenceDataset(Dataset):
         frames = np.asarray(self.tokens.frame_tokens[rows], np.int64)  # (K+1, G)
         codes = np.stack([self.step_codes(int(r), end) for r in t + self.H * np.arange(self.context)])  # (K, C)
         toks, kind = encode_window(self.vocab, "video" if self.layout == "video" else "videoworld", frames, codes)
-        targets = np.where(np.isin(kind[1:], (1, 2)), toks[1:], -100)
-        return {"tokens": torch.from_numpy(toks[:-1]), "targets": torch.from_numpy(targets),
+        targets = np.where(np.isin(kind[1:], (2,) if self.plan else (1, 2)), toks[1:], -100)
+        item = {"tokens": torch.from_numpy(toks[:-1]), "targets": torch.from_numpy(targets),
                 "kind": torch.from_numpy(kind[1:].astype(np.int64)), "cond": torch.from_numpy(np.array(self.instruction(t), np.float32))}
+        if self.plan:
+            steps = t + self.H * np.arange(self.context)
+            item["plan"] = torch.from_numpy(np.stack([step_actions(self.tokens, int(r), end, self.H).reshape(-1)
+                                                      for r in steps]))  # (K, 7H)
+            item["plan_pos"] = torch.from_numpy(np.flatnonzero(toks[:-1] == self.vocab.special("<act>")))  # (K,)
+        return item
 
 
 def collate_robot(items: list[dict], pad: int) -> dict:
     out = collate_sequences([{k: it[k] for k in ("tokens", "targets", "kind")} for it in items], pad)
-    out["cond"] = torch.stack([it["cond"] for it in items])  # (B, D)
+    for key in ("cond", "plan", "plan_pos"):  # (B, D), (B, K, 7H), (B, K)
+        if key in items[0]:
+            out[key] = torch.stack([it[key] for it in items])
     return out

@@ -57,6 +57,7 @@ class TransformerConfig:
     cell_values: int = 3  # tokens per cell: the state layout's 3 values, or a cells frame vocabulary's codes
     whole_frames: bool = False  # the tokens of a frame see each other (frames as context only)
     frame_ids: int = 0  # ids [0, frame_ids) are frame tokens (set from the vocabulary; whole_frames)
+    plan_dim: int = 0  # > 0: a regression head reading this many continuous values (robots: a step's H x 7 actions)
 
     @property
     def kv_heads(self) -> int:
@@ -245,6 +246,7 @@ class Transformer(nn.Module):
         if cfg.whole_frames and not cfg.frame_ids:
             raise ValueError("whole_frames needs frame_ids (the count of frame token ids)")
         self.point_head = PointHead(cfg) if cfg.point_head else None
+        self.plan_head = nn.Linear(cfg.dim, cfg.plan_dim) if cfg.plan_dim else None  # ``plan``
         self.cell_embed = CellEmbedding(cfg) if cfg.cell_embed else None
         if cfg.cell_embed and cfg.frame_levels:
             raise ValueError("cell_embed reads state cells; it does not combine with frame_levels")
@@ -287,17 +289,28 @@ class Transformer(nn.Module):
         """
         h = self.hidden(idx, cache, key_valid, cond)  # (B, T, dim)
         points = self.point_scores(h, idx, cache)  # (B, T, N^2) or None
-        if targets is not None:  # the head only where a loss is taken (play windows: the last step)
-            h, targets = h.flatten(0, 1), targets.flatten()  # (B*T, dim), (B*T,)
-            keep = (targets != -100).nonzero()[:, 0]
-            hk, tk = h[keep], targets[keep]
-            if self.frame_digits is None:
-                pk = None if points is None else points.flatten(0, 1)[keep]
-                nll = F.cross_entropy(self.logits(hk, pk).float(), tk, reduction="none")
-            else:
-                nll = factorised_nll(self.lm_head(hk), self.frame_digits, hk, tk)
-            return torch.zeros(len(targets), dtype=nll.dtype, device=nll.device).index_copy(0, keep, nll)
+        if targets is not None:
+            return self.target_nll(h, targets, points)
         return self.logits(h, points)
+
+    def target_nll(self, h: torch.Tensor, targets: torch.Tensor, points: torch.Tensor | None = None) -> torch.Tensor:
+        """The next-token negative log-likelihood ``(B*T,)`` of ``targets (B, T)`` (-100: none, 0 there) from the
+        states ``h (B, T, dim)``: the head runs only where a loss is taken (play windows: the last step)."""
+        h, targets = h.flatten(0, 1), targets.flatten()  # (B*T, dim), (B*T,)
+        keep = (targets != -100).nonzero()[:, 0]
+        hk, tk = h[keep], targets[keep]
+        if self.frame_digits is None:
+            pk = None if points is None else points.flatten(0, 1)[keep]
+            nll = F.cross_entropy(self.logits(hk, pk).float(), tk, reduction="none")
+        else:
+            nll = factorised_nll(self.lm_head(hk), self.frame_digits, hk, tk)
+        return torch.zeros(len(targets), dtype=nll.dtype, device=nll.device).index_copy(0, keep, nll)
+
+    def plan(self, h: torch.Tensor) -> torch.Tensor:
+        """States ``(..., dim)`` -> the plan head's continuous values ``(..., plan_dim)`` (``cfg.plan_dim``)."""
+        if self.plan_head is None:
+            raise ValueError("this transformer has no plan head (plan_dim = 0)")
+        return self.plan_head(h)
 
     def logits(self, h: torch.Tensor, points: torch.Tensor | None = None) -> torch.Tensor:
         """Hidden states ``(..., dim)`` -> logits ``(..., vocab)`` (log-probabilities with ``frame_levels``);

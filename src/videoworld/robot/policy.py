@@ -9,7 +9,8 @@ generates the next step:
   the frames actually seen, as in training;
 - ``video:RUN@idm=IDM``: the frame ``x_{t+H}`` only; the codes-free IDM (``robot_idm`` preset
   ``*-video``) reads the two frames;
-- ``actions:RUN``: the action-oracle baseline, H x 7 action tokens, executed directly.
+- ``actions:RUN``: the action-oracle baseline, H x 7 action tokens, executed directly (a run trained with
+  ``--plan-head`` regresses them in one forward instead).
 
 The plan's actions run one by one in closed loop (the scene's response is observed at every control step);
 ``@execute=N`` runs the first N of the H planned actions before planning again (default H; 1 is the
@@ -154,6 +155,8 @@ class TransformerPolicy:
         x = self.frames[-1] if self.view == "pixels" else self._decode(frames[-1:])[0]  # (3, S, S)
         lay = "video" if self.layout == "video" else "videoworld"
         prompt, _ = encode_window(self.vocab, lay, frames, codes)
+        if self.model.cfg.plan_dim:  # the action-oracle's plan head: the H actions in one forward, at <act>
+            return self._regressed_plan(prompt, goal)
         out = generate(self.model, [torch.from_numpy(prompt)], self._template(), self.vocab.special("<pad>"),
                        self.temperature, generator=self.gen, cond=self._goal(goal))[0].cpu().numpy()
         if self.layout == "actions":
@@ -165,6 +168,14 @@ class TransformerPolicy:
             idx = torch.from_numpy(self.vocab.tokens_to_codes(out[1 : 1 + self.H]))[None].to(self.device)  # (1, H)
             z = self.ldm.fsq.indices_to_codes(idx).float()  # (1, H, d)
         acts = self.idm(x[None].to(self.device), pred, z)[0].float().cpu().numpy()  # (H, 7)
+        return list(np.clip(acts, -1.0, 1.0))
+
+    @torch.no_grad()
+    def _regressed_plan(self, prompt: np.ndarray, goal: str) -> list[np.ndarray]:
+        """The prompt and the step's ``<act>``, as at training (``RobotSequenceDataset(plan=True)``) -> H actions."""
+        idx = torch.from_numpy(np.append(prompt, self.vocab.special("<act>")))[None].to(self.device)  # (1, L+1)
+        h = self.model.hidden(idx, cond=self._goal(goal))  # (1, L+1, dim)
+        acts = self.model.plan(h[0, -1]).float().view(self.H, 7).cpu().numpy()  # (H, 7)
         return list(np.clip(acts, -1.0, 1.0))
 
     def step(self, obs: dict, goal: str) -> np.ndarray:

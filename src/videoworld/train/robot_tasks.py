@@ -52,6 +52,19 @@ def _batches(val, batches: int, batch_size: int):
     return DataLoader(spaced_subset(val, batches * batch_size), batch_size=batch_size)
 
 
+def plan_losses(model, batch, device) -> tuple[torch.Tensor, dict, int]:
+    """The action-oracle with a plan head (``RobotSequenceDataset(plan=True)``): the next-token loss on the frames
+    plus the mean squared error of each step's H x 7 actions, read from the state at its ``<act>`` token.
+    Returns (loss, logs, windows)."""
+    toks, tgt, pos, plan = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "plan_pos", "plan"))
+    h = model.hidden(toks, cond=batch["cond"].to(device, non_blocking=True))  # (B, T, dim)
+    nll = model.target_nll(h, tgt)  # (B*T,)
+    frame = nll.sum() / (tgt != -100).sum().clamp(min=1)
+    pred = model.plan(h[torch.arange(len(h), device=h.device)[:, None], pos]).float()  # (B, K, 7H)
+    mse = ((pred - plan.float()) ** 2).mean()
+    return frame + mse, {"frame_loss": float(frame.detach()), "plan_mse": float(mse.detach())}, len(toks)
+
+
 @dataclass
 class RobotTokenizerTask(Task):
     """The frame tokenizer on robot frames (16 tokens per frame); reports reconstruction error and code usage."""
@@ -209,11 +222,13 @@ class RobotTransformerTask(TransformerTask):
         self.vocab = robot_vocab(store, lay, train_eps, self.bins, self.dcfg.vocab)
         if self.dcfg.vocab == "digits":  # every frame code, read and written by its FSQ digits
             self.model_config = replace(self.model_config, frame_levels=tokenizer_levels(store.meta))
-        self._train = RobotSequenceDataset(store, lay, self.vocab, self.dcfg.context, train_eps, self.bins)
-        self._val_ds = RobotSequenceDataset(val_store, lay, self.vocab, self.dcfg.context, val_eps, self.bins)
+        plan = self.dcfg.plan_head
+        self._train = RobotSequenceDataset(store, lay, self.vocab, self.dcfg.context, train_eps, self.bins, plan)
+        self._val_ds = RobotSequenceDataset(val_store, lay, self.vocab, self.dcfg.context, val_eps, self.bins, plan)
         cond = self._train.cond_dim
         self.model_config = replace(self.model_config, vocab_size=self.vocab.size, cond_dim=cond,
-                                    block_size=self._train.max_len + (self.model_config.cond_tokens if cond else 0))
+                                    block_size=self._train.max_len + (self.model_config.cond_tokens if cond else 0),
+                                    plan_dim=7 * self._train.H if plan else 0)
 
     @property
     def bins(self):
@@ -225,6 +240,24 @@ class RobotTransformerTask(TransformerTask):
     def checkpoint_extra(self, run: Path) -> dict:
         return {"vocab": self.vocab.to_dict(), "layout": self.dcfg.layout, "context": self.dcfg.context,
                 "robot_tokens": self._store.meta, "action_bins": self.bins.n}
+
+    def loss(self, model, batch, device):
+        if not self.dcfg.plan_head:
+            return super().loss(model, batch, device)
+        loss, logs, _ = plan_losses(model, batch, device)
+        return loss, logs
+
+    @torch.no_grad()
+    def validate(self, model, val, batches, batch_size, device):
+        if not self.dcfg.plan_head:
+            return super().validate(model, val, batches, batch_size, device)
+        tot, n, parts = 0.0, 0, {}
+        for batch in DataLoader(spaced_subset(val, batches * batch_size), batch_size=batch_size, collate_fn=self.collate):
+            loss, logs, k = plan_losses(model, batch, device)
+            tot, n = tot + float(loss) * k, n + k
+            for key, v in logs.items():
+                parts[key] = parts.get(key, 0.0) + v * k
+        return {"val_loss": tot / max(n, 1), **{f"val_{key}": v / max(n, 1) for key, v in parts.items()}}
 
     def finish(self, model, val, out: Path, device):
         return _finish(self, model, val, out, device, "eval_robot_transformer.json", 32)

@@ -50,6 +50,7 @@ class DataConfig:
     relative: bool = False  # transformer: boards as the side to move sees them (state: empty / own / other; video
     # layouts: a window drawn with its first side to move as black, from the tokens' colour-swapped twin)
     all_actions: bool = False  # robot_bc: every demonstration's actions (the data's ceiling), not the labelled subset
+    plan_head: bool = False  # robot_transformer, actions layout: each step's H x 7 actions regressed at its <act>
     shift: int = 0  # robot_bc: each training frame shifted by up to this many pixels (replicated edges; DrQ's augmentation)
 
 
