@@ -139,7 +139,7 @@ def cmd_pipeline(args) -> int:
     from .robot.pipeline import RobotPipelineConfig, run_pipeline
 
     cfg = RobotPipelineConfig(tasks=_specs(args.tasks), episodes=args.episodes, labelled=args.labelled,
-                              image_size=args.image_size, preset=args.preset, steps=args.steps,
+                              image_size=args.image_size, preset=args.preset, steps=args.steps, bc_preset=args.bc_preset,
                               eval_episodes=args.eval_episodes, seed=args.seed, temperature=args.temperature,
                               eval_max_steps=args.eval_max_steps, vocab=args.vocab, view=args.view,
                               chains=args.chains, workers=args.workers or None, env=args.env)
@@ -205,6 +205,8 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--labelled", type=int, default=16, help="episodes whose actions the IDMs train on")
     x.add_argument("--image-size", type=int, default=64)
     x.add_argument("--preset", default="tiny")
+    x.add_argument("--bc-preset", default=None,
+                   help="the behaviour-cloning reference's own recipe, steps included (default: --preset at --steps)")
     x.add_argument("--steps", type=int, default=None, help="every training stage's steps (default: the recipes')")
     x.add_argument("--eval-episodes", type=int, default=20, help="closed-loop episodes per task and policy")
     x.add_argument("--temperature", type=float, default=0.0)

@@ -218,6 +218,24 @@ def test_tasks_name_their_environment():
         env_of("fly")
 
 
+def test_the_reference_trains_by_its_own_recipe_when_asked(tmp_path, monkeypatch):
+    """``bc_preset``: both reference stages take that recipe with its own steps; without it, the pipeline's."""
+    from videoworld.robot import pipeline as pl
+
+    calls = []
+    monkeypatch.setattr(pl, "_train", lambda task, preset, data, out, steps, **kw: calls.append((task, preset, steps)) or {})
+    monkeypatch.setattr(pl, "load_model", lambda *a, **k: (None, {}))
+    monkeypatch.setattr(pl, "resolve_checkpoint", lambda p: p)
+    monkeypatch.setattr(pl, "tokenize_split", lambda *a, **k: None)
+    for bc, want in ((None, [("robot_bc", "tiny", 7), ("robot_bc", "tiny-all", 7)]),
+                     ("cpu", [("robot_bc", "cpu", None), ("robot_bc", "cpu-all", None)])):
+        calls.clear()
+        cfg = pl.RobotPipelineConfig(preset="tiny", steps=7, bc_preset=bc)
+        pl._train_models(cfg, tmp_path, tmp_path, pl._Stages(lambda *a: None), progress=False)
+        assert [c for c in calls if c[0] == "robot_bc"] == want
+        assert all(c[2] == 7 for c in calls if c[0] != "robot_bc")
+
+
 def test_the_bc_reference_plays_from_what_it_was_trained_on(pipeline):
     """Train as you play: the policy's plan for a demo frame and its instruction is the model's output on the
     training item of that step (same frame preprocessing, same instruction embedding)."""

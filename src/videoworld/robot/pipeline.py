@@ -55,6 +55,7 @@ class RobotPipelineConfig:
     image_size: int = 64  # camera resolution (models read it at their own size)
     preset: str = "tiny"
     steps: int | None = None  # every training stage's steps (None: the recipe's)
+    bc_preset: str | None = None  # the reference's own recipe, its steps included (None: ``preset`` at ``steps``)
     eval_episodes: int = 20  # closed-loop episodes per task and policy
     eval_max_steps: int | None = None  # episode limit in evaluation and chains (None: the environment's: tabletop 150)
     seed: int = 0
@@ -109,9 +110,10 @@ def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progr
     with stage("idm-video"):
         summaries["idm-video"] = _train("robot_idm", f"{cfg.preset}-video", demos, out / "idm-video", cfg.steps,
                                         progress=progress)
+    bc_preset, bc_steps = (cfg.bc_preset, None) if cfg.bc_preset else (cfg.preset, cfg.steps)
     for name, suffix in REFERENCES.items():
         with stage(name):
-            summaries[name] = _train("robot_bc", cfg.preset + suffix, demos, out / name, cfg.steps, progress=progress)
+            summaries[name] = _train("robot_bc", bc_preset + suffix, demos, out / name, bc_steps, progress=progress)
     return summaries
 
 

@@ -206,11 +206,12 @@ RECIPES["robot_transformer"]["paper"] = RECIPES["robot_transformer"]["300m"]  # 
 # the robots' reference learner (behaviour cloning with the IDM's backbone): the IDM's schedule, on the labelled
 # subset's actions, and ``*-all`` on every demonstration's
 RECIPES["robot_bc"] = {name: replace(RECIPES["robot_idm"][name], model=robot_bc.PRESETS[name]) for name in ("tiny", "paper")}
-# ... and the CPU reference: the demos' own 64 px frames, a 4x wider network, 5x the steps of twice the batch
+# ... and the CPU reference: the demos' own 64 px frames, a 4x wider network, 5x the steps of twice the batch, each
+# training frame shifted by up to 4 pixels (closed loop in CALVIN 94% against 64% without, RESULTS.md)
 RECIPES["robot_bc"]["cpu"] = Recipe(robot_bc.PRESETS["cpu"],
                                     TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, ckpt_every=500,
-                                                eval_every=250),
-                                    DataConfig(image_size=64, horizon=10))
+                                                eval_every=250, keep_checkpoints=8),  # every one: the curve's
+                                    DataConfig(image_size=64, horizon=10, shift=4))
 for _name in ("tiny", "cpu", "paper"):
     _r = RECIPES["robot_bc"][_name]
     RECIPES["robot_bc"][f"{_name}-all"] = replace(_r, data=replace(_r.data, all_actions=True))
