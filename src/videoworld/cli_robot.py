@@ -94,7 +94,7 @@ def cmd_eval(args) -> int:
 
 
 def cmd_curve(args) -> int:
-    from .robot.curve import read_robot_curve, robot_curve, robot_curve_figure
+    from .robot.curve import robot_curve, robot_curve_figure
     from .robot.experts import env_tasks
 
     tasks = _specs(args.tasks) if args.tasks else env_tasks(args.env)
@@ -111,7 +111,7 @@ def cmd_curve(args) -> int:
         from .eval.curve import curves_beside
 
         name = args.name or os.path.basename(os.path.normpath(args.run))
-        path = robot_curve_figure(curves_beside(name, rows, args.beside, read_robot_curve), args.figure)
+        path = robot_curve_figure(curves_beside(name, args.run, args.beside, read=lambda run: run), args.figure)
         if not args.json:
             print(f"figure: {path}")
     if args.json:

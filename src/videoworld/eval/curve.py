@@ -78,8 +78,8 @@ def read_curve(run: str | Path) -> list[dict]:
     return list(earlier_curve(path).get("rows", []))
 
 
-def curves_beside(name: str, rows: list[dict], beside: list[str], read=read_curve) -> dict[str, list[dict]]:
-    """``{name: rows}`` and, for each ``NAME=RUN`` of ``beside``, that run's curve as ``read`` finds it (the
+def curves_beside(name: str, rows, beside: list[str], read=read_curve) -> dict:
+    """``{name: rows}`` and, for each ``NAME=RUN`` of ``beside``, ``read(RUN)`` (by default that run's curve; the
     figures' ``--beside``)."""
     curves = {name: rows}
     for spec in beside:

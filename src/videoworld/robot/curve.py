@@ -69,26 +69,37 @@ def read_robot_curve(run: str | Path) -> list[dict]:
     return list(earlier_curve(Path(run, CURVE_FILE)).get("rows", []))
 
 
-def robot_curve_figure(curves: dict[str, list[dict]], path: str | Path) -> Path:
-    """Closed-loop success (95% intervals shaded) and validation loss against training minutes, a line per run."""
+def validation_curve(run: str | Path) -> list[tuple[float, float]]:
+    """``(training minutes, validation loss)`` at every periodic validation of ``run`` (``eval.csv``)."""
+    minutes = training_minutes(run)
+    return [(m, r["val_loss"]) for step, r in sorted(validation_by_step(run).items())
+            if "val_loss" in r and (m := minutes_at(minutes, step)) is not None]
+
+
+def robot_curve_figure(runs: dict[str, str | Path], path: str | Path) -> Path:
+    """Closed-loop success (95% intervals shaded) of each run's checkpoints (``RUN/robot_curve.json``) and its
+    validation loss at every periodic validation, against training minutes, a line per run (``runs``: name ->
+    run folder)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (ax_s, ax_l) = plt.subplots(1, 2, figsize=(10, 3.6))
-    for name, rows in curves.items():
-        x = [r["minutes"] if r.get("minutes") is not None else r["step"] for r in rows]
-        ax_s.plot(x, [r["success"] for r in rows], marker="o", label=name)
+    for name, run in runs.items():
+        rows = [r for r in read_robot_curve(run) if r.get("minutes") is not None]
+        x = [r["minutes"] for r in rows]
+        line = ax_s.plot(x, [r["success"] for r in rows], marker="o", label=name)[0]
         ax_s.fill_between(x, [r["success_ci"][0] for r in rows], [r["success_ci"][1] for r in rows], alpha=0.2)
-        lossy = [(xi, r["val_loss"]) for xi, r in zip(x, rows) if r.get("val_loss") is not None]
-        if lossy:
-            ax_l.plot(*zip(*lossy), marker="o", label=name)
+        val = validation_curve(run)
+        if val:
+            ax_l.plot(*zip(*val), marker=".", color=line.get_color(), label=name)
     for ax, title in ((ax_s, "closed-loop success (held-out seeds)"), (ax_l, "validation loss")):
         ax.set_xlabel("training minutes")
         ax.set_title(title)
         ax.grid(alpha=0.3)
     ax_s.set_ylim(0, 1)
+    ax_l.set_yscale("log")
     ax_s.legend(fontsize=8)
     fig.tight_layout()
     return write_figure_atomic(path, fig, dpi=110)
