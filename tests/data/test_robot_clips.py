@@ -32,3 +32,16 @@ def test_clips(tmp_path):
     assert len(RobotClipDataset(tmp_path, horizon=3, size=16, labelled_only=True)) == 6
     big = RobotClipDataset(tmp_path, horizon=2, size=32)
     assert big[0]["frames"].shape == (3, 3, 32, 32)
+
+
+def test_the_episode_cache_holds_a_small_split_whole(tmp_path):
+    from videoworld.data.calvin import CalvinSplit
+    from videoworld.data.robot_clips import episodes_in_budget
+
+    rng = np.random.default_rng(0)
+    write_split(tmp_path, [_episode(rng, 6, "open_drawer") for _ in range(3)])
+    split = CalvinSplit(tmp_path)
+    step = sum(v.nbytes for v in split.step(0).values())  # one step's decoded arrays
+    steps = int(split.ep_ids[0, 1] - split.ep_ids[0, 0] + 1)  # every episode as long
+    assert episodes_in_budget(split, steps * step * 100, least=1) == 100
+    assert episodes_in_budget(split, step, least=64) == 64  # a long release keeps the floor

@@ -23,9 +23,23 @@ from .calvin import CalvinSplit
 from .clips import frames_to_tensor
 
 
+CACHE_BYTES = 512 * 2**20  # decoded episodes kept per dataset (and DataLoader worker)
+
+
+def episodes_in_budget(split: CalvinSplit, budget: int, least: int = 64) -> int:
+    """How many decoded episodes fit in ``budget`` bytes (at least ``least``): every episode of a small split
+    stays decoded (a clip is drawn from a random episode, so a smaller cache reloads nearly every item), a long
+    release keeps ``least``. Sized from the split's first step file and its mean episode length."""
+    if not len(split):
+        return least
+    step = sum(v.nbytes for v in split.step(int(split.ep_ids[0, 0])).values())
+    mean_steps = float((split.ep_ids[:, 1] - split.ep_ids[:, 0] + 1).mean())
+    return max(least, int(budget // max(1.0, step * mean_steps)))
+
+
 class RobotClipDataset(Dataset):
-    def __init__(self, split, horizon: int = 10, size: int = 64, labelled_only: bool = False, cache_episodes: int = 64,
-                 episodes=None, all_actions: bool = False):
+    def __init__(self, split, horizon: int = 10, size: int = 64, labelled_only: bool = False,
+                 cache_episodes: int | None = None, episodes=None, all_actions: bool = False):
         self.split = split if isinstance(split, CalvinSplit) else CalvinSplit(split)
         self.horizon, self.size = horizon, size
         anns = self.split.annotations()
@@ -48,6 +62,8 @@ class RobotClipDataset(Dataset):
                 continue
             index += [(k, t) for t in range(int(s), int(e) + 1)]
         self.index = np.array(index, dtype=np.int64).reshape(-1, 2)
+        if cache_episodes is None:
+            cache_episodes = episodes_in_budget(self.split, CACHE_BYTES)
         self._episode = functools.lru_cache(maxsize=cache_episodes)(self.split.episode)
 
     def __len__(self) -> int:
