@@ -70,6 +70,13 @@ def earlier_curve(path: Path) -> dict:
     return old
 
 
+def resumed_rows(path: Path, settings: dict) -> dict[int, dict]:
+    """The rows by step that an earlier call wrote to ``path`` with the same ``settings`` (``{}`` otherwise): what
+    an interrupted curve keeps."""
+    old = earlier_curve(path)
+    return {r["step"]: r for r in old.get("rows", [])} if old.get("settings") == settings else {}
+
+
 def read_curve(run: str | Path) -> list[dict]:
     """The rows an earlier ``learning_curve`` of ``run`` wrote to ``RUN/curve.json`` (a clear error when none)."""
     path = Path(run, "curve.json")
@@ -97,8 +104,7 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
     the same settings are kept, so an interrupted curve resumes)."""
     path = Path(run, "curve.json")
     key = {"layout": layout, "testset": str(testset), "options": options, "limit": limit, "seed": seed}
-    old = earlier_curve(path)
-    rows = {r["step"]: r for r in old.get("rows", [])} if old.get("settings") == key else {}
+    rows = resumed_rows(path, key)
     per_step, minutes = tokens_per_step(run), training_minutes(run)
     for step, ckpt in list_checkpoints(run):
         if step in rows:

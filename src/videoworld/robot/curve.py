@@ -10,14 +10,14 @@ step (its ``eval.csv``), success pooled over every episode with its Wilson 95% i
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 from ..errors import BadValue
-from ..eval.curve import earlier_curve, minutes_at, training_minutes
+from ..eval.curve import earlier_curve, minutes_at, resumed_rows, training_minutes
 from ..io import write_figure_atomic, write_json_atomic
 from ..models.checkpoint import list_checkpoints
 from ..stats import wilson
+from ..train.trainer import read_csv
 from .evaluate import evaluate_all
 
 CURVE_FILE = "robot_curve.json"
@@ -28,9 +28,8 @@ def validation_by_step(run: str | Path) -> dict[int, dict]:
     path = Path(run, "eval.csv")
     if not path.exists():
         return {}
-    with open(path, newline="") as f:
-        return {int(r["step"]): {k: float(v) for k, v in r.items() if k != "step" and v not in ("", None)}
-                for r in csv.DictReader(f)}
+    return {int(r["step"]): {k: float(v) for k, v in r.items() if k != "step" and v not in ("", None)}
+            for r in read_csv(path)}
 
 
 def pooled_success(tasks: dict) -> dict:
@@ -49,8 +48,7 @@ def robot_curve(run: str | Path, template: str, env: str, tasks: list[str], epis
     path = Path(run, CURVE_FILE)
     key = {"template": template, "env": env, "tasks": list(tasks), "episodes": episodes, "seed": seed,
            "max_steps": max_steps}
-    old = earlier_curve(path)
-    rows = {r["step"]: r for r in old.get("rows", [])} if old.get("settings") == key else {}
+    rows = resumed_rows(path, key)
     minutes, val = training_minutes(run), validation_by_step(run)
     for step, ckpt in list_checkpoints(run):
         if step in rows:
