@@ -145,13 +145,14 @@ def cmd_eval_frames(args) -> int:
 
     model, _ = load_model(args.checkpoint, kind=args.what, device=args.device)
     horizon = model.cfg.horizon if args.what == "ldm" else 0
-    ds = GoClipDataset(args.data, horizon=horizon, size=model.cfg.image_size)
+    drawn = {"perspective": model.cfg.perspective} if args.what == "ldm" else {}
+    ds = GoClipDataset(args.data, horizon=horizon, size=model.cfg.image_size, **drawn)
     if args.what == "ldm":
         table = None
         if args.table_data:  # the first code as a move name, read by a table of training clips
             from .eval.frames import first_codes_and_moves
 
-            train = GoClipDataset(args.table_data, horizon=horizon, size=model.cfg.image_size)
+            train = GoClipDataset(args.table_data, horizon=horizon, size=model.cfg.image_size, **drawn)
             table = first_codes_and_moves(model, train, args.batch_size, args.device, limit=args.table_limit)
         res = evaluate_ldm(model, ds, args.batch_size, args.device, limit=args.limit, table=table)
     else:

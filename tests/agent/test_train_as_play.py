@@ -11,6 +11,7 @@ from videoworld.agent.players import history_states, play_context, to_move
 from videoworld.data.sequences import SequenceDataset, Vocab, encode_prompt, window_perspective
 from videoworld.data.store import GameStore
 from videoworld.data.tokens import TokenStore, tokenize
+from videoworld.errors import BadValue
 from videoworld.models.ldm import LDMConfig
 from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
 
@@ -18,9 +19,9 @@ from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
 class _FrameSums(torch.nn.Module):
     """An LDM stand-in whose code h is the pixel sum of the clip's frame h + 1: codes show which frames a clip holds."""
 
-    def __init__(self, horizon=3, image_size=16):
+    def __init__(self, horizon=3, image_size=16, perspective="played"):
         super().__init__()
-        self.cfg = LDMConfig(image_size=image_size, horizon=horizon)
+        self.cfg = LDMConfig(image_size=image_size, horizon=horizon, perspective=perspective)
 
     codebook_size = 997
 
@@ -89,6 +90,45 @@ def test_training_window_starts_with_the_play_prompt(tokens, layout, context):
         assert differ >= checked // 2  # this test would catch codes that saw frames not yet played
 
 
+@pytest.mark.parametrize("relative", [False, True])
+def test_an_ldm_drawing_clips_from_the_movers_side_trains_as_it_plays(tmp_path, relative):
+    """An LDM of perspective "mover" (each clip drawn with its first mover white): the windows' codes are the
+    codes a player computes from the boards it has seen and the sides to move, in both colourings of the frames,
+    and they differ from a played-perspective LDM's codes exactly where black moves first."""
+    from tests_support import random_store
+
+    store = GameStore(random_store(tmp_path / "g"))
+    torch.manual_seed(0)
+    tok = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2))).eval()
+    ldm = _FrameSums(perspective="mover")
+    tokenize(tok, ldm, store.folder, tmp_path / "mover", batch_size=16, progress=False, colours="both")
+    tokenize(tok, _FrameSums(), store.folder, tmp_path / "played", batch_size=16, progress=False)
+    ts, base = TokenStore(tmp_path / "mover"), TokenStore(tmp_path / "played")
+    a, b, w = ts.game(0), base.game(0), ts.swapped().game(0)
+    black = np.asarray(a["colours"]) == 1
+    assert np.array_equal(a["codes"], w["codes"])  # the LDM's drawing, whatever colours the frames are in
+    assert (a["codes"][black] != b["codes"][black]).any(axis=1).all()
+    assert np.array_equal(a["codes"][~black], b["codes"][~black])
+    vocab = replace(Vocab.build(tok.vocab_size, ldm.codebook_size), relative=relative)
+    ds = SequenceDataset(ts, "videoworld", vocab, context=3)
+    checked = 0
+    for i in range(0, len(ds), 5):
+        g, t = (int(x) for x in ds.index[i])
+        item = ds[i]
+        window = torch.cat([item["tokens"], item["targets"][-1:]]).numpy()
+        board = store[g].board_at(t)
+        states, sides = history_states(board), to_move(board, board.to_play)
+        side = window_perspective(sides, len(sides) - min(3, len(sides))) if relative else 1
+        frames, codes = play_context("videoworld", 3, tok, ldm, states, [p for _, p in board.history], 81,
+                                     perspective=side, sides=sides)
+        prompt = encode_prompt(vocab, "videoworld", 3, frames, codes, sides)
+        assert np.array_equal(window[: len(prompt)], prompt), (g, t)
+        checked += 1
+    assert checked >= 10
+    with pytest.raises(BadValue, match="side to move"):
+        play_context("videoworld", 3, tok, ldm, states, [p for _, p in board.history], 81)
+
+
 def test_context_codes_never_see_past_the_current_frame(tmp_path):
     from tests_support import random_store
 
@@ -99,7 +139,7 @@ def test_context_codes_never_see_past_the_current_frame(tmp_path):
     rec = GameStore(random_store(tmp_path / "g"))[0]
     boards = rec.replay()
     ldm = _FrameSums()
-    cc = _context_codes(ldm, boards, 8, "cpu")  # (n, H-1, H)
+    cc = _context_codes(ldm, boards, np.array([c for c, _ in rec.moves]), 8, "cpu")  # (n, H-1, H)
     sums = (frames_to_tensor(render_boards(boards, 16)).float().sum((1, 2, 3)) * 1000).round().long() % 997
     for t in range(len(boards) - 1):
         for d in range(1, 3):

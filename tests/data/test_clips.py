@@ -36,3 +36,31 @@ def test_move_labels_connect_consecutive_boards(tiny_store):
 def test_colour_filter(tiny_store):
     ds = GoClipDataset(tiny_store, colour="white", render=False)
     assert len(ds) > 0 and all(ds[i]["colour"] == 2 for i in range(len(ds)))
+
+
+def test_mover_perspective_draws_each_clip_with_its_first_mover_white(tiny_store):
+    import pytest
+
+    from videoworld.data.clips import drawn_clips, swap_colours
+    from videoworld.errors import BadValue
+
+    played = GoClipDataset(tiny_store, horizon=3, size=36)
+    mover = GoClipDataset(tiny_store, horizon=3, size=36, perspective="mover")
+    seen = set()
+    for i in range(0, len(played), 5):
+        a, b = played[i], mover[i]
+        assert torch.equal(a["moves"], b["moves"]) and a["colour"] == b["colour"]  # the moves stay as played
+        swap = a["colour"] == 1
+        assert b["swapped"] is swap and a["swapped"] is False
+        want = swap_colours(a["boards"].numpy()) if swap else a["boards"].numpy()
+        assert np.array_equal(b["boards"].numpy(), want)  # the boards are what the frames show
+        assert np.array_equal(intersection_colours(tensor_to_frames(b["frames"])), want)
+        m = int(b["moves"][0])
+        if 0 <= m < 81:  # the first move is a white stone
+            assert b["boards"][1].reshape(-1)[m] == 2
+        seen.add(swap)
+        # the same drawing from a batch of clips' boards and their first movers
+        assert np.array_equal(drawn_clips(a["boards"].numpy()[None], [a["colour"]], "mover")[0], want)
+    assert seen == {True, False}
+    with pytest.raises(BadValue, match="perspective"):
+        GoClipDataset(tiny_store, perspective="sideways")

@@ -43,3 +43,29 @@ def test_presets_lists_every_recipe_with_its_size():
     assert len(lines) == sum(len(p) for p in RECIPES.values())
     assert any(line.startswith("policy") and "board planes" in line for line in lines)
     assert any(line.startswith("robot_tokenizer") for line in lines)  # a task whose model kind is another's
+
+
+def test_an_idm_reads_the_codes_of_clips_drawn_as_its_ldm_draws_them(tiny_store, tmp_path):
+    """An IDM's frames are drawn as played; the codes beside them are the LDM's own: clips re-drawn at the LDM's
+    frame size and from its perspective (each clip's first mover white), equal to the LDM's reading of its own clips."""
+    from dataclasses import replace
+
+    import torch
+    from torch.utils.data import DataLoader
+
+    from videoworld.data.clips import GoClipDataset
+    from videoworld.models.checkpoint import save_model_file
+    from videoworld.models.ldm import PRESETS, LatentDynamicsModel
+    from videoworld.train.tasks import FrozenLDM
+
+    torch.manual_seed(0)
+    ldm = LatentDynamicsModel(replace(PRESETS["tiny"], image_size=36, perspective="mover")).eval()
+    save_model_file(tmp_path / "ldm.safetensors", "ldm", ldm.cfg, ldm.state_dict())
+    frozen = FrozenLDM(str(tmp_path / "ldm.safetensors"), horizon=5)
+    idm_clips = GoClipDataset(tiny_store, horizon=5, size=32)  # what an IDM reads: frames as played, 32 px
+    own = GoClipDataset(tiny_store, horizon=5, size=36, perspective="mover")
+    batch, mine = (next(iter(DataLoader(d, batch_size=12, shuffle=False))) for d in (idm_clips, own))
+    assert batch["swapped"].sum() == 0 and 0 < mine["swapped"].sum() < 12  # both drawings among the clips
+    with torch.no_grad():
+        want = ldm.encode(mine["frames"])
+    assert torch.equal(frozen.go_codes(batch, "cpu"), want)

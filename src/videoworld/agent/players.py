@@ -27,9 +27,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..data.clips import frames_to_tensor, tensor_to_frames
+from ..data.clips import clip_drawing, frames_to_tensor, ldm_clip_frames, swap_colours, tensor_to_frames
 from ..data.sequences import window_perspective
-from ..data.tokens import swap_colours
 from ..errors import BadValue
 from ..eval.frames import boards_from_frames
 from ..go.board import PASS, Board, replay
@@ -59,17 +58,17 @@ def to_move(board: Board, colour: int) -> list[int]:
 
 @torch.no_grad()
 def play_context(layout: str, context: int, tokenizer, ldm, states: np.ndarray, moves: list[int], n2: int,
-                 device="cpu", perspective: int = 1) -> tuple[np.ndarray, np.ndarray]:
+                 device="cpu", perspective: int = 1, sides=None) -> tuple[np.ndarray, np.ndarray]:
     """What a player has observed, as the model reads it: the frame values of the last ``context`` states
     ``(k, G)`` and the codes of the steps between them ``(k-1, H)``, each encoded by the LDM from the frames
     seen so far (a clip that reaches past the current frame repeats it). Training windows are built the
     same way (``data.sequences.play_codes``); a test checks that the two agree token for token.
     ``perspective`` 2: the frames drawn with black and white exchanged (a relative video model's window whose
-    first side to move is white, ``window_perspective``)."""
+    first side to move is white, ``window_perspective``). ``sides``: the side to move at each state (``to_move``),
+    needed by an LDM that draws each clip from its mover's side (``LDMConfig.perspective``)."""
     k = min(context, len(states))
-    recent = states[len(states) - k :]  # (k, N, N)
-    if layout != "state" and perspective == 2:
-        recent = swap_colours(recent)
+    played = states[len(states) - k :]  # (k, N, N)
+    recent = swap_colours(played) if layout != "state" and perspective == 2 else played
     if layout == "state":
         mv = np.array([n2 if p == PASS else p for p in moves[len(moves) - (k - 1) :]] if k > 1 else [], np.int64)
         return recent.reshape(k, -1).astype(np.int64), mv.reshape(-1, 1)
@@ -80,9 +79,16 @@ def play_context(layout: str, context: int, tokenizer, ldm, states: np.ndarray, 
     h = ldm.cfg.horizon
     if k == 1:
         return frames, np.zeros((0, h), np.int64)
-    fr = frames_to_tensor(render_boards(recent, ldm.cfg.image_size)).to(device)  # (k, 3, S, S)
     steps = np.minimum(np.arange(k - 1)[:, None] + np.arange(h + 1)[None], k - 1)  # the future: the current frame
-    return frames, ldm.encode(fr[torch.from_numpy(steps).to(device)]).cpu().numpy()
+    if ldm.cfg.perspective == "played":  # the clips as the window draws them
+        fr, steps = ldm_clip_frames(recent, steps, np.zeros(k - 1, np.int8), "played", ldm.cfg.image_size, device)
+    else:  # drawn by the LDM from the boards as played and each clip's first mover
+        if sides is None or len(sides) < len(states):
+            raise BadValue(f"an LDM of perspective {ldm.cfg.perspective!r} draws each clip from its mover's side: "
+                           "pass the side to move at each state")
+        movers = np.asarray(sides)[len(states) - k : len(states) - 1]
+        fr, steps = ldm_clip_frames(played, steps, movers, ldm.cfg.perspective, ldm.cfg.image_size, device)
+    return frames, ldm.encode(fr[steps]).cpu().numpy()
 
 
 class NeuralPlayer(Player):
@@ -138,16 +144,16 @@ class NeuralPlayer(Player):
         sides = to_move(board, colour)
         return window_perspective(sides, len(sides) - min(self.gen.context, len(sides)))
 
-    def _context(self, states: np.ndarray, moves: list[int], n2: int, perspective: int = 1):
-        return play_context(self.gen.layout, self.gen.context, self.gen.tokenizer, self.ldm, states, moves, n2,
-                            self.device, perspective)
+    def _context(self, board: Board, colour: int, perspective: int = 1):
+        return play_context(self.gen.layout, self.gen.context, self.gen.tokenizer, self.ldm, history_states(board),
+                            [p for _, p in board.history], board.size * board.size, self.device, perspective,
+                            to_move(board, colour))
 
     @torch.no_grad()
     def genmove(self, board: Board, colour: int) -> int:
         n2 = board.size * board.size
-        states = history_states(board)
         side = self.perspective(board, colour)
-        frames, codes = self._context(states, [p for _, p in board.history], n2, side)
+        frames, codes = self._context(board, colour, side)
         prompt = self.gen.prompt(frames, codes, to_move(board, colour))
         self.stats["moves"] += 1
         self.last_fallback = False
@@ -190,9 +196,8 @@ class NeuralPlayer(Player):
         """One sampled step: ``generated``, the board of the transformer's next frame; ``codes`` (H,) (None
         without an LDM), ``frames`` uint8 ``(H+1, S, S, 3)`` (the current frame, then the codes decoded by
         the LDM from it) and their ``boards`` ``H x (N, N)`` (without an LDM: the generated board)."""
-        states = history_states(board)
         side = self.perspective(board, colour)
-        frames, codes = self._context(states, [p for _, p in board.history], board.size ** 2, side)
+        frames, codes = self._context(board, colour, side)
         out = self.gen.sample([self.gen.prompt(frames, codes, to_move(board, colour))], board.size,
                               temperature=self.temperature, generator=self.rng, random_codes=self.random_codes,
                               next_to_move=[3 - colour], perspective=side)
@@ -200,6 +205,8 @@ class NeuralPlayer(Player):
             size = self.gen.tokenizer.cfg.image_size if self.gen.tokenizer else 64
             return {"codes": None, "boards": [out["boards"][0]], "generated": out["boards"][0],
                     "frames": render_boards(np.stack([board.array(), out["boards"][0]]), size)}
+        if self.ldm.cfg.perspective != "played":  # the LDM draws the clip from the mover's side
+            side = 2 if clip_drawing(colour, self.ldm.cfg.perspective) else 1
         s, seen = self.ldm.cfg.image_size, self._drawn(board.array(), side)
         cur = frames_to_tensor(render_boards(seen[None], s)).to(self.device)  # (1, 3, S, S)
         codes = np.asarray(out["codes"], np.int64)  # (1, H)

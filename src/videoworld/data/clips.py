@@ -36,6 +36,42 @@ def tensor_to_frames(x: torch.Tensor) -> np.ndarray:
 
 
 TARGETS = ("played", "oracle")
+# how an LDM's clips are drawn: as played, or with the side to move at the clip's first frame drawn white
+# (``LDMConfig.perspective``): at 36 px a white stone changes its whole intersection, a black one only the
+# four pixels between the black grid lines, and the LDMs drawn as played never learn black's moves (RESULTS.md)
+PERSPECTIVES = ("played", "mover")
+
+
+def swap_colours(boards: np.ndarray) -> np.ndarray:
+    """Boards (any shape) of 0 empty / 1 black / 2 white with black and white exchanged."""
+    b = np.asarray(boards)
+    return np.where(b == 0, b, 3 - b).astype(b.dtype)
+
+
+def clip_drawing(movers, perspective: str) -> np.ndarray:
+    """Which clips an LDM of ``perspective`` sees with the colours exchanged: ``movers`` (the side to move at
+    each clip's first frame, any shape) -> bool of the same shape (``"mover"``: where black moves first)."""
+    if perspective not in PERSPECTIVES:
+        raise BadValue(f"unknown LDM perspective {perspective!r}; choose from {PERSPECTIVES}")
+    return np.asarray(movers) == BLACK if perspective == "mover" else np.zeros(np.shape(movers), bool)
+
+
+def ldm_clip_frames(boards: np.ndarray, steps: np.ndarray, movers, perspective: str, size: int,
+                    device="cpu") -> tuple[torch.Tensor, torch.Tensor]:
+    """What an LDM reads of clips given as frame indices ``steps (..., H+1)`` into ``boards (F, N, N)``, whose
+    first movers are ``movers (...)``: the frames ``(F or 2F, 3, S, S)`` and each clip's indices into them, a
+    clip drawn with the colours exchanged indexing the exchanged copy (``F + i``)."""
+    swap = clip_drawing(movers, perspective)
+    drawn = np.concatenate([boards, swap_colours(boards)]) if swap.any() else boards
+    steps = np.asarray(steps) + swap[..., None] * len(boards)
+    return frames_to_tensor(render_boards(drawn, size)).to(device), torch.from_numpy(steps).to(device)
+
+
+def drawn_clips(boards: np.ndarray, movers, perspective: str) -> np.ndarray:
+    """Clips' boards ``(..., H+1, N, N)`` as an LDM of ``perspective`` sees them (``movers`` of shape ``...``)."""
+    swap = clip_drawing(movers, perspective)
+    b = np.asarray(boards)
+    return np.where(swap.reshape(swap.shape + (1,) * (b.ndim - swap.ndim)), swap_colours(b), b)
 
 
 def check_target(store: GameStore, target: str) -> None:
@@ -50,12 +86,16 @@ class GoClipDataset(Dataset):
 
     ``moves[h]`` is the flat point played between frame h and h+1 (``N*N`` for a pass, ``-1`` for the
     padding after the game's end); ``colour`` is the side to move at frame 0. ``colour="black"`` or
-    ``"white"`` keeps only positions where that side moves.
+    ``"white"`` keeps only positions where that side moves. ``perspective`` (``PERSPECTIVES``): how the clip is
+    drawn for an LDM; ``boards`` are what its frames show and ``swapped`` says whether the colours were exchanged
+    (``moves`` and ``colour`` stay as played).
     """
 
     def __init__(self, store: GameStore | str, horizon: int = 5, size: int = 64, colour: str = "both",
                  games: range | list | None = None, render: bool = True, cache_games: int = 4096,
-                 target: str = "played"):
+                 target: str = "played", perspective: str = "played"):
+        clip_drawing(BLACK, perspective)  # an unknown perspective fails here, not at the first item
+        self.perspective = perspective
         self.store = GameStore(store) if not isinstance(store, GameStore) else store
         check_target(self.store, target)
         self.target = target
@@ -101,8 +141,11 @@ class GoClipDataset(Dataset):
             boards = states[steps]  # (H+1, N, N)
             k = min(self.horizon, len(moves) - t)
             mv[:k] = moves[t : t + k]
+        swapped = bool(clip_drawing(colours[t], self.perspective))
+        boards = swap_colours(boards) if swapped else boards
         item = {
             "boards": torch.from_numpy(boards.astype(np.int64)),
+            "swapped": swapped,
             "moves": torch.from_numpy(mv),
             "colour": int(colours[t]),
             "game": g,

@@ -41,19 +41,13 @@ from ..errors import BadValue, NotFound
 from ..go.board import PASS
 from ..go.render import render_boards
 from ..io import atomic_folder, remove_stale_temporaries, write_json_atomic
-from .clips import check_target, frames_to_tensor
+from .clips import check_target, frames_to_tensor, ldm_clip_frames, swap_colours  # noqa: F401 (swap_colours: re-exported)
 from .store import SHARD_SUFFIX, GameStore
 
 TOKENS_VERSION = 2  # 2: context_codes (the codes a player can compute), so windows train as play prompts
 ORACLE_ARRAYS = ("oracle_frame_tokens", "oracle_codes", "oracle_boards", "oracle_moves")
 COLOURS = ("played", "swapped", "both")
 SWAPPED = "swapped"  # the subfolder holding a token folder's colour-swapped twin
-
-
-def swap_colours(boards: np.ndarray) -> np.ndarray:
-    """Boards (any shape) of 0 empty / 1 black / 2 white with black and white exchanged."""
-    b = np.asarray(boards)
-    return np.where(b == 0, b, 3 - b).astype(b.dtype)
 
 
 @torch.no_grad()
@@ -66,8 +60,10 @@ def _frame_tokens(tokenizer, boards: np.ndarray, batch: int, device) -> np.ndarr
 
 
 @torch.no_grad()
-def _ldm_codes(ldm, boards: np.ndarray, batch: int, device, branch: np.ndarray | None = None) -> np.ndarray:
-    """Codes of the clip at every move; with ``branch`` (n, N, N) the clip is ``x_t`` then ``branch[t]`` repeated."""
+def _ldm_codes(ldm, boards: np.ndarray, movers: np.ndarray, batch: int, device,
+               branch: np.ndarray | None = None) -> np.ndarray:
+    """Codes of the clip at every move (``movers (n,)``: the side to move at each, for the LDM's drawing); with
+    ``branch`` (n, N, N) the clip is ``x_t`` then ``branch[t]`` repeated."""
     n = len(boards) - 1  # positions
     h = ldm.cfg.horizon
     if branch is not None:
@@ -75,21 +71,20 @@ def _ldm_codes(ldm, boards: np.ndarray, batch: int, device, branch: np.ndarray |
         steps = np.concatenate([np.arange(n)[:, None], np.repeat(np.arange(n, 2 * n)[:, None], h, 1)], 1)  # (n, H+1)
     else:
         steps = np.minimum(np.arange(n)[:, None] + np.arange(h + 1)[None], n)  # (n, H+1), replicate padding
-    frames = frames_to_tensor(render_boards(boards, ldm.cfg.image_size)).to(device)  # (n+1 or 2n, 3, S, S)
-    out = []
-    for i in range(0, n, batch):
-        clip = frames[torch.from_numpy(steps[i : i + batch]).to(device)]  # (b, H+1, 3, S, S)
-        out.append(ldm.encode(clip).cpu().numpy())
+    frames, steps = ldm_clip_frames(boards, steps, movers, ldm.cfg.perspective, ldm.cfg.image_size, device)
+    out = [ldm.encode(frames[steps[i : i + batch]]).cpu().numpy() for i in range(0, n, batch)]
     return np.concatenate(out).astype(np.int32) if out else np.zeros((0, h), np.int32)
 
 
 @torch.no_grad()
-def _context_codes(ldm, boards: np.ndarray, batch: int, device, depth: int | None = None) -> np.ndarray:
+def _context_codes(ldm, boards: np.ndarray, movers: np.ndarray, batch: int, device,
+                   depth: int | None = None) -> np.ndarray:
     """The codes a player at move ``t`` can compute for the steps just before it: ``(n, D, H)`` with
     ``D = min(depth, H-1)`` (default H-1; a window of ``K`` steps needs ``D >= min(K-1, H-1)``), entry
     ``(t, d-1)`` encodes the clip from ``x_{t-d}`` with every frame after ``x_t`` replaced by ``x_t``
     (what is not yet played looks like "nothing changes"); -1 where ``t - d < 0``. Steps ``d >= H``
-    back have fully observed clips: their codes are the stored ``codes``."""
+    back have fully observed clips: their codes are the stored ``codes``. ``movers (n,)``: the side to move at
+    each position (a clip is drawn as the LDM's ``perspective`` asks from its first mover)."""
     n, h = len(boards) - 1, ldm.cfg.horizon
     d = max(h - 1, 0) if depth is None else min(depth, max(h - 1, 0))
     out = np.full((n, d, h), -1, np.int32)
@@ -100,9 +95,9 @@ def _context_codes(ldm, boards: np.ndarray, batch: int, device, depth: int | Non
     rows = steps[valid]  # (m, H+1)
     if len(rows) == 0:
         return out
-    frames = frames_to_tensor(render_boards(boards, ldm.cfg.image_size)).to(device)
-    codes = [ldm.encode(frames[torch.from_numpy(rows[i : i + batch]).to(device)]).cpu().numpy()
-             for i in range(0, len(rows), batch)]
+    frames, rows = ldm_clip_frames(boards, rows, np.asarray(movers)[j[..., 0][valid]], ldm.cfg.perspective,
+                                   ldm.cfg.image_size, device)
+    codes = [ldm.encode(frames[rows[i : i + batch]]).cpu().numpy() for i in range(0, len(rows), batch)]
     out[valid] = np.concatenate(codes)
     return out
 
@@ -131,18 +126,23 @@ def _tokenize_shard(tokenizer, ldm, shard, target: str, batch_size: int, device,
         n, n2 = len(boards) - 1, rec.size * rec.size
         cols["boards"].append(boards.reshape(len(boards), -1).astype(np.int8))
         seen = look(boards)
+        movers = np.array([c for c, _ in rec.moves], np.int8)
+        # an LDM that draws its clips from the mover's side draws them from the boards as played (its codes are the
+        # same in both colourings); one that reads them as played reads the frames as this part draws them
+        clips = seen if ldm is None or ldm.cfg.perspective == "played" else boards
         cols["frame_tokens"].append(_frame_tokens(tokenizer, seen, batch_size, device))
-        cols["codes"].append(_ldm_codes(ldm, seen, batch_size, device) if ldm else np.zeros((n, h), np.int32))
-        cols["context_codes"].append(_context_codes(ldm, seen, batch_size, device, context_depth) if ldm
+        cols["codes"].append(_ldm_codes(ldm, clips, movers, batch_size, device) if ldm else np.zeros((n, h), np.int32))
+        cols["context_codes"].append(_context_codes(ldm, clips, movers, batch_size, device, context_depth) if ldm
                                      else np.zeros((n, 0, 0), np.int32))
         cols["moves"].append(np.array([n2 if p == PASS else p for _, p in rec.moves], np.int16))
-        cols["colours"].append(np.array([c for c, _ in rec.moves], np.int8))
+        cols["colours"].append(movers)
         if target == "oracle":
             best = shard.oracle_moves(j)
             branch = rec.branch_states(best)  # (n, N, N)
             cols["oracle_boards"].append(branch.reshape(len(branch), -1).astype(np.int8))
             cols["oracle_frame_tokens"].append(_frame_tokens(tokenizer, look(branch), batch_size, device))
-            cols["oracle_codes"].append(_ldm_codes(ldm, seen, batch_size, device, look(branch)) if ldm
+            branch_clips = look(branch) if clips is seen else branch
+            cols["oracle_codes"].append(_ldm_codes(ldm, clips, movers, batch_size, device, branch_clips) if ldm
                                         else np.zeros((len(branch), h), np.int32))
             cols["oracle_moves"].append(best.astype(np.int16))
         offsets.append(offsets[-1] + len(boards))

@@ -107,7 +107,8 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
     ``move_from_code_by_colour`` the same over black's and white's moves apart.
     ``table``: training clips' ``(first codes, moves)`` (``first_codes_and_moves``): also ``move_from_code_table``,
     the same clips' first codes read by that table (``code_table_accuracy``). Where the encoder's feature grid is
-    the board's, ``change_energy_by_colour``: ``change_energy`` averaged over black's and white's moves apart."""
+    the board's, ``change_energy_by_colour``: ``change_energy`` averaged over black's and white's moves apart.
+    Colours are the moves' as played, whatever the LDM's ``perspective`` drew."""
     model.eval()
     n, se, codes, right, moves, played, by_colour = 0, 0.0, [], np.zeros(model.cfg.horizon), 0, [], []
     energy = []
@@ -122,7 +123,9 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
         played.append(new_stone(boards[:, 0], boards[:, 1]))
         hit = new_stone(boards[:, 0], read[:, 0]) == played[-1]
         moves += int(hit.sum())
-        by_colour.append(np.stack([stone_colour(boards[:, 1], played[-1]), hit], 1))
+        drawn = stone_colour(boards[:, 1], played[-1])  # the colour the frames show; back to the colour as played
+        as_played = np.where(batch["swapped"].numpy() & (drawn > 0), 3 - drawn, drawn) if "swapped" in batch else drawn
+        by_colour.append(np.stack([as_played, hit], 1))
         if model.cfg.feature_grid == boards.shape[-1]:
             energy.append(change_energy(feats, played[-1]))
         n += len(clip)

@@ -72,6 +72,10 @@ class LDMConfig:
     # faint change (a black stone) points at its place as strongly as a bright one (measured at 36 px: white's
     # moves learnt fastest of any run, black's not at all by step 1,200)
     change_pool: bool = False
+    # how its clips are drawn (``data.clips.PERSPECTIVES``): "played", or "mover", the side to move at the clip's
+    # first frame drawn white (each clip's first move a white stone, the colour a 36 px frame shows whole); every
+    # producer of clips for this LDM (training, tokens, players, IDMs) draws them so from the boards it has seen
+    perspective: str = "played"
 
     @property
     def feature_grid(self) -> int:

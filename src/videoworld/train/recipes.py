@@ -173,6 +173,10 @@ RECIPES["ldm"]["cpu-points-move-pool"] = replace(
 RECIPES["ldm"]["cpu-points-move-clip"] = replace(
     RECIPES["ldm"]["cpu-points-move"],
     model=replace(RECIPES["ldm"]["cpu-points-move"].model, change_input=True, code_scale="batch+clip"))
+# ... with each clip drawn from its mover's side, that side white (``perspective="mover"``): every first move is a
+# white stone, the colour the LDMs above learn (90% of white's moves, 0% of black's)
+for name, base in (("cpu-points-mover", "cpu-points-pos"), ("cpu-points-move-pool-mover", "cpu-points-move-pool")):
+    RECIPES["ldm"][name] = replace(RECIPES["ldm"][base], model=replace(RECIPES["ldm"][base].model, perspective="mover"))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),

@@ -268,7 +268,7 @@ def _code_maps_section(page: Page, root: Path, pl, ts: Testset, files: Path, map
     ldm = pl.ldm
     train = root / "gobench" / "train"
     if train.is_dir():
-        ds = GoClipDataset(train, horizon=ldm.cfg.horizon, size=ldm.cfg.image_size)
+        ds = GoClipDataset(train, horizon=ldm.cfg.horizon, size=ldm.cfg.image_size, perspective=ldm.cfg.perspective)
         z, lab = probes.ldm_code_points(ldm, ds, n=400)
         page.h("Latent code maps")
         page.img(probes.code_map_figure(z, lab, files / "codes-ldm.png", "LDM codes of training clips", maps),

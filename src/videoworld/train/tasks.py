@@ -15,7 +15,7 @@ import torch
 from torch.utils.data import ConcatDataset, Dataset
 
 from ..agent.generator import Generator
-from ..data.clips import GoClipDataset, frames_to_tensor
+from ..data.clips import GoClipDataset, frames_to_tensor, ldm_clip_frames
 from ..data.positions import PositionDataset
 from ..data.sequences import SequenceDataset, Vocab, cells_vocab, collate_sequences, state_symmetry, state_vocab
 from ..data.store import GameStore
@@ -85,9 +85,9 @@ class RandomBoards(Dataset):
         return {"boards": torch.from_numpy(b.astype(np.int64)), "frames": frames_to_tensor(render_boards(b, self.size))}
 
 
-def _clip_sets(data, val_data, dcfg: DataConfig, horizon: int):
+def _clip_sets(data, val_data, dcfg: DataConfig, horizon: int, perspective: str = "played"):
     store = GameStore(data)
-    kw = {"horizon": horizon, "size": dcfg.image_size, "target": dcfg.target}
+    kw = {"horizon": horizon, "size": dcfg.image_size, "target": dcfg.target, "perspective": perspective}
     if val_data is not None:
         train = GoClipDataset(store, **kw)
         val = GoClipDataset(GameStore(val_data), **kw)
@@ -166,7 +166,8 @@ class LDMTask(Task):
     kind: str = "ldm"
 
     def datasets(self):
-        train, val = _clip_sets(self.data, self.val_data, self.dcfg, horizon=self.model_config.horizon)
+        train, val = _clip_sets(self.data, self.val_data, self.dcfg, horizon=self.model_config.horizon,
+                                perspective=self.model_config.perspective)
         return Only(train, FRAME_KEYS), val
 
     def loss(self, model, batch, device):
@@ -371,6 +372,20 @@ class FrozenLDM:
             self.device = device
         return self.model
 
+    @torch.no_grad()
+    def go_codes(self, batch: dict, device) -> torch.Tensor:
+        """Codes ``(B, H)`` of a batch of Go clips (``GoClipDataset`` items drawn as played), each clip drawn as this
+        LDM draws its own (its frame size, its ``perspective``) from the clip's boards and first mover."""
+        ldm = self.on(device)
+        clip = batch["frames"]
+        if ldm.cfg.perspective != "played" or clip.shape[-1] != ldm.cfg.image_size:
+            b = batch["boards"].numpy()  # (B, H+1, N, N)
+            steps = np.arange(b.shape[0] * b.shape[1]).reshape(b.shape[:2])
+            frames, steps = ldm_clip_frames(b.reshape(-1, *b.shape[2:]), steps, batch["colour"].numpy(),
+                                            ldm.cfg.perspective, ldm.cfg.image_size, device)
+            clip = frames[steps]
+        return ldm.encode(clip.to(device, non_blocking=True))
+
 
 def frozen_ldm(path: str | None, horizon: int, reads_codes: bool, missing: str) -> FrozenLDM | None:
     """The frozen LDM an IDM reads codes from (None when it reads none); ``missing`` is the error without one."""
@@ -408,8 +423,7 @@ class IDMTask(Task):
         clip = batch["frames"].to(device, non_blocking=True)  # (B, H+1, 3, S, S)
         codes = None
         if self._ldm is not None:
-            with torch.no_grad():
-                codes = self._ldm.on(device).encode(clip)
+            codes = self._ldm.go_codes(batch, device)
         return model(clip[:, 0], clip[:, 1], codes), batch["moves"][:, 0].to(device)
 
     def loss(self, model, batch, device):
