@@ -41,7 +41,7 @@ def test_colour_filter(tiny_store):
 def test_mover_perspective_draws_each_clip_with_its_first_mover_white(tiny_store):
     import pytest
 
-    from videoworld.data.clips import drawn_clips, swap_colours
+    from videoworld.data.clips import ldm_clip_frames, swap_colours
     from videoworld.errors import BadValue
 
     played = GoClipDataset(tiny_store, horizon=3, size=36)
@@ -59,8 +59,9 @@ def test_mover_perspective_draws_each_clip_with_its_first_mover_white(tiny_store
         if 0 <= m < 81:  # the first move is a white stone
             assert b["boards"][1].reshape(-1)[m] == 2
         seen.add(swap)
-        # the same drawing from a batch of clips' boards and their first movers
-        assert np.array_equal(drawn_clips(a["boards"].numpy()[None], [a["colour"]], "mover")[0], want)
+        # the same frames from the clip's boards as played and its first mover
+        frames, steps = ldm_clip_frames(a["boards"].numpy(), np.arange(4)[None], [a["colour"]], "mover", 36)
+        assert torch.equal(frames[steps[0]], b["frames"])
     assert seen == {True, False}
     with pytest.raises(BadValue, match="perspective"):
         GoClipDataset(tiny_store, perspective="sideways")

@@ -67,13 +67,6 @@ def ldm_clip_frames(boards: np.ndarray, steps: np.ndarray, movers, perspective: 
     return frames_to_tensor(render_boards(drawn, size)).to(device), torch.from_numpy(steps).to(device)
 
 
-def drawn_clips(boards: np.ndarray, movers, perspective: str) -> np.ndarray:
-    """Clips' boards ``(..., H+1, N, N)`` as an LDM of ``perspective`` sees them (``movers`` of shape ``...``)."""
-    swap = clip_drawing(movers, perspective)
-    b = np.asarray(boards)
-    return np.where(swap.reshape(swap.shape + (1,) * (b.ndim - swap.ndim)), swap_colours(b), b)
-
-
 def check_target(store: GameStore, target: str) -> None:
     if target not in TARGETS:
         raise BadValue(f"unknown target {target!r}; choose from {TARGETS}")
