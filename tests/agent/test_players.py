@@ -237,3 +237,41 @@ def test_an_exported_bundle_plays_with_half_precision_weights(runs, tmp_path, mo
     assert torch.allclose(a.model(prompt[None]), e.model(prompt[None]), atol=2e-2)
     with pytest.raises(ValueError, match="no pretrained"):
         pretrained_player("codes-only", {}, folder=tmp_path / "bundle")
+
+
+def test_a_player_draws_its_context_clips_and_imagination_as_its_ldm_does(runs, tmp_path):
+    """With an LDM of perspective "mover" a player encodes each context clip drawn with its first mover white, and
+    decodes its imagined step from the current frame drawn so (black to move: the colours exchanged); the boards
+    it hands back are in the colours as played."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from videoworld.agent.players import history_states, register
+    from videoworld.data.clips import frames_to_tensor, swap_colours
+    from videoworld.go.players import make_player
+    from videoworld.go.render import render_boards
+    from videoworld.models.checkpoint import load_model
+
+    register()
+    ldm = load_model(runs["videoworld"].parent / "ldm.safetensors")[0]
+    save_model_file(tmp_path / "mover.safetensors", "ldm", replace(ldm.cfg, perspective="mover"), ldm.state_dict())
+    p = make_player(f"videoworld:{runs['videoworld']}@ldm={tmp_path / 'mover.safetensors'}@retries=1", seed=1)
+    b = Board(9)
+    for mv in (40, 41, 30, 31):
+        b.play(mv)
+    assert b.to_play == 1 and p.gen.context == 3
+    seen = []
+    encode = p.ldm.encode
+    p.ldm.encode = lambda clip: seen.append(clip.clone()) or encode(clip)
+    p._context(b, b.to_play)
+    (clips,) = seen  # the two steps before the current frame, each clip cut at the current frame
+    hs = history_states(b)[-3:]  # x_{t-2}, x_{t-1}, x_t
+    size = p.ldm.cfg.image_size
+    for i, mover in enumerate((1, 2)):  # x_{t-2}: black to move, x_{t-1}: white to move
+        steps = np.minimum(i + np.arange(p.ldm.cfg.horizon + 1), 2)
+        drawn = swap_colours(hs[steps]) if mover == 1 else hs[steps]
+        assert torch.equal(clips[i], frames_to_tensor(render_boards(drawn, size)))
+    im = p.imagination(b, b.to_play)
+    assert np.array_equal(im["frames"][0], render_boards(swap_colours(b.array())[None], size)[0])
+    assert all(set(x.ravel().tolist()) <= {0, 1, 2} for x in im["boards"])
