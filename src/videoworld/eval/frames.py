@@ -123,8 +123,8 @@ def evaluate_ldm(model, ds, batch_size: int = 16, device="cpu", limit: int | Non
         played.append(new_stone(boards[:, 0], boards[:, 1]))
         hit = new_stone(boards[:, 0], read[:, 0]) == played[-1]
         moves += int(hit.sum())
-        drawn = stone_colour(boards[:, 1], played[-1])  # the colour the frames show; back to the colour as played
-        as_played = np.where(batch["swapped"].numpy() & (drawn > 0), 3 - drawn, drawn) if "swapped" in batch else drawn
+        # the move's colour as played (the mover), whatever the frames show; 0 where no single stone was added
+        as_played = np.where(stone_colour(boards[:, 1], played[-1]) > 0, batch["colour"].numpy(), 0)
         by_colour.append(np.stack([as_played, hit], 1))
         if model.cfg.feature_grid == boards.shape[-1]:
             energy.append(change_energy(feats, played[-1]))
