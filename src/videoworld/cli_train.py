@@ -77,7 +77,7 @@ def cmd_tokenize(args) -> int:
                "ldm": str(resolve_checkpoint(args.ldm).resolve()) if args.ldm else None}
     res = tokenize(tok, ldm, args.data, args.out, args.batch_size, dev, sources, progress=not args.no_progress,
                    target=args.target, max_games=args.max_games, context_depth=args.context_depth,
-                   colours=args.colours, shard=args.shard)
+                   colours=args.colours, shard=args.shard, codes_from=args.codes_from)
     if args.json:
         _print_json(res)
     else:
@@ -257,6 +257,9 @@ def add_training_parsers(sub) -> None:
                         "OUT/swapped: what --relative video layouts read)")
     x.add_argument("--shard", type=_shard, default=(0, 1),
                    help="i/n: only the store shards k with k %% n == i (n jobs into one --out, side by side)")
+    x.add_argument("--codes-from", default=None,
+                   help="with --colours swapped and no --ldm: take the LDM codes from this played token folder of the "
+                        "same games (made by an LDM of perspective mover, whose codes both colourings share)")
     x.add_argument("--batch-size", type=int, default=64)
     x.add_argument("--device", default=None)
     x.add_argument("--no-progress", action="store_true")

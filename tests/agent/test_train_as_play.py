@@ -129,6 +129,37 @@ def test_an_ldm_drawing_clips_from_the_movers_side_trains_as_it_plays(tmp_path, 
         play_context("videoworld", 3, tok, ldm, states, [p for _, p in board.history], 81)
 
 
+def test_a_mover_ldms_swapped_twin_takes_the_played_codes(tmp_path):
+    """With a mover-perspective LDM the twin's codes come from the played folder (no LDM run) and equal what the LDM
+    gives the swapped frames; a folder whose LDM draws clips as played, or of other games, lends none."""
+    from tests_support import random_store
+
+    store = GameStore(random_store(tmp_path / "g"))
+    torch.manual_seed(0)
+    tok = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2))).eval()
+    ldm = _FrameSums(perspective="mover")
+    tokenize(tok, ldm, store.folder, tmp_path / "both", batch_size=16, progress=False, colours="both",
+             context_depth=2)
+    tokenize(tok, ldm, store.folder, tmp_path / "run", batch_size=16, progress=False, colours="swapped",
+             context_depth=2)  # the twin by the LDM itself
+    twin, ran = TokenStore(tmp_path / "both").swapped(), TokenStore(tmp_path / "run")
+    assert twin.meta["codes_from"] == str(tmp_path / "both") and twin.meta["ldm_perspective"] == "mover"
+    for g in range(len(ran)):
+        a, b = twin.game(g), ran.game(g)
+        for k in ("frame_tokens", "codes", "context_codes", "boards", "moves", "colours"):
+            assert np.array_equal(a[k], b[k]), (g, k)
+    tokenize(tok, _FrameSums(), store.folder, tmp_path / "played", batch_size=16, progress=False, context_depth=2)
+    with pytest.raises(BadValue, match="perspective 'mover'"):
+        tokenize(tok, None, store.folder, tmp_path / "x", progress=False, colours="swapped", context_depth=2,
+                 codes_from=tmp_path / "played")
+    with pytest.raises(BadValue, match="context_depth"):
+        tokenize(tok, None, store.folder, tmp_path / "y", progress=False, colours="swapped", codes_from=tmp_path / "both")
+    other = GameStore(random_store(tmp_path / "g2", seed=5))
+    with pytest.raises(BadValue, match="other games"):
+        tokenize(tok, None, other.folder, tmp_path / "z", progress=False, colours="swapped", context_depth=2,
+                 codes_from=tmp_path / "both")
+
+
 def test_context_codes_never_see_past_the_current_frame(tmp_path):
     from tests_support import random_store
 

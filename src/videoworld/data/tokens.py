@@ -23,7 +23,9 @@ With ``colours="swapped"`` every frame is rendered with black and white exchange
 LDM see it (``boards`` and ``moves`` stay as played): the game as the other side would see it drawn, what a
 player that reads the board from its own side needs (``SequenceDataset``'s relative video windows). By
 convention a token folder keeps its swapped twin in ``<folder>/swapped`` (``SWAPPED``); ``colours="both"``
-writes the two.
+writes the two. An LDM that draws its clips from the mover's side (``perspective="mover"``) gives both colourings
+the same codes, so their twin takes its codes from the played folder (``codes_from``) and runs no LDM: the LDM is
+~95% of a folder's tokenizing time.
 
 ``TokenStore`` reads them memory-mapped.
 """
@@ -155,21 +157,26 @@ def _tokenize_shard(tokenizer, ldm, shard, target: str, batch_size: int, device,
 def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int = 64, device="cpu",
              sources: dict | None = None, progress: bool = True, target: str = "played",
              max_games: int | None = None, context_depth: int | None = None, colours: str = "played",
-             shard: tuple[int, int] = (0, 1)) -> dict:
+             shard: tuple[int, int] = (0, 1), codes_from: str | Path | None = None) -> dict:
     """Tokenize every game of the store ``data`` into ``out``; ``ldm`` may be None (video / state layouts).
     ``max_games``: only the first shards, as many as hold at least that many games (a subset that stays a
     prefix of the store); ``context_depth``: how many steps back the play-time codes are kept (see
     ``_context_codes``; windows of ``K`` steps need ``K - 1``); ``colours``: frames as played, with black and
     white exchanged (``swap_colours``), or ``both`` (as played in ``out``, swapped in ``out/swapped``).
     ``shard (i, n)``: only the store shards ``k`` with ``k % n == i`` (jobs ``0..n-1`` into one ``out`` side by
-    side, each writing its own parts; the folder is complete when all have run)."""
+    side, each writing its own parts; the folder is complete when all have run). ``codes_from`` (with
+    ``colours="swapped"`` and no ``ldm``): a played token folder of the same games made by a mover-perspective LDM,
+    whose codes the twin takes instead of running the LDM (``_borrowed_codes``)."""
     if colours not in COLOURS:
         raise BadValue(f"colours must be one of {COLOURS}, got {colours!r}")
     if colours == "both":
         kw = {"batch_size": batch_size, "device": device, "sources": sources, "progress": progress, "target": target,
               "max_games": max_games, "context_depth": context_depth, "shard": shard}
         res = tokenize(tokenizer, ldm, data, out, colours="played", **kw)
-        twin = tokenize(tokenizer, ldm, data, Path(out) / SWAPPED, colours="swapped", **kw)
+        if ldm is not None and ldm.cfg.perspective == "mover":  # the same codes in both colourings: computed once
+            twin = tokenize(tokenizer, None, data, Path(out) / SWAPPED, colours="swapped", codes_from=out, **kw)
+        else:
+            twin = tokenize(tokenizer, ldm, data, Path(out) / SWAPPED, colours="swapped", **kw)
         return {**res, "tokenized_now": res["tokenized_now"] + twin["tokenized_now"], "swapped": twin["out"]}
     store, out = GameStore(data), Path(out)
     check_target(store, target)
@@ -181,10 +188,16 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
             "frame_codebook": tokenizer.vocab_size, "horizon": ldm.cfg.horizon if ldm else 0,
             "code_codebook": ldm.codebook_size if ldm else 0, "target": target, "max_games": max_games,
             "context_depth": context_depth, "colours": colours, **(sources or {})}
+    if ldm is not None:
+        meta["ldm_perspective"] = ldm.cfg.perspective
+    lender = _code_lender(codes_from, colours, ldm, meta) if codes_from is not None else None
+    if lender is not None:
+        meta.update({k: lender.get(k) for k in ("horizon", "code_codebook", "ldm", "ldm_perspective")},
+                    codes_from=str(codes_from))
     prev = out / "tokens.json"
     if prev.exists():
         old = {"target": "played", "max_games": None, "context_depth": None, "colours": "played",
-               **json.loads(prev.read_text())}
+               "ldm_perspective": meta.get("ldm_perspective"), **json.loads(prev.read_text())}
         if {k: old.get(k) for k in meta} != meta:
             raise BadValue(f"{out} holds tokens made with other settings ({prev}); choose another --out")
     write_json_atomic(prev, meta)
@@ -199,11 +212,49 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
         if (part / "done").exists():
             bar.update(len(games))
             continue
-        _write_part(part, _tokenize_shard(tokenizer, ldm, games, target, batch_size, device, context_depth, bar,
-                                          colours == "swapped"))
+        arrays = _tokenize_shard(tokenizer, ldm, games, target, batch_size, device, context_depth, bar,
+                                 colours == "swapped")
+        if lender is not None:
+            arrays.update(_borrowed_codes(Path(codes_from) / part.name, arrays))
+        _write_part(part, arrays)
         done += len(games)
     bar.close()
     return {**meta, "games": total, "tokenized_now": done, "out": str(out)}
+
+
+def _code_lender(codes_from, colours: str, ldm, meta: dict) -> dict:
+    """The tokens.json of a folder whose codes a swapped twin may take: made as played, of the same target and
+    context depth, by an LDM drawing its clips from the mover's side (the same codes in both colourings)."""
+    if colours != "swapped" or ldm is not None:
+        raise BadValue("codes come from another token folder only for a swapped twin made without an LDM "
+                       f"(colours swapped, no ldm; got colours {colours!r}{', an ldm' if ldm is not None else ''})")
+    path = Path(codes_from) / "tokens.json"
+    try:
+        lender = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise NotFound(f"{codes_from}: not a token folder (tokens.json unreadable: {e})") from None
+    want = {"colours": "played", "ldm_perspective": "mover", "target": meta["target"],
+            "context_depth": meta["context_depth"]}
+    got = {k: lender.get(k, "played" if k in ("colours", "target") else None) for k in want}
+    if got != want:
+        raise BadValue(f"{path}: its codes are not a swapped twin's ({got}, need {want}: only an LDM of perspective "
+                       "'mover' gives both colourings the same codes)")
+    return lender
+
+
+def _borrowed_codes(part: Path, arrays: dict) -> dict:
+    """The LDM codes of the lending folder's part of the same games, checked to hold the same boards and moves."""
+    if not (part / "done").exists():
+        raise NotFound(f"{part}: no finished token part to take the codes from (tokenize that folder first)")
+    names = ["codes", "context_codes"] + (["oracle_codes"] if "oracle_codes" in arrays else [])
+    try:
+        src = {k: np.load(part / f"{k}.npy") for k in names + ["boards", "moves", "state_offsets"]}
+    except (OSError, ValueError) as e:
+        raise BadValue(f"{part}: corrupt or incomplete token part: {e}") from None
+    for k in ("boards", "moves", "state_offsets"):
+        if not np.array_equal(src[k], arrays[k]):
+            raise BadValue(f"{part}: holds other games than the twin being made ({k} differ)")
+    return {k: src[k] for k in names}
 
 
 def _store_prefix(store: GameStore, max_games: int | None) -> list:
