@@ -58,7 +58,7 @@ def cmd_train(args) -> int:
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every,
-                        **({} if args.bf16 == "auto" else {"bf16": args.bf16 == "1"}))
+                        keep_checkpoints=args.keep_checkpoints, **({} if args.bf16 == "auto" else {"bf16": args.bf16 == "1"}))
     summary = run(args.task, recipe, args.data, args.out, val_data=args.val_data, resume=args.resume,
                   device=args.device, progress=not args.no_progress, preset=args.preset, ldm=args.ldm)
     if args.json:
@@ -213,6 +213,9 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--workers", type=int)
     x.add_argument("--ckpt-every", type=int)
     x.add_argument("--eval-every", type=int)
+    x.add_argument("--keep-checkpoints", type=int,
+                   help="how many of the latest checkpoints are kept (older ones removed; keep those that token "
+                        "folders or players name, e.g. an LDM's)")
     x.add_argument("--log-every", type=int)
     x.add_argument("--compile", action="store_true")
     x.add_argument("--bf16", choices=["auto", "0", "1"], default="auto",

@@ -7,9 +7,12 @@ def test_train_and_eval_tokenizer_and_ldm_from_the_cli(tiny_store, tmp_path, cap
     for task, steps in (("tokenizer", 6), ("ldm", 3)):
         out = tmp_path / task
         args = ["train", task, "--preset", "tiny", "--data", str(tiny_store), "--out", str(out), "--steps", str(steps),
-                "--batch-size", "4", "--eval-every", "0", "--no-progress", "--json"]
+                "--batch-size", "4", "--eval-every", "0", "--ckpt-every", "1", "--keep-checkpoints", "2", "--no-progress",
+                "--json"]
         assert main(args) == 0
         capsys.readouterr()
+        kept = sorted(d.name for d in (out / "checkpoints").iterdir())
+        assert kept == [f"step_{steps - 1:08d}", f"step_{steps:08d}"]  # --keep-checkpoints: the latest two
         summary = json.loads((out / "summary.json").read_text())
         assert summary["steps"] == steps and 0 <= summary["board_recovery"] <= 1
         assert main(["eval", task, "--checkpoint", str(out), "--data", str(tiny_store), "--limit", "8", "--json"]) == 0
