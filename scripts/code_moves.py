@@ -55,10 +55,10 @@ def main() -> None:
         on = (tgt != -100).nonzero().view(-1)
         first = int(on[((tgt[on] >= lo) & (tgt[on] < hi)).nonzero().view(-1)[0]])  # where code 1 is predicted
         p = model(item["tokens"][None, : first + 1])[0, -1, lo : hi - 1].float().softmax(-1).numpy()
-        n2 = val.game(g)["boards"].shape[1]
+        a = val.game(g)
+        n2 = a["boards"].shape[1]
         pm = np.zeros(n2 + 2)  # points, the pass, unmapped codes
         np.add.at(pm, np.where(move_of >= 0, move_of, n2 + 1), p)
-        a = val.game(g)
         m, empty = int(a["moves"][t]), np.append(a["boards"][t] == 0, True)  # the pass is always playable
         rows.append((-np.log(max(pm[m], 1e-12)), pm[: n2 + 1].argmax() == m,
                      pm[: n2 + 1][empty].sum() / max(pm[: n2 + 1].sum(), 1e-12), empty[:n2].mean(), pm[n2 + 1]))
