@@ -185,7 +185,8 @@ def state_window(n: int, seed: int, steps: int = 2):
 
 
 def point_head_model(cfg, seed: int):
-    """A transformer of ``cfg`` in eval mode whose point head's query map is random (it starts at zero)."""
+    """A transformer of ``cfg`` in eval mode whose pointer's query map (``point_head`` or ``code_pointer``) is random
+    (it starts at zero)."""
     import torch
 
     from videoworld.models.transformer import Transformer
@@ -193,7 +194,7 @@ def point_head_model(cfg, seed: int):
     torch.manual_seed(seed)
     m = Transformer(cfg).eval()
     with torch.no_grad():
-        m.point_head.q.weight.normal_(0, 0.5)
+        m.pointer.q.weight.normal_(0, 0.5)
     return m
 
 

@@ -160,6 +160,33 @@ def test_a_mover_ldms_swapped_twin_takes_the_played_codes(tmp_path):
                  codes_from=tmp_path / "both")
 
 
+def test_frames_by_another_tokenizer_take_the_codes_of_the_same_colours(tmp_path):
+    """Codes come from the LDM, not the frame tokenizer: tokens by a second tokenizer borrowing a folder's codes equal,
+    array for array, the tokens that tokenizer and the LDM make; a folder without codes, or with an LDM given, lends
+    none."""
+    from tests_support import random_store
+
+    store = GameStore(random_store(tmp_path / "g"))
+    torch.manual_seed(0)
+    first = FrameTokenizer(TokenizerConfig(image_size=16, grid=4, width=8, channel_mult=(1, 2))).eval()
+    second = FrameTokenizer(TokenizerConfig(image_size=16, grid=2, width=8, channel_mult=(1, 2, 2))).eval()
+    kw = dict(batch_size=16, progress=False, context_depth=2)
+    tokenize(first, _FrameSums(), store.folder, tmp_path / "lender", **kw)
+    tokenize(second, None, store.folder, tmp_path / "borrowed", codes_from=tmp_path / "lender", **kw)
+    tokenize(second, _FrameSums(), store.folder, tmp_path / "direct", **kw)
+    borrowed, direct = TokenStore(tmp_path / "borrowed"), TokenStore(tmp_path / "direct")
+    assert borrowed.meta["grid_tokens"] == 4 and borrowed.meta["codes_from"] == str(tmp_path / "lender")
+    for g in range(len(direct)):
+        a, b = borrowed.game(g), direct.game(g)
+        for k in ("frame_tokens", "codes", "context_codes", "boards", "moves", "colours"):
+            assert np.array_equal(a[k], b[k]), (g, k)
+    tokenize(first, None, store.folder, tmp_path / "frames-only", **kw)
+    with pytest.raises(BadValue, match="no codes"):
+        tokenize(second, None, store.folder, tmp_path / "x", codes_from=tmp_path / "frames-only", **kw)
+    with pytest.raises(BadValue, match="without an LDM"):
+        tokenize(second, _FrameSums(), store.folder, tmp_path / "y", codes_from=tmp_path / "lender", **kw)
+
+
 def test_context_codes_never_see_past_the_current_frame(tmp_path):
     from tests_support import random_store
 

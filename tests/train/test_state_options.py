@@ -114,3 +114,37 @@ def test_a_cells_run_reads_frames_as_cells_and_plays(points_tokens, tokens, tmp_
             tmp_path / "bad", progress=False)
     with pytest.raises(UserError, match="a token on every intersection"):  # 16 tokens a frame: no cells
         run("transformer", _recipe(TINY, layout="video", vocab="cells"), tokens, tmp_path / "bad2", progress=False)
+
+
+def test_a_code_pointer_run_keeps_the_table_of_its_training_games_and_plays(points_tokens, tokens, tmp_path):
+    """``code_pointer``: the slot table counted from the training games (frames and codes only) travels in the
+    checkpoint and scores the player's first code; frames of another token count, or the state layout, are refused."""
+    import numpy as np
+
+    from videoworld.data.tokens import TokenStore
+    from videoworld.go.board import PASS, Board
+    from videoworld.go.players import make_player
+    from videoworld.agent.players import register
+    from videoworld.models.code_pointer import code_slot_table
+    from videoworld.train.tasks import split_games
+
+    model = replace(TINY, board_bias=9, cell_embed=9, local_bias=1.0, code_pointer=81)
+    run("transformer", _recipe(model, layout="videoworld", vocab="cells", loss_balance="parts"), points_tokens,
+        tmp_path / "run", progress=False)
+    m, _ = load_model(tmp_path / "run", kind="transformer")
+    store, vocab = TokenStore(points_tokens), Generator.load(tmp_path / "run").vocab
+    train = split_games(store, get_recipe("transformer", "tiny").data.val_fraction)[0]
+    want = code_slot_table([store.game(g) for g in train], vocab, 81)
+    assert want.sum() > 0 and np.allclose(want.sum(1)[want.sum(1) > 0], 1)
+    np.testing.assert_array_equal(m.code_pointer.table.numpy(), want)
+    assert m.cfg.code_ids == vocab.code_range and m.cfg.act_id == vocab.special("<act>")
+    register()
+    b = Board(9)
+    b.play(40)
+    mv = make_player(f"videoworld:{tmp_path / 'run'}@reader=board@retries=2", seed=1).genmove(b, b.to_play)
+    assert mv == PASS or b.is_legal(mv)
+    with pytest.raises(UserError, match="code_pointer 16 reads the latent codes after frames of 16 tokens"):
+        run("transformer", _recipe(replace(model, code_pointer=16), layout="videoworld", vocab="cells"), points_tokens,
+            tmp_path / "bad", progress=False)
+    with pytest.raises(UserError, match="code_pointer 16"):  # the state layout's move is one token: point_head
+        run("transformer", _recipe(replace(TINY, code_pointer=16)), tokens, tmp_path / "bad2", progress=False)

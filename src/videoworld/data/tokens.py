@@ -164,9 +164,10 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
     ``_context_codes``; windows of ``K`` steps need ``K - 1``); ``colours``: frames as played, with black and
     white exchanged (``swap_colours``), or ``both`` (as played in ``out``, swapped in ``out/swapped``).
     ``shard (i, n)``: only the store shards ``k`` with ``k % n == i`` (jobs ``0..n-1`` into one ``out`` side by
-    side, each writing its own parts; the folder is complete when all have run). ``codes_from`` (with
-    ``colours="swapped"`` and no ``ldm``): a played token folder of the same games made by a mover-perspective LDM,
-    whose codes the twin takes instead of running the LDM (``_borrowed_codes``)."""
+    side, each writing its own parts; the folder is complete when all have run). ``codes_from`` (no ``ldm``): a
+    token folder of the same games whose LDM codes are taken instead of running the LDM (``_borrowed_codes``): one
+    of the same colours (frames by another tokenizer, the same codes), or for a swapped twin a played folder made
+    by a mover-perspective LDM (the same codes in both colourings)."""
     if colours not in COLOURS:
         raise BadValue(f"colours must be one of {COLOURS}, got {colours!r}")
     if colours == "both":
@@ -223,22 +224,27 @@ def tokenize(tokenizer, ldm, data: str | Path, out: str | Path, batch_size: int 
 
 
 def _code_lender(codes_from, colours: str, ldm, meta: dict) -> dict:
-    """The tokens.json of a folder whose codes a swapped twin may take: made as played, of the same target and
-    context depth, by an LDM drawing its clips from the mover's side (the same codes in both colourings)."""
-    if colours != "swapped" or ldm is not None:
-        raise BadValue("codes come from another token folder only for a swapped twin made without an LDM "
-                       f"(colours swapped, no ldm; got colours {colours!r}{', an ldm' if ldm is not None else ''})")
+    """The tokens.json of a folder whose codes these tokens may take: of the same target and context depth, made in
+    the same colours, or as played by an LDM drawing its clips from the mover's side for a swapped twin (the same
+    codes in both colourings)."""
+    if ldm is not None:
+        raise BadValue("codes come from another token folder only for tokens made without an LDM (got an ldm)")
     path = Path(codes_from) / "tokens.json"
     try:
         lender = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as e:
         raise NotFound(f"{codes_from}: not a token folder (tokens.json unreadable: {e})") from None
-    want = {"colours": "played", "ldm_perspective": "mover", "target": meta["target"],
-            "context_depth": meta["context_depth"]}
-    got = {k: lender.get(k, "played" if k in ("colours", "target") else None) for k in want}
-    if got != want:
-        raise BadValue(f"{path}: its codes are not a swapped twin's ({got}, need {want}: only an LDM of perspective "
-                       "'mover' gives both colourings the same codes)")
+    if not lender.get("horizon"):
+        raise BadValue(f"{path}: tokens made without an LDM hold no codes to take")
+    got = {k: lender.get(k, "played" if k in ("colours", "target") else None)
+           for k in ("colours", "ldm_perspective", "target", "context_depth")}
+    same = {"target": meta["target"], "context_depth": meta["context_depth"]}
+    if got["colours"] == colours and {k: got[k] for k in same} == same:
+        return lender
+    want = {"colours": "played", "ldm_perspective": "mover", **same}
+    if colours != "swapped" or got != want:
+        raise BadValue(f"{path}: its codes are not these tokens' ({got}; need colours {colours!r} and {same}, or for "
+                       f"a swapped twin {want}: only an LDM of perspective 'mover' gives both colourings the same codes)")
     return lender
 
 

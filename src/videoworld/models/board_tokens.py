@@ -80,9 +80,13 @@ class PointHead(nn.Module):
 
     def __init__(self, cfg):  # a models.transformer.TransformerConfig
         super().__init__()
-        self.n2, (self.move_base, self.act) = cfg.point_head ** 2, state_ids(cfg.point_head)
+        self.n2, (self.base, self.act) = cfg.point_head ** 2, state_ids(cfg.point_head)  # base: the first move token
         self.q = nn.Linear(cfg.dim, cfg.dim, bias=False)
         self.k = nn.Linear(cfg.dim, cfg.dim, bias=False)
+
+    def spread(self, scores: torch.Tensor) -> torch.Tensor:
+        """Scores ``(..., N^2)`` -> the moves' scores: one move a point."""
+        return scores
 
     def forward(self, h_all: torch.Tensor, ids_all: torch.Tensor, t0: int) -> torch.Tensor:
         """Last-layer states ``(B, S, dim)`` and tokens ``(B, S)`` of every position so far -> scores

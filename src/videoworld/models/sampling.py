@@ -77,7 +77,7 @@ def slot_logits(model, h: torch.Tensor, points: torch.Tensor | None, lo: int, hi
     code", is never a slot's token): the same values, up to a constant, as ``model.logits`` there."""
     digits = getattr(model, "frame_digits", None)
     if digits is not None and lo > digits.codes:
-        return model.lm_head(h)[:, lo - digits.codes : hi - digits.codes]  # (B, hi - lo)
+        return model.rest_logits(h, points)[:, lo - digits.codes : hi - digits.codes]  # (B, hi - lo)
     logits = model.logits(h) if points is None else model.logits(h, points)
     return logits[:, lo:hi]
 
@@ -85,7 +85,7 @@ def slot_logits(model, h: torch.Tensor, points: torch.Tensor | None, lo: int, hi
 def _read_last(model, toks, cache, key_valid, cond=None) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Feed ``toks (B, T)``; the last position's state ``(B, dim)`` and point scores ``(B, N^2)`` (or None)."""
     h = model.hidden(toks, cache=cache, key_valid=key_valid, cond=cond)  # (B, T, dim)
-    points = model.point_scores(h, toks, cache) if getattr(model, "point_head", None) is not None else None
+    points = model.point_scores(h, toks, cache) if getattr(model, "pointer", None) is not None else None
     return h[:, -1], None if points is None else points[:, -1]
 
 
@@ -155,8 +155,10 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
     digits = getattr(model, "frame_digits", None)  # frame codes by digit: a whole-frame slot samples digits
     direct = digits is not None and top_k == 0 and top_p >= 1.0
     # drafts fed together must not see each other: not with a frame read whole (its cells attend both ways); frame
-    # codes by digit would need every code's probability per slot (measured 0.78x on videoworld:pretrained's genmove)
-    drafting = (use_cache and b == 1 and not padded and digits is None and points is None
+    # codes by digit would need every code's probability per slot (measured 0.78x on videoworld:pretrained's genmove);
+    # the code pointer scores only the first code after <act>, never a drafted frame slot
+    drafting = (use_cache and b == 1 and not padded and digits is None
+                and (points is None or getattr(model, "code_pointer", None) is not None)
                 and not getattr(model.cfg, "whole_frames", False))
     out, pending = [], []  # tokens chosen but not yet fed: a forced token is only read when a sample follows
     i = 0

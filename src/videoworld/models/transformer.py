@@ -9,6 +9,7 @@ optional grouped-query attention (``n_kv_head < n_head``), no biases; attention 
 
 Positions that know the board (``board_bias``, ``local_bias``), the move read at the cells (``point_head``) and
 cells that share what they hold (``cell_embed``): the board's points as tokens name them (``models.board_tokens``).
+The first latent code read at the frame (``code_pointer``, the video layouts): ``models.code_pointer``.
 
 Frames read whole (``whole_frames``, with ``frame_ids`` the count of frame token ids, set from the vocabulary):
 the tokens of one frame attend to each other, not only to the ones before them, as an encoder reads an observed
@@ -31,6 +32,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from .board_tokens import CellEmbedding, PointHead, local_prior, state_points
+from .code_pointer import CodePointer
 from .frame_digits import FrameDigits, factorised_log_probs, factorised_nll
 
 
@@ -58,6 +60,9 @@ class TransformerConfig:
     whole_frames: bool = False  # the tokens of a frame see each other (frames as context only)
     frame_ids: int = 0  # ids [0, frame_ids) are frame tokens (set from the vocabulary; whole_frames)
     plan_dim: int = 0  # > 0: a regression head reading this many continuous values (robots: a step's H x 7 actions)
+    code_pointer: int = 0  # > 0: tokens per frame G: the first latent code's logits read at the frame's slots
+    code_ids: tuple = ()  # code_pointer: the code token ids [lo, hi) (with the unknown code; set from the vocabulary)
+    act_id: int = -1  # code_pointer: the <act> token, where the first code is written (set from the vocabulary)
 
     @property
     def kv_heads(self) -> int:
@@ -126,9 +131,9 @@ class KVCache:
         self.k = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
         self.v = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
         self.points = torch.full((batch, max_len), -1, dtype=torch.long, device=device)  # board_bias: key points
-        if cfg.point_head or cfg.whole_frames:  # the tokens (which frame a key belongs to, which cell it is)
+        if cfg.point_head or cfg.whole_frames or cfg.code_pointer:  # the tokens (which frame, cell or slot a key is)
             self.ids = torch.full((batch, max_len), -1, dtype=torch.long, device=device)
-        if cfg.point_head:  # the last-layer states (the point head reads earlier cells)
+        if cfg.point_head or cfg.code_pointer:  # the last-layer states (the pointers read earlier cells or slots)
             self.hidden = torch.zeros((batch, max_len, cfg.dim), device=device, dtype=dtype)
         self.pos = 0  # positions filled
 
@@ -243,9 +248,13 @@ class Transformer(nn.Module):
         if cfg.point_head and (cfg.frame_levels or not cfg.board_moves or cfg.cell_values != 3):
             raise ValueError("point_head reads state cells and moves; it does not combine with frame_levels "
                              "or latent codes (board_moves False)")
-        if cfg.whole_frames and not cfg.frame_ids:
-            raise ValueError("whole_frames needs frame_ids (the count of frame token ids)")
+        if (cfg.whole_frames or cfg.code_pointer) and not cfg.frame_ids:
+            raise ValueError("whole_frames and code_pointer need frame_ids (the count of frame token ids)")
+        if cfg.code_pointer and (cfg.point_head or len(cfg.code_ids) != 2 or cfg.act_id < 0):
+            raise ValueError("code_pointer reads latent codes (code_ids, act_id from the vocabulary); a state "
+                             "layout's move is read by point_head instead")
         self.point_head = PointHead(cfg) if cfg.point_head else None
+        self.code_pointer = CodePointer(cfg) if cfg.code_pointer else None
         self.plan_head = nn.Linear(cfg.dim, cfg.plan_dim) if cfg.plan_dim else None  # ``plan``
         self.cell_embed = CellEmbedding(cfg) if cfg.cell_embed else None
         if cfg.cell_embed and cfg.frame_levels:
@@ -256,8 +265,14 @@ class Transformer(nn.Module):
         self.register_buffer("rope_cos", cos, persistent=False)
         self.register_buffer("rope_sin", sin, persistent=False)
         self.apply(self._init)
-        if self.point_head is not None:
-            nn.init.zeros_(self.point_head.q.weight)  # no point scores at initialisation: the plain Llama
+        if self.pointer is not None:
+            nn.init.zeros_(self.pointer.q.weight)  # no point scores at initialisation: the plain Llama
+
+    @property
+    def pointer(self) -> PointHead | CodePointer | None:
+        """The head that adds scores read at earlier tokens to a range of logits (``point_head`` for the state
+        layout's moves, ``code_pointer`` for the first latent code), or None."""
+        return self.point_head if self.point_head is not None else self.code_pointer
 
     def _init(self, m):
         if isinstance(m, nn.Linear):
@@ -288,7 +303,7 @@ class Transformer(nn.Module):
         (with a cache: at position 0); ``key_valid`` then counts the prefix positions too.
         """
         h = self.hidden(idx, cache, key_valid, cond)  # (B, T, dim)
-        points = self.point_scores(h, idx, cache)  # (B, T, N^2) or None
+        points = self.point_scores(h, idx, cache)  # (B, T, N^2 or G) or None
         if targets is not None:
             return self.target_nll(h, targets, points)
         return self.logits(h, points)
@@ -299,11 +314,11 @@ class Transformer(nn.Module):
         h, targets = h.flatten(0, 1), targets.flatten()  # (B*T, dim), (B*T,)
         keep = (targets != -100).nonzero()[:, 0]
         hk, tk = h[keep], targets[keep]
+        pk = None if points is None else points.flatten(0, 1)[keep]
         if self.frame_digits is None:
-            pk = None if points is None else points.flatten(0, 1)[keep]
             nll = F.cross_entropy(self.logits(hk, pk).float(), tk, reduction="none")
         else:
-            nll = factorised_nll(self.lm_head(hk), self.frame_digits, hk, tk)
+            nll = factorised_nll(self.rest_logits(hk, pk), self.frame_digits, hk, tk)
         return torch.zeros(len(targets), dtype=nll.dtype, device=nll.device).index_copy(0, keep, nll)
 
     def plan(self, h: torch.Tensor) -> torch.Tensor:
@@ -314,24 +329,35 @@ class Transformer(nn.Module):
 
     def logits(self, h: torch.Tensor, points: torch.Tensor | None = None) -> torch.Tensor:
         """Hidden states ``(..., dim)`` -> logits ``(..., vocab)`` (log-probabilities with ``frame_levels``);
-        ``points (..., N^2)``: the point head's scores (``point_scores``), added to the moves' logits."""
+        ``points``: the pointer's scores (``point_scores``), added to the logits it scores."""
         if self.frame_digits is None:
-            out = self.lm_head(h)
-            if points is None:
-                return out
-            lo = self.point_head.move_base
-            return torch.cat([out[..., :lo], out[..., lo : lo + points.shape[-1]] + points.to(out.dtype),
-                              out[..., lo + points.shape[-1] :]], -1)
-        return factorised_log_probs(self.lm_head(h), self.frame_digits, h)
+            return self.rest_logits(h, points)
+        return factorised_log_probs(self.rest_logits(h, points), self.frame_digits, h)
+
+    def rest_logits(self, h: torch.Tensor, points: torch.Tensor | None = None) -> torch.Tensor:
+        """The output head's logits ``(..., vocab - frame codes)`` (with ``frame_levels``, entry 0 is "some frame
+        code"), the pointer's scores ``points`` (``point_scores``) added to the ids it scores."""
+        out = self.lm_head(h)
+        if points is None:
+            return out
+        flat, points = out.reshape(-1, out.shape[-1]), points.reshape(-1, points.shape[-1])
+        rows = points.ne(0).any(-1).nonzero()[:, 0]  # the positions it scores (its <act> queries)
+        if not len(rows):
+            return out
+        lo, add = self.pointer.base - self.frame_codes, self.pointer.spread(points[rows]).to(out.dtype)  # (R, width)
+        add = F.pad(add, (lo, flat.shape[-1] - lo - add.shape[-1]))  # (R, vocab - frame codes)
+        return flat.index_add(0, rows, add).view_as(out)  # only those rows: the codes' scores are a few rows
 
     def point_scores(self, h: torch.Tensor, idx: torch.Tensor, cache: KVCache | None = None) -> torch.Tensor | None:
-        """The point head's scores ``(B, T, N^2)`` for the states ``h (B, T, dim)`` of the tokens ``idx`` just fed
-        (``hidden``; with a cache, after it), or None without a point head."""
-        if self.point_head is None:
+        """The pointer's scores ``(B, T, N^2 or G)`` (per point or frame slot; ``logits`` spreads them over the ids
+        they score) for the states ``h (B, T, dim)`` of the tokens ``idx`` just fed (``hidden``; with a cache,
+        after it), or None without a pointer."""
+        head = self.pointer
+        if head is None:
             return None
         if cache is None:
-            return self.point_head(h, idx, 0)
-        return self.point_head(cache.hidden[:, : cache.pos], cache.ids[:, : cache.pos], cache.pos - idx.shape[1])
+            return head(h, idx, 0)
+        return head(cache.hidden[:, : cache.pos], cache.ids[:, : cache.pos], cache.pos - idx.shape[1])
 
     def hidden(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
                cond: torch.Tensor | None = None) -> torch.Tensor:
@@ -364,7 +390,7 @@ class Transformer(nn.Module):
         if cache is not None:
             if hasattr(cache, "ids"):
                 cache.ids[:, start + n_cond : start + t] = idx
-            if self.point_head is not None:
+            if self.pointer is not None:
                 cache.hidden[:, start + n_cond : start + t] = out
             cache.pos += t
         return out

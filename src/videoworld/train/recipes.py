@@ -202,6 +202,12 @@ RECIPES["transformer"]["cpu-local"] = replace(
 # and what follows them are latent codes (no point head)
 RECIPES["transformer"]["cpu-local-frames"] = replace(
     RECIPES["transformer"]["cpu"], model=replace(transformer.PRESETS["tiny"], board_bias=9, cell_embed=9, local_bias=1.0))
+# the first latent code read at the frame (models.code_pointer): the 4 x 4 frames' slots, or the points tokenizer's cells
+RECIPES["transformer"]["cpu-pointer"] = replace(RECIPES["transformer"]["cpu"],
+                                                model=replace(transformer.PRESETS["tiny"], code_pointer=16))
+RECIPES["transformer"]["cpu-local-frames-pointer"] = replace(
+    RECIPES["transformer"]["cpu-local-frames"],
+    model=replace(RECIPES["transformer"]["cpu-local-frames"].model, code_pointer=81))
 RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))

@@ -27,6 +27,7 @@ from ..eval.generation import next_step_stats, spaced_positions
 from ..go.render import render_boards
 from ..io import write_json_atomic
 from ..models.checkpoint import load_model, model_kinds, relative_dependency, with_dependencies
+from ..models.code_pointer import code_slot_table
 from ..models.policy import apply_symmetry, board_planes
 
 
@@ -264,6 +265,30 @@ class TransformerTask(Task):
                 raise BadValue("whole_frames reads frames as context only: train with loss_balance codes "
                                f"(or the codes-only layout), not {self.dcfg.loss_balance!r} on {lay}")
             self.model_config = replace(self.model_config, frame_ids=self.vocab.frame_range[1])
+        if self.model_config.code_pointer:
+            self._set_code_pointer(store)
+
+    def _set_code_pointer(self, store: TokenStore) -> None:
+        """The first code read at the frame (``models.code_pointer``): the vocabulary's ids, and the slot table
+        counted from the training games' frames and codes (the windows' twin too when drawn from both sides)."""
+        slots, lay = self.model_config.code_pointer, self.dcfg.layout
+        if lay not in ("videoworld", "codes-only") or slots != store.meta["grid_tokens"]:
+            raise BadValue(f"code_pointer {slots} reads the latent codes after frames of {slots} tokens: the "
+                           f"videoworld or codes-only layout on such tokens (layout {lay}, "
+                           f"{store.meta['grid_tokens']} tokens a frame)")
+        games = [store.game(g) for g in self._train_games]
+        if self.vocab.draws_sides:
+            twin = store.swapped()
+            games += [twin.game(g) for g in self._train_games]
+        self._code_table = code_slot_table(games, self.vocab, slots)
+        self.model_config = replace(self.model_config, code_ids=self.vocab.code_range, act_id=self.vocab.special("<act>"),
+                                    frame_ids=self.vocab.frame_range[1])
+
+    def build_model(self):
+        model = super().build_model()
+        if self.model_config.code_pointer:
+            model.code_pointer.table.copy_(torch.from_numpy(self._code_table))
+        return model
 
     def _vocabulary(self, store: TokenStore, points: int) -> Vocab:
         """The layout's vocabulary: the state layout's cells and moves, or the frame and LDM codes of the tokens
