@@ -67,19 +67,19 @@ def test_scores_read_the_latest_frame_at_act_queries_through_the_table(digits):
     x = _window(3)[None]  # (1, T)
     with torch.no_grad():
         h = m.hidden(x)
-        scores = m.point_scores(h, x)[0]  # (T, G)
+        scores = m.point_scores(h, x)[0]  # (T, G + 1): the last entry marks the queries
         plain, rest = m.lm_head(h)[0], m.rest_logits(h, scores[None])[0]
     acts = (x[0] == VOCAB.special("<act>")).nonzero()[:, 0]
     assert len(acts) == 3
     others = torch.ones(x.shape[1], dtype=torch.bool)
     others[acts] = False
-    assert (scores[others] == 0).all()
+    assert (scores[others] == 0).all() and (scores[acts, G] == 1).all()
     lo, hi = VOCAB.code_range
     col = lo - m.frame_codes  # the output head's column of the first code
     for t in acts.tolist():  # the frame just before <act>: its tokens sit at t-1-G .. t-2
         keys = m.code_pointer.k(h[0, t - 1 - G : t - 1])  # (G, dim)
         slots = keys @ m.code_pointer.q(h[0, t]) / 32 ** 0.5  # (G,)
-        torch.testing.assert_close(scores[t], slots, rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(scores[t, :G], slots, rtol=1e-5, atol=1e-5)
         want = m.code_pointer.table @ slots  # (codes,)
         torch.testing.assert_close(rest[t, col : col + hi - lo], plain[t, col : col + hi - lo] + want,
                                    rtol=1e-5, atol=1e-5)
@@ -140,3 +140,17 @@ def test_sampling_with_and_without_the_cache_and_padding(digits):
 def test_the_pointer_needs_the_vocabularys_ids():
     with pytest.raises(ValueError, match="code_ids"):
         Transformer(TransformerConfig(vocab_size=VOCAB.size, code_pointer=G, frame_ids=61))
+
+
+def test_the_query_map_learns_from_zero():
+    """At initialisation the scores are all zero; the loss's gradient must still reach the query map."""
+    torch.manual_seed(0)
+    m = Transformer(_cfg(False))
+    with torch.no_grad():
+        m.code_pointer.table.fill_(0.25)
+    x = _window(14)[None]
+    targets = torch.full_like(x, -100)
+    acts = (x[0] == VOCAB.special("<act>")).nonzero()[:, 0]
+    targets[0, acts] = x[0, acts + 1]
+    m.loss(x, targets).backward()
+    assert m.code_pointer.q.weight.grad.abs().sum() > 0

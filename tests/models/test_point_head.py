@@ -82,6 +82,17 @@ def test_the_training_loss_uses_the_point_scores():
     torch.testing.assert_close(nll[acts], want, rtol=1e-5, atol=1e-5)
 
 
+def test_the_query_map_learns_from_zero():
+    """At initialisation the scores are all zero; the loss's gradient must still reach the query map."""
+    m = _model(4, randomise=False).train()
+    x = _window(5)[None]
+    targets = torch.full_like(x, -100)
+    acts = (x[0] == VOCAB.special("<act>")).nonzero()[:, 0]
+    targets[0, acts] = x[0, acts + 1]
+    m.loss(x, targets).backward()
+    assert m.point_head.q.weight.grad.abs().sum() > 0
+
+
 @pytest.mark.parametrize("chunks", [[87], [1] * 30 + [57], [27, 1, 1, 30, 28]])
 def test_kv_cache_equals_full_forward_with_the_point_head(chunks):
     m = _model(6)

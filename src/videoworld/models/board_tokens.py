@@ -88,6 +88,10 @@ class PointHead(nn.Module):
         """Scores ``(..., N^2)`` -> the moves' scores: one move a point."""
         return scores
 
+    def queries(self, scores: torch.Tensor) -> None:
+        """Every row (the state vocabulary is small: no need to pick the ``<act>`` rows out)."""
+        return None
+
     def forward(self, h_all: torch.Tensor, ids_all: torch.Tensor, t0: int) -> torch.Tensor:
         """Last-layer states ``(B, S, dim)`` and tokens ``(B, S)`` of every position so far -> scores
         ``(B, S - t0, N^2)`` of the positions from ``t0`` on (zero except at ``<act>`` queries)."""

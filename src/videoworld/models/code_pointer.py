@@ -67,15 +67,19 @@ class CodePointer(nn.Module):
         return torch.where(frame, at - start, -1)
 
     def spread(self, scores: torch.Tensor) -> torch.Tensor:
-        """Slot scores ``(..., G)`` -> the codes' scores ``(..., codes)`` (through the table ``A``)."""
-        return scores @ self.table.to(scores.dtype).T
+        """Slot scores ``(..., G + 1)`` (``forward``) -> the codes' scores ``(..., codes)`` (through the table ``A``)."""
+        return scores[..., : self.slots] @ self.table.to(scores.dtype).T
+
+    def queries(self, scores: torch.Tensor) -> torch.Tensor:
+        """Which rows of ``scores (..., G + 1)`` are ``<act>`` queries ``(...,)`` (the only rows ``spread`` changes)."""
+        return scores[..., self.slots] > 0
 
     def forward(self, h_all: torch.Tensor, ids_all: torch.Tensor, t0: int) -> torch.Tensor:
         """Last-layer states ``(B, S, dim)`` and tokens ``(B, S)`` of every position so far -> slot scores
-        ``(B, S - t0, G)`` of the positions from ``t0`` on (zero except at ``<act>`` queries; ``spread`` turns
-        them into the codes' scores, only for the positions whose logits are computed)."""
+        ``(B, S - t0, G + 1)`` of the positions from ``t0`` on: zero except at ``<act>`` queries, whose last entry
+        is 1 (``queries``: the logits change only there, even while the query map is still zero)."""
         b, s = ids_all.shape
-        out = h_all.new_zeros(b, s - t0, self.slots)
+        out = h_all.new_zeros(b, s - t0, self.slots + 1)
         rows, cols = (ids_all[:, t0:] == self.act).nonzero(as_tuple=True)  # the <act> queries (A,)
         if not len(rows):
             return out
@@ -86,5 +90,6 @@ class CodePointer(nn.Module):
         seen = latest[rows, cols]  # (A, G)
         keys = self.k(h_all[rows[:, None], seen.clamp(min=0)])  # (A, G, dim)
         q = self.q(h_all[rows, t0 + cols])  # (A, dim)
-        out[rows, cols] = (keys @ q[:, :, None]).squeeze(-1) / math.sqrt(q.shape[-1]) * (seen >= 0)  # (A, G)
+        score = (keys @ q[:, :, None]).squeeze(-1) / math.sqrt(q.shape[-1]) * (seen >= 0)  # (A, G)
+        out[rows, cols] = torch.cat([score, score.new_ones(len(rows), 1)], -1)
         return out

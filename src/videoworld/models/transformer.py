@@ -303,7 +303,7 @@ class Transformer(nn.Module):
         (with a cache: at position 0); ``key_valid`` then counts the prefix positions too.
         """
         h = self.hidden(idx, cache, key_valid, cond)  # (B, T, dim)
-        points = self.point_scores(h, idx, cache)  # (B, T, N^2 or G) or None
+        points = self.point_scores(h, idx, cache)  # (B, T, N^2 or G + 1) or None
         if targets is not None:
             return self.target_nll(h, targets, points)
         return self.logits(h, points)
@@ -340,16 +340,16 @@ class Transformer(nn.Module):
         out = self.lm_head(h)
         if points is None:
             return out
-        flat, points = out.reshape(-1, out.shape[-1]), points.reshape(-1, points.shape[-1])
-        rows = points.ne(0).any(-1).nonzero()[:, 0]  # the positions it scores (its <act> queries)
-        if not len(rows):
-            return out
-        lo, add = self.pointer.base - self.frame_codes, self.pointer.spread(points[rows]).to(out.dtype)  # (R, width)
-        add = F.pad(add, (lo, flat.shape[-1] - lo - add.shape[-1]))  # (R, vocab - frame codes)
-        return flat.index_add(0, rows, add).view_as(out)  # only those rows: the codes' scores are a few rows
+        lo, rows = self.pointer.base - self.frame_codes, self.pointer.queries(points)
+        if rows is None:  # every row (a cat's backward would fill three zeros of the logits' size)
+            add = self.pointer.spread(points).to(out.dtype)  # (..., width)
+            return out + F.pad(add, (lo, out.shape[-1] - lo - add.shape[-1]))
+        flat, rows = out.reshape(-1, out.shape[-1]), rows.reshape(-1).nonzero()[:, 0]  # only the queries' rows
+        add = self.pointer.spread(points.reshape(-1, points.shape[-1])[rows]).to(out.dtype)  # (R, width)
+        return flat.index_add(0, rows, F.pad(add, (lo, flat.shape[-1] - lo - add.shape[-1]))).view_as(out)
 
     def point_scores(self, h: torch.Tensor, idx: torch.Tensor, cache: KVCache | None = None) -> torch.Tensor | None:
-        """The pointer's scores ``(B, T, N^2 or G)`` (per point or frame slot; ``logits`` spreads them over the ids
+        """The pointer's scores ``(B, T, N^2 or G + 1)`` (per point or frame slot; ``logits`` spreads them over the ids
         they score) for the states ``h (B, T, dim)`` of the tokens ``idx`` just fed (``hidden``; with a cache,
         after it), or None without a pointer."""
         head = self.pointer
