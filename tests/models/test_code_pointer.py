@@ -46,6 +46,12 @@ def test_the_table_counts_the_slots_that_change_under_each_first_code():
     np.testing.assert_allclose(table[row5], [0, 1, 0, 0])  # its second step changed nothing: not counted
     np.testing.assert_allclose(table[row6], [0, 0, 0.5, 0.5])
     assert table.sum() == 2  # every other code (never first) scores nothing
+    games = [{"frame_tokens": np.array([[1, 2, 3, 4], [5, 2, 3, 9], [5, 6, 3, 8], [5, 6, 7, 9]]),
+              "codes": np.array([[5, 0], [5, 0], [5, 0]])}]  # code 5: slot 3 changes in 3 of 3 steps, the rest in 1
+    np.testing.assert_allclose(code_slot_table(games, VOCAB, G)[row5], [1 / 6, 1 / 6, 1 / 6, 1 / 2])
+    np.testing.assert_allclose(code_slot_table(games, VOCAB, G, min_rate=0.9)[row5], [0, 0, 0, 1])
+    np.testing.assert_allclose(code_slot_table(games, VOCAB, G, min_rate=0.3)[row5], [0.25] * 4)
+    assert code_slot_table(games, VOCAB, G, min_rate=0.9).sum() == 1  # codes never first: still zero rows
     with pytest.raises(ValueError, match="slots"):
         code_slot_table([{"frame_tokens": frames, "codes": codes}], VOCAB, 16)
 

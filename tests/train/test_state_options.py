@@ -138,6 +138,12 @@ def test_a_code_pointer_run_keeps_the_table_of_its_training_games_and_plays(poin
     assert want.sum() > 0 and np.allclose(want.sum(1)[want.sum(1) > 0], 1)
     np.testing.assert_array_equal(m.code_pointer.table.numpy(), want)
     assert m.cfg.code_ids == vocab.code_range and m.cfg.act_id == vocab.special("<act>")
+    from videoworld.train.tasks import TransformerTask  # the sharper table (code_min_rate) from the same games
+
+    r = _recipe(replace(model, code_min_rate=0.9), layout="videoworld", vocab="cells")
+    sharp = TransformerTask(r.model, str(points_tokens), dcfg=r.data).build_model().code_pointer.table.numpy()
+    np.testing.assert_array_equal(sharp, code_slot_table([store.game(g) for g in train], vocab, 81, 0.9))
+    assert not np.array_equal(sharp, want)
     register()
     b = Board(9)
     b.play(40)

@@ -9,7 +9,8 @@ logits get the same reading: at an ``<act>`` query, where the step's first code 
 
 ``q`` from the query's last-layer state, ``k_s`` from the last-layer state of the latest frame token in slot ``s``
 (the frame the player has just seen; ``G`` slots a frame), and ``A[c, s]`` how often slot ``s`` is one of the
-frame's tokens that change over a step whose first code is ``c``, normalised over the slots (``code_slot_table``).
+frame's tokens that change over a step whose first code is ``c``, normalised over the slots (``code_slot_table``;
+``code_min_rate = r``: equal weights on the slots that change in at least a share ``r`` of the code's steps).
 ``A`` is counted from the training tokens' frames and codes alone, what an unlabelled video shows (no move),
 and kept as a buffer of the model, so a player scores its codes with the table it trained with. For a frame
 of a token per intersection (``--vocab cells``) a code's row is the point where its stone lands; for a 4 x 4
@@ -25,13 +26,14 @@ import torch
 import torch.nn as nn
 
 
-def code_slot_table(games, vocab, slots: int) -> np.ndarray:
+def code_slot_table(games, vocab, slots: int, min_rate: float = 0.0) -> np.ndarray:
     """``A`` ``(code ids, slots)`` (float32): for each code id of ``vocab``'s code range (with its unknown token),
     the share of each frame slot among the tokens that change over the steps whose first code it is, counted
     over ``games`` (token-store games: ``frame_tokens (T+1, G)``, ``codes (T, H)``); zero rows for codes never
-    first or whose steps change no token."""
+    first or whose steps change no token. ``min_rate > 0``: instead, equal weights on the slots that change in at
+    least that share of the code's steps (the move's own point changes in every one, its neighbours in some)."""
     lo, hi = vocab.code_range
-    counts = np.zeros((hi - lo, slots), np.float64)
+    counts, steps = np.zeros((hi - lo, slots), np.float64), np.zeros(hi - lo, np.float64)
     for g in games:
         frames, codes = np.asarray(g["frame_tokens"]), np.asarray(g["codes"])
         if not len(codes):
@@ -41,6 +43,9 @@ def code_slot_table(games, vocab, slots: int) -> np.ndarray:
         changed = frames[1 : len(codes) + 1] != frames[: len(codes)]  # (T, G)
         first = vocab.codes_to_tokens(codes[:, 0]) - lo  # (T,)
         np.add.at(counts, first, changed)
+        np.add.at(steps, first, 1)
+    if min_rate > 0:
+        counts = (counts >= min_rate * steps[:, None]) & (steps[:, None] > 0)
     total = counts.sum(1, keepdims=True)
     return (counts / np.where(total > 0, total, 1)).astype(np.float32)
 

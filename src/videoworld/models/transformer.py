@@ -63,6 +63,7 @@ class TransformerConfig:
     code_pointer: int = 0  # > 0: tokens per frame G: the first latent code's logits read at the frame's slots
     code_ids: tuple = ()  # code_pointer: the code token ids [lo, hi) (with the unknown code; set from the vocabulary)
     act_id: int = -1  # code_pointer: the <act> token, where the first code is written (set from the vocabulary)
+    code_min_rate: float = 0.0  # code_pointer's table: > 0: the slots changing in at least this share of a code's steps
 
     @property
     def kv_heads(self) -> int:

@@ -208,6 +208,11 @@ RECIPES["transformer"]["cpu-pointer"] = replace(RECIPES["transformer"]["cpu"],
 RECIPES["transformer"]["cpu-local-frames-pointer"] = replace(
     RECIPES["transformer"]["cpu-local-frames"],
     model=replace(RECIPES["transformer"]["cpu-local-frames"].model, code_pointer=81))
+# ... each code pointing at the slots that change in >= 90% of its steps (on held-out cells steps 81% of the table's
+# mass on the move's own point, against 30% for the shares; RESULTS.md)
+for _name in ("cpu-pointer", "cpu-local-frames-pointer"):
+    _r = RECIPES["transformer"][_name]
+    RECIPES["transformer"][f"{_name}-sharp"] = replace(_r, model=replace(_r.model, code_min_rate=0.9))
 RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))

@@ -280,7 +280,7 @@ class TransformerTask(Task):
         if self.vocab.draws_sides:
             twin = store.swapped()
             games += [twin.game(g) for g in self._train_games]
-        self._code_table = code_slot_table(games, self.vocab, slots)
+        self._code_table = code_slot_table(games, self.vocab, slots, self.model_config.code_min_rate)
         self.model_config = replace(self.model_config, code_ids=self.vocab.code_range, act_id=self.vocab.special("<act>"),
                                     frame_ids=self.vocab.frame_range[1])
 
