@@ -12,14 +12,13 @@ that training never showed as a first code (no move to map them to).
 import argparse
 import json
 from collections import Counter, defaultdict
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from videoworld.data.sequences import SequenceDataset, Vocab
 from videoworld.data.tokens import TokenStore
-from videoworld.models.checkpoint import load_model
+from videoworld.models.checkpoint import load_model, resolve_checkpoint, run_folder
 
 
 def code_table(store: TokenStore) -> dict:
@@ -46,7 +45,8 @@ def main() -> None:
     lo, hi = vocab.code_range
     move_of = np.array([table.get(int(c), -1) for c in vocab.tokens_to_codes(np.arange(lo, hi - 1)[None])[0]])
     val = TokenStore(args.val_tokens)
-    context = json.loads((Path(args.run) / "config.json").read_text())["data_config"]["context"]
+    run = run_folder(resolve_checkpoint(args.run))  # a run folder or one of its checkpoints
+    context = json.loads((run / "config.json").read_text())["data_config"]["context"]
     ds = SequenceDataset(val, "videoworld", vocab, context)
     rows = []
     for j in np.random.default_rng(0).choice(len(ds), min(args.windows, len(ds)), replace=False):
