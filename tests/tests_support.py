@@ -184,6 +184,17 @@ def state_window(n: int, seed: int, steps: int = 2):
     return torch.as_tensor(encode_window(state_vocab(n * n), "state", frames, codes)[0])
 
 
+def act_targets(x, act: int):
+    """``(targets, acts)`` for a window ``x (1, T)``: the token after each ``<act>`` (id ``act``) as the only targets
+    (-100 elsewhere), and the ``<act>`` positions."""
+    import torch
+
+    targets = torch.full_like(x, -100)
+    acts = (x[0] == act).nonzero()[:, 0]
+    targets[0, acts] = x[0, acts + 1]
+    return targets, acts
+
+
 def point_head_model(cfg, seed: int):
     """A transformer of ``cfg`` in eval mode whose pointer's query map (``point_head`` or ``code_pointer``) is random
     (it starts at zero)."""

@@ -6,7 +6,7 @@ the training loss give the full forward's numbers."""
 import numpy as np
 import pytest
 import torch
-from tests_support import cached_forward, point_head_model
+from tests_support import act_targets, cached_forward, point_head_model
 
 from videoworld.data.sequences import Vocab, encode_window
 from videoworld.models.code_pointer import code_slot_table
@@ -97,9 +97,7 @@ def test_scores_read_the_latest_frame_at_act_queries_through_the_table(digits):
 def test_the_training_loss_uses_the_pointer(digits):
     m = _model(4, digits)
     x = _window(5)[None]
-    targets = torch.full_like(x, -100)
-    acts = (x[0] == VOCAB.special("<act>")).nonzero()[:, 0]
-    targets[0, acts] = x[0, acts + 1]  # the first codes
+    targets, acts = act_targets(x, VOCAB.special("<act>"))  # the first codes
     with torch.no_grad():
         nll = m(x, targets=targets)
         want = -m(x)[0, acts].log_softmax(-1).gather(-1, x[0, acts + 1, None])[:, 0]
@@ -155,8 +153,6 @@ def test_the_query_map_learns_from_zero():
     with torch.no_grad():
         m.code_pointer.table.fill_(0.25)
     x = _window(14)[None]
-    targets = torch.full_like(x, -100)
-    acts = (x[0] == VOCAB.special("<act>")).nonzero()[:, 0]
-    targets[0, acts] = x[0, acts + 1]
+    targets, acts = act_targets(x, VOCAB.special("<act>"))
     m.loss(x, targets).backward()
     assert m.code_pointer.q.weight.grad.abs().sum() > 0

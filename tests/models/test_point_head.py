@@ -5,7 +5,7 @@ without the cache give the full forward's numbers."""
 import numpy as np
 import pytest
 import torch
-from tests_support import cached_forward, point_head_model, state_window
+from tests_support import act_targets, cached_forward, point_head_model, state_window
 
 from videoworld.data.sequences import state_vocab
 from videoworld.models.board_tokens import state_ids
@@ -73,9 +73,7 @@ def test_scores_read_the_latest_cell_of_each_point_at_act_queries_only():
 def test_the_training_loss_uses_the_point_scores():
     m = _model(4)
     x = _window(5)[None]
-    targets = torch.full_like(x, -100)
-    acts = (x[0] == VOCAB.special("<act>")).nonzero()[:, 0]
-    targets[0, acts] = x[0, acts + 1]  # the moves
+    targets, acts = act_targets(x, VOCAB.special("<act>"))  # the moves
     with torch.no_grad():
         nll = m(x, targets=targets)
         want = torch.nn.functional.cross_entropy(m(x)[0, acts], x[0, acts + 1], reduction="none")
@@ -86,9 +84,7 @@ def test_the_query_map_learns_from_zero():
     """At initialisation the scores are all zero; the loss's gradient must still reach the query map."""
     m = _model(4, randomise=False).train()
     x = _window(5)[None]
-    targets = torch.full_like(x, -100)
-    acts = (x[0] == VOCAB.special("<act>")).nonzero()[:, 0]
-    targets[0, acts] = x[0, acts + 1]
+    targets, acts = act_targets(x, VOCAB.special("<act>"))
     m.loss(x, targets).backward()
     assert m.point_head.q.weight.grad.abs().sum() > 0
 

@@ -276,10 +276,10 @@ class TransformerTask(Task):
             raise BadValue(f"code_pointer {slots} reads the latent codes after frames of {slots} tokens: the "
                            f"videoworld or codes-only layout on such tokens (layout {lay}, "
                            f"{store.meta['grid_tokens']} tokens a frame)")
-        games = [store.game(g) for g in self._train_games]
-        if self.vocab.draws_sides:
-            twin = store.swapped()
-            games += [twin.game(g) for g in self._train_games]
+        games = getattr(self, "_vocab_games", None)  # the training games (and their twin) the vocabulary read
+        if games is None:  # vocab full: none read yet
+            stores = [store, store.swapped()] if self.vocab.draws_sides else [store]
+            games = [s.game(g) for s in stores for g in self._train_games]
         self._code_table = code_slot_table(games, self.vocab, slots, self.model_config.code_min_rate)
         self.model_config = replace(self.model_config, code_ids=self.vocab.code_range, act_id=self.vocab.special("<act>"),
                                     frame_ids=self.vocab.frame_range[1])
@@ -308,6 +308,7 @@ class TransformerTask(Task):
                 raise BadValue("vocab cells reads frames as played: it does not combine with --relative")
             twin = store.swapped()
             games += [twin.game(g) for g in self._train_games]
+        self._vocab_games = games
         pre = ("", "oracle_") if self.dcfg.target == "oracle" else ("",)
         codes = np.concatenate([g[p + "codes"].ravel() for g in games for p in pre]
                                + [g["context_codes"][g["context_codes"] >= 0] for g in games])
