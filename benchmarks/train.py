@@ -13,6 +13,11 @@ The move carrying the loss (``--loss-balance codes``, preset ``cpu-point-whole``
 on a batch of windows, the tokens after the last target not run (as the trainer does) against the same step
 over the whole windows (reference), same batch, same loss.
 
+The loss over each slot's own ids (``slot_loss``, presets ``*-slots``): a training step of the ``videoworld`` layout's
+windows (2 steps, 5 codes a step, the loss on the last step, the shapes of the 1,007-game runs: ~23,000 latent codes)
+with the cells (``cpu-local-frames-pointer``: 81 cells of 9 codes) and with 4 x 4 frames by digit (``cpu-pointer``),
+against the same step with the loss over the whole vocabulary (reference), same weights, same batch.
+
     python benchmarks/train.py [--presets tiny] [--steps 30] [--device cpu|cuda] [--models tokenizer,ldm,transformer]
 """
 
@@ -24,15 +29,17 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import torch
 
+from videoworld.data.sequences import Vocab, encode_window
 from videoworld.data.store import write_shard
 from videoworld.data.tokens import tokenize
 from videoworld.hardware import speed_choices
 from videoworld.go.match import play_game
 from videoworld.go.players import RandomPlayer
 from videoworld.models.checkpoint import model_kinds
-from videoworld.models.tokenizer import FrameTokenizer, TokenizerConfig
+from videoworld.models.tokenizer import DEFAULT_LEVELS, FrameTokenizer, TokenizerConfig
 from videoworld.models.transformer import Transformer, non_embedding_params
 from videoworld.train.recipes import ALL_TASKS, get_recipe, run
 from videoworld.train.tasks import _sequence_losses
@@ -175,6 +182,42 @@ def codes_trim_row(tokens: Path, steps: int, device: str):
           f"whole windows {ref * 1e3:.0f} ms: {ref / ours:.2f}x", flush=True)
 
 
+def loss_step_seconds(cfg, x: torch.Tensor, targets: torch.Tensor, steps: int, device: str) -> float:
+    """Seconds per training step (loss, backward, AdamW) of a fresh seed-0 transformer of ``cfg`` on one batch."""
+    torch.manual_seed(0)
+    model = Transformer(cfg).to(device)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
+
+    def step():
+        opt.zero_grad(set_to_none=True)
+        model.loss(x[:, :-1], targets).backward()
+        opt.step()
+
+    return _timed_median(step, steps, device)
+
+
+def slot_loss_rows(steps: int, device: str, codes: int = 23_220, batch: int = 32):
+    """``slot_loss`` against the whole vocabulary's softmax: seconds per training step on synthetic windows."""
+    rng = np.random.default_rng(0)
+    for name, vocab, values in (("cpu-local-frames-pointer", Vocab((), tuple(range(codes)), 81 * 9, codes, cell_values=9), 9),
+                                ("cpu-pointer", Vocab.build(64_000, codes), 64_000)):
+        g = 81 if vocab.cell_values else 16
+        wins = [encode_window(vocab, "videoworld", rng.integers(0, values, (3, g)), rng.integers(0, codes, (2, 5)))
+                for _ in range(batch)]
+        x = torch.as_tensor(np.stack([w[0] for w in wins]), device=device)
+        start = int((x[0] == vocab.special("<act>")).nonzero()[-1, 0])  # the last step: its codes and frame
+        targets = x[:, 1:].masked_fill(torch.arange(1, x.shape[1], device=device) < start, -100)
+        model_cfg = get_recipe("transformer", name).model
+        levels = () if vocab.cell_values else DEFAULT_LEVELS
+        cfg = replace(model_cfg, vocab_size=vocab.size, block_size=x.shape[1], frame_levels=levels,
+                      code_ids=vocab.code_range, act_id=vocab.special("<act>"), frame_ids=vocab.frame_range[1],
+                      slot_starts=vocab.slot_starts())
+        sec = {slot: loss_step_seconds(replace(cfg, slot_loss=slot), x, targets, steps, device) for slot in (True, False)}
+        print(f"\nslot_loss, {name} windows, batch {batch} x {x.shape[1]}, {vocab.size:,} ids: step "
+              f"{sec[True] * 1e3:.0f} ms, the whole vocabulary's softmax {sec[False] * 1e3:.0f} ms: "
+              f"{sec[False] / sec[True]:.2f}x", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--presets", default=None, help="comma list (default: tiny on CPU; tiny,small,paper on CUDA)")
@@ -206,6 +249,7 @@ def main():
             tokens = token_store(data, tmp / "tokens")
             transformer_rows(tokens, a.steps, a.device, tmp, a.bf16)
             codes_trim_row(tokens, a.steps, a.device)
+            slot_loss_rows(a.steps, a.device)
 
 
 if __name__ == "__main__":

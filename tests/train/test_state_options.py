@@ -154,3 +154,29 @@ def test_a_code_pointer_run_keeps_the_table_of_its_training_games_and_plays(poin
             tmp_path / "bad", progress=False)
     with pytest.raises(UserError, match="code_pointer 16"):  # the state layout's move is one token: point_head
         run("transformer", _recipe(replace(TINY, code_pointer=16)), tokens, tmp_path / "bad2", progress=False)
+
+
+def test_a_slot_loss_run_keeps_the_ranges_of_its_vocabulary_and_plays(points_tokens, tokens, tmp_path):
+    """``slot_loss``: the ranges the loss normalises over are set from the run's vocabulary, travel in the checkpoint
+    and are the ones the player's slots draw from."""
+    from videoworld.go.board import PASS, Board
+    from videoworld.go.players import make_player
+    from videoworld.agent.players import register
+
+    model = replace(TINY, board_bias=9, cell_embed=9, local_bias=1.0, code_pointer=81, slot_loss=True)
+    run("transformer", _recipe(model, layout="videoworld", vocab="cells"), points_tokens, tmp_path / "run",
+        progress=False)
+    m, _ = load_model(tmp_path / "run", kind="transformer")
+    gen = Generator.load(tmp_path / "run")
+    assert m.cfg.slot_loss and m.cfg.slot_starts == gen.vocab.slot_starts()
+    bounds = list(m.cfg.slot_starts) + [m.cfg.vocab_size]
+    ranges = set(zip(bounds[:-1], bounds[1:]))
+    assert {(s.lo, s.hi) for s in gen.template(81) if s.forced is None} <= ranges  # train as the sampler plays
+    register()
+    b = Board(9)
+    b.play(40)
+    mv = make_player(f"videoworld:{tmp_path / 'run'}@reader=board@retries=2", seed=1).genmove(b, b.to_play)
+    assert mv == PASS or b.is_legal(mv)
+    run("transformer", _recipe(replace(TINY, slot_loss=True)), tokens, tmp_path / "state", progress=False)  # moves
+    s, _ = load_model(tmp_path / "state", kind="transformer")
+    assert s.cfg.slot_starts == Generator.load(tmp_path / "state").vocab.slot_starts()

@@ -128,6 +128,15 @@ class Vocab:
             return slot * self.cell_values, (slot + 1) * self.cell_values
         return self.frame_range[0], self.frame_range[1] - 1
 
+    def slot_starts(self) -> tuple:
+        """The first id of each range a generated slot draws from (``frame_slot_range``, the codes) and of each id
+        drawn from no range (the unknown tokens, each special: forced or never drawn), ascending: the ranges
+        partition the vocabulary (``TransformerConfig.slot_starts``)."""
+        frames = ([self.frame_slot_range(s)[0] for s in range(self.frame_size // self.cell_values)]
+                  if self.cell_values else [self.frame_range[0]])
+        code_lo, code_hi = self.code_range
+        return tuple(frames + [self.frame_range[1] - 1, code_lo, code_hi - 1] + list(range(code_hi, self.size)))
+
     def tokens_to_codes(self, tokens) -> np.ndarray:
         return self._from_tokens(tokens, self.code_codes, self.code_size, self.code_range[0])
 

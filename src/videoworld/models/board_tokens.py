@@ -81,6 +81,7 @@ class PointHead(nn.Module):
     def __init__(self, cfg):  # a models.transformer.TransformerConfig
         super().__init__()
         self.n2, (self.base, self.act) = cfg.point_head ** 2, state_ids(cfg.point_head)  # base: the first move token
+        self.width = self.n2  # the moves it scores: ids base .. base + width - 1
         self.q = nn.Linear(cfg.dim, cfg.dim, bias=False)
         self.k = nn.Linear(cfg.dim, cfg.dim, bias=False)
 

@@ -73,11 +73,11 @@ def left_pad(prompts: list[torch.Tensor], pad: int) -> tuple[torch.Tensor, torch
 def slot_logits(model, h: torch.Tensor, points: torch.Tensor | None, lo: int, hi: int) -> torch.Tensor:
     """The logits of ids ``lo .. hi-1`` only ``(B, hi - lo)``: a slot samples from its own range, so the rest
     of the vocabulary (64,000 frame codes beside a latent code's slot) is neither normalised nor drawn from.
-    A model reading frames by digit scores ids past its frame codes by its head alone (entry 0, "some frame
-    code", is never a slot's token): the same values, up to a constant, as ``model.logits`` there."""
-    digits = getattr(model, "frame_digits", None)
-    if digits is not None and lo > digits.codes:
-        return model.rest_logits(h, points)[:, lo - digits.codes : hi - digits.codes]  # (B, hi - lo)
+    The head runs on those ids alone (a frame cell's values, not the ~24,000 codes beside them); a model reading
+    frames by digit scores ids past its frame codes by its head alone (entry 0, "some frame code", is never a
+    slot's token): the same values, up to a constant, as ``model.logits`` there."""
+    if lo >= getattr(model, "frame_codes", 0) and hasattr(model, "rest_logits"):
+        return model.rest_logits(h, points, lo, hi)  # (B, hi - lo): the head on those ids alone
     logits = model.logits(h) if points is None else model.logits(h, points)
     return logits[:, lo:hi]
 

@@ -36,6 +36,9 @@ from .code_pointer import CodePointer
 from .frame_digits import FrameDigits, factorised_log_probs, factorised_nll
 
 
+NARROW_SLOT = 32  # slot_loss: ranges of at most this many ids are scored by gathered rows of the head
+
+
 @dataclass(frozen=True)
 class TransformerConfig:
     vocab_size: int = 1024
@@ -64,6 +67,8 @@ class TransformerConfig:
     code_ids: tuple = ()  # code_pointer: the code token ids [lo, hi) (with the unknown code; set from the vocabulary)
     act_id: int = -1  # code_pointer: the <act> token, where the first code is written (set from the vocabulary)
     code_min_rate: float = 0.0  # code_pointer's table: > 0: the slots changing in at least this share of a code's steps
+    slot_loss: bool = False  # each target's likelihood over the ids its slot samples from at play (``slot_starts``)
+    slot_starts: tuple = ()  # slot_loss: the first id of each range a slot samples from, ascending (from the vocabulary)
 
     @property
     def kv_heads(self) -> int:
@@ -316,11 +321,43 @@ class Transformer(nn.Module):
         keep = (targets != -100).nonzero()[:, 0]
         hk, tk = h[keep], targets[keep]
         pk = None if points is None else points.flatten(0, 1)[keep]
-        if self.frame_digits is None:
+        if self.cfg.slot_loss:
+            nll = self.slot_nll(hk, tk, pk)
+        elif self.frame_digits is None:
             nll = F.cross_entropy(self.logits(hk, pk).float(), tk, reduction="none")
         else:
             nll = factorised_nll(self.rest_logits(hk, pk), self.frame_digits, hk, tk)
         return torch.zeros(len(targets), dtype=nll.dtype, device=nll.device).index_copy(0, keep, nll)
+
+    def slot_nll(self, h: torch.Tensor, targets: torch.Tensor, points: torch.Tensor | None = None) -> torch.Tensor:
+        """``slot_loss``: the NLL ``(N,)`` of each target ``(N,)`` among the ids of its own slot's range (``slot_starts``),
+        the distribution the sampler draws that slot from (``models.sampling``: a frame cell from its cell's
+        values, a latent code from the codes; a forced token's range is itself: NLL 0). The head runs on each
+        range alone: a cell's 9 values instead of ~24,000 ids."""
+        starts = torch.tensor(self.cfg.slot_starts + (self.cfg.vocab_size,), device=targets.device)
+        g = torch.searchsorted(starts, targets, right=True) - 1  # (N,) the range of each target
+        lo, hi = starts[g], starts[g + 1]
+        nll = torch.zeros(len(targets), dtype=torch.float32, device=targets.device)
+        f = self.frame_codes
+        digit = targets < f  # frames by digit: the digits alone score a frame code
+        if digit.any():
+            nll[digit] = -self.frame_digits.log_prob(h[digit], targets[digit]).float()
+        p = self.pointer
+        scored = (hi > p.base) & (lo < p.base + p.width) if p is not None else torch.zeros_like(digit)
+        narrow = ~digit & ~scored & (hi - lo <= NARROW_SLOT)
+        if narrow.any():  # a few ids each: their rows of the head gathered, one small product per target
+            k = int((hi - lo)[narrow].max())
+            ids = lo[narrow, None] + torch.arange(k, device=lo.device)  # (n, k)
+            w = self.lm_head.weight[(ids - f).clamp(max=self.lm_head.weight.shape[0] - 1)]  # (n, k, dim)
+            logits = torch.einsum("nd,nkd->nk", h[narrow], w).float()
+            logits = logits.masked_fill(ids >= hi[narrow, None], float("-inf"))
+            nll[narrow] = F.cross_entropy(logits, targets[narrow] - lo[narrow], reduction="none")
+        wide = ~digit & ~narrow
+        for a, b in torch.unique(torch.stack([lo[wide], hi[wide]], 1), dim=0).tolist():  # a few ranges (the codes)
+            rows = wide & (lo == a)
+            logits = self.rest_logits(h[rows], None if points is None else points[rows], a, b).float()
+            nll[rows] = F.cross_entropy(logits, targets[rows] - a, reduction="none")
+        return nll
 
     def plan(self, h: torch.Tensor) -> torch.Tensor:
         """States ``(..., dim)`` -> the plan head's continuous values ``(..., plan_dim)`` (``cfg.plan_dim``)."""
@@ -335,19 +372,29 @@ class Transformer(nn.Module):
             return self.rest_logits(h, points)
         return factorised_log_probs(self.rest_logits(h, points), self.frame_digits, h)
 
-    def rest_logits(self, h: torch.Tensor, points: torch.Tensor | None = None) -> torch.Tensor:
+    def rest_logits(self, h: torch.Tensor, points: torch.Tensor | None = None, lo: int | None = None,
+                    hi: int | None = None) -> torch.Tensor:
         """The output head's logits ``(..., vocab - frame codes)`` (with ``frame_levels``, entry 0 is "some frame
-        code"), the pointer's scores ``points`` (``point_scores``) added to the ids it scores."""
-        out = self.lm_head(h)
+        code"), the pointer's scores ``points`` (``point_scores``) added to the ids it scores. ``lo, hi``: the
+        logits of ids ``lo .. hi-1`` only ``(..., hi - lo)`` (ids past the frame codes), the head run on them alone."""
+        f = self.frame_codes
+        lo, hi = f if lo is None else lo, self.cfg.vocab_size if hi is None else hi
+        out = F.linear(h, self.lm_head.weight[lo - f : hi - f])  # (..., hi - lo)
         if points is None:
             return out
-        lo, rows = self.pointer.base - self.frame_codes, self.pointer.queries(points)
+        a, b = max(lo, self.pointer.base), min(hi, self.pointer.base + self.pointer.width)  # the scored ids here
+        if a >= b:
+            return out
+        rows = self.pointer.queries(points)
+
+        def window(scores):  # the pointer's scores of ids a..b-1, placed among lo..hi-1
+            add = self.pointer.spread(scores)[..., a - self.pointer.base : b - self.pointer.base].to(out.dtype)
+            return F.pad(add, (a - lo, hi - b))
+
         if rows is None:  # every row (a cat's backward would fill three zeros of the logits' size)
-            add = self.pointer.spread(points).to(out.dtype)  # (..., width)
-            return out + F.pad(add, (lo, out.shape[-1] - lo - add.shape[-1]))
+            return out + window(points)
         flat, rows = out.reshape(-1, out.shape[-1]), rows.reshape(-1).nonzero()[:, 0]  # only the queries' rows
-        add = self.pointer.spread(points.reshape(-1, points.shape[-1])[rows]).to(out.dtype)  # (R, width)
-        return flat.index_add(0, rows, F.pad(add, (lo, flat.shape[-1] - lo - add.shape[-1]))).view_as(out)
+        return flat.index_add(0, rows, window(points.reshape(-1, points.shape[-1])[rows])).view_as(out)
 
     def point_scores(self, h: torch.Tensor, idx: torch.Tensor, cache: KVCache | None = None) -> torch.Tensor | None:
         """The pointer's scores ``(B, T, N^2 or G + 1)`` (per point or frame slot; ``logits`` spreads them over the ids

@@ -213,6 +213,11 @@ RECIPES["transformer"]["cpu-local-frames-pointer"] = replace(
 for _name in ("cpu-pointer", "cpu-local-frames-pointer"):
     _r = RECIPES["transformer"][_name]
     RECIPES["transformer"][f"{_name}-sharp"] = replace(_r, model=replace(_r.model, code_min_rate=0.9))
+# ... each target's loss over the ids its slot samples from at play (``slot_loss``: a cell's values, the codes), the
+# head run on that range alone
+for _name in ("cpu", "cpu-pointer", "cpu-local-frames", "cpu-local-frames-pointer"):
+    _r = RECIPES["transformer"][_name]
+    RECIPES["transformer"][f"{_name}-slots"] = replace(_r, model=replace(_r.model, slot_loss=True))
 RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))

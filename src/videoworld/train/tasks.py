@@ -267,6 +267,8 @@ class TransformerTask(Task):
             self.model_config = replace(self.model_config, frame_ids=self.vocab.frame_range[1])
         if self.model_config.code_pointer:
             self._set_code_pointer(store)
+        if self.model_config.slot_loss:  # each target scored among its slot's ids, as the sampler draws it
+            self.model_config = replace(self.model_config, slot_starts=self.vocab.slot_starts())
 
     def _set_code_pointer(self, store: TokenStore) -> None:
         """The first code read at the frame (``models.code_pointer``): the vocabulary's ids, and the slot table
