@@ -215,7 +215,8 @@ for _name in ("cpu-pointer", "cpu-local-frames-pointer"):
     RECIPES["transformer"][f"{_name}-sharp"] = replace(_r, model=replace(_r.model, code_min_rate=0.9))
 # ... each target's loss over the ids its slot samples from at play (``slot_loss``: a cell's values, the codes), the
 # head run on that range alone
-for _name in ("cpu", "cpu-pointer", "cpu-local-frames", "cpu-local-frames-pointer"):
+for _name in ("cpu", "cpu-pointer", "cpu-local-frames", "cpu-local-frames-pointer", "cpu-pointer-sharp",
+              "cpu-local-frames-pointer-sharp"):
     _r = RECIPES["transformer"][_name]
     RECIPES["transformer"][f"{_name}-slots"] = replace(_r, model=replace(_r.model, slot_loss=True))
 RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
