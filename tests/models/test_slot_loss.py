@@ -110,6 +110,9 @@ def test_the_loss_trains_the_head_through_gathered_rows():
     assert torch.all(cells > 0) and torch.all(codes > 0)  # every cell value and every code is in some target's range
     assert model.code_pointer.q.weight.grad.abs().sum() > 0
     assert torch.all(grad[CELLS.code_range[1] :] == 0)  # forced tokens: nothing to learn
+    bare = Transformer(replace(model.cfg, slot_starts=()))
+    with pytest.raises(ValueError, match="slot_starts"):  # no ranges: refused, not a loss over nonsense ranges
+        bare.loss(x[:, :-1], x[:, 1:])
 
 
 @pytest.mark.parametrize("vocab", [CELLS, DIGITS, state_vocab(9), Vocab.build(60, 12, np.arange(0, 60, 3))],

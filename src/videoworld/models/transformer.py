@@ -334,6 +334,9 @@ class Transformer(nn.Module):
         the distribution the sampler draws that slot from (``models.sampling``: a frame cell from its cell's
         values, a latent code from the codes; a forced token's range is itself: NLL 0). The head runs on each
         range alone: a cell's 9 values instead of ~24,000 ids."""
+        if not self.cfg.slot_starts or self.cfg.slot_starts[0] != 0:
+            raise ValueError("slot_loss needs slot_starts from 0, the vocabulary's ranges (Vocab.slot_starts: the "
+                             "trainer sets them)")
         starts = torch.tensor(self.cfg.slot_starts + (self.cfg.vocab_size,), device=targets.device)
         g = torch.searchsorted(starts, targets, right=True) - 1  # (N,) the range of each target
         lo, hi = starts[g], starts[g + 1]
