@@ -10,6 +10,7 @@ optional grouped-query attention (``n_kv_head < n_head``), no biases; attention 
 Positions that know the board (``board_bias``, ``local_bias``), the move read at the cells (``point_head``) and
 cells that share what they hold (``cell_embed``): the board's points as tokens name them (``models.board_tokens``).
 The first latent code read at the frame (``code_pointer``, the video layouts): ``models.code_pointer``.
+Each target scored among its slot's ids, as the sampler draws it (``slot_loss``): ``models.slot_loss``.
 
 Frames read whole (``whole_frames``, with ``frame_ids`` the count of frame token ids, set from the vocabulary):
 the tokens of one frame attend to each other, not only to the ones before them, as an encoder reads an observed
@@ -34,9 +35,7 @@ import torch.nn.functional as F
 from .board_tokens import CellEmbedding, PointHead, local_prior, state_points
 from .code_pointer import CodePointer
 from .frame_digits import FrameDigits, factorised_log_probs, factorised_nll
-
-
-NARROW_SLOT = 32  # slot_loss: ranges of at most this many ids are scored by gathered rows of the head
+from .slot_loss import slot_nll
 
 
 @dataclass(frozen=True)
@@ -330,37 +329,8 @@ class Transformer(nn.Module):
         return torch.zeros(len(targets), dtype=nll.dtype, device=nll.device).index_copy(0, keep, nll)
 
     def slot_nll(self, h: torch.Tensor, targets: torch.Tensor, points: torch.Tensor | None = None) -> torch.Tensor:
-        """``slot_loss``: the NLL ``(N,)`` of each target ``(N,)`` among the ids of its own slot's range (``slot_starts``),
-        the distribution the sampler draws that slot from (``models.sampling``: a frame cell from its cell's
-        values, a latent code from the codes; a forced token's range is itself: NLL 0). The head runs on each
-        range alone: a cell's 9 values instead of ~24,000 ids."""
-        if not self.cfg.slot_starts or self.cfg.slot_starts[0] != 0:
-            raise ValueError("slot_loss needs slot_starts from 0, the vocabulary's ranges (Vocab.slot_starts: the "
-                             "trainer sets them)")
-        starts = torch.tensor(self.cfg.slot_starts + (self.cfg.vocab_size,), device=targets.device)
-        g = torch.searchsorted(starts, targets, right=True) - 1  # (N,) the range of each target
-        lo, hi = starts[g], starts[g + 1]
-        nll = torch.zeros(len(targets), dtype=torch.float32, device=targets.device)
-        f = self.frame_codes
-        digit = targets < f  # frames by digit: the digits alone score a frame code
-        if digit.any():
-            nll[digit] = -self.frame_digits.log_prob(h[digit], targets[digit]).float()
-        p = self.pointer
-        scored = (hi > p.base) & (lo < p.base + p.width) if p is not None else torch.zeros_like(digit)
-        narrow = ~digit & ~scored & (hi - lo <= NARROW_SLOT)
-        if narrow.any():  # a few ids each: their rows of the head gathered, one small product per target
-            k = int((hi - lo)[narrow].max())
-            ids = lo[narrow, None] + torch.arange(k, device=lo.device)  # (n, k)
-            w = self.lm_head.weight[(ids - f).clamp(max=self.lm_head.weight.shape[0] - 1)]  # (n, k, dim)
-            logits = torch.einsum("nd,nkd->nk", h[narrow], w).float()
-            logits = logits.masked_fill(ids >= hi[narrow, None], float("-inf"))
-            nll[narrow] = F.cross_entropy(logits, targets[narrow] - lo[narrow], reduction="none")
-        wide = ~digit & ~narrow
-        for a, b in torch.unique(torch.stack([lo[wide], hi[wide]], 1), dim=0).tolist():  # a few ranges (the codes)
-            rows = wide & (lo == a)
-            logits = self.rest_logits(h[rows], None if points is None else points[rows], a, b).float()
-            nll[rows] = F.cross_entropy(logits, targets[rows] - a, reduction="none")
-        return nll
+        """``slot_loss``: each target's NLL among its own slot's ids (``models.slot_loss``)."""
+        return slot_nll(self, h, targets, points)
 
     def plan(self, h: torch.Tensor) -> torch.Tensor:
         """States ``(..., dim)`` -> the plan head's continuous values ``(..., plan_dim)`` (``cfg.plan_dim``)."""
