@@ -203,7 +203,8 @@ def _add_train_parser(sub) -> None:
                    help="robot_transformer, actions layout: each step's H x 7 actions regressed at its <act> token "
                         "(one forward a plan) instead of written as action tokens")
     x.add_argument("--shift", type=int, default=None,
-                   help="robot_bc: each training frame shifted by up to N pixels (edges replicated)")
+                   help="robot_bc, robot_transformer with camera frames (preset cpu-oracle): each training frame "
+                        "shifted by up to N pixels (edges replicated)")
     x.add_argument("--out", required=True, help="run folder")
     x.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     x.add_argument("--steps", type=int)

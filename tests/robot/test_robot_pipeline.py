@@ -302,3 +302,47 @@ def test_the_action_oracle_plan_head_regresses_in_one_forward_what_it_trained_on
     acts = [pol.step(obs, "press the button to turn on the light") for _ in range(12)]
     assert all(a.shape == (7,) and np.all(np.abs(a) <= 1) for a in acts)
     assert pol.prompt_context()[1].shape[1:] == (7 * tokens.horizon,)  # the executed actions as context
+
+
+def test_the_pixel_oracle_reads_at_each_act_the_camera_frame_a_player_sees(pipeline, tmp_path):
+    """``robot_transformer/cpu-oracle``: each window step's camera frame (the split's, resized as a policy resizes
+    the camera's) is added at its ``<act>``; the policy, given a demonstration's frames and executed actions,
+    regresses the plan the model gives the training window of the same steps."""
+    from dataclasses import replace
+
+    import torch
+
+    from videoworld.data.calvin import CalvinSplit
+    from videoworld.data.robot_sequences import RobotSequenceDataset
+    from videoworld.data.robot_tokens import RobotTokens, preprocess
+    from videoworld.data.sequences import Vocab
+    from videoworld.models.checkpoint import load_model
+    from videoworld.robot.evaluate import make_policy
+    from videoworld.train.recipes import get_recipe, run
+
+    out, *_ = pipeline
+    recipe = get_recipe("robot_transformer", "cpu-oracle", steps=2, batch_size=2, ckpt_every=2, eval_every=2)
+    recipe = replace(recipe, model=replace(recipe.model, pixel_width=4))
+    run("robot_transformer", recipe, str(out / "tokens"), str(tmp_path / "px"), progress=False)
+    model, meta = load_model(tmp_path / "px", kind="transformer")
+    vocab, tokens = Vocab.from_dict(json.loads(meta["vocab"])), RobotTokens(out / "tokens")
+    H, size = tokens.horizon, int(json.loads(meta["pixels"]))
+    ds = RobotSequenceDataset(tokens, "actions", vocab, 3, plan=True, pixels=size)
+    k = int(np.argmax(tokens.ep_ids[:, 1] - tokens.ep_ids[:, 0] > 3 * H))  # an episode longer than a window
+    i = int(np.flatnonzero(ds.index[:, 0] == tokens.ep_ids[k, 0])[0])  # its window from the first frame
+    item = ds[i]
+    split = CalvinSplit(out / "demos")
+    rgb = split.episode(k)["rgb_static"]
+    np.testing.assert_allclose(item["pixels"].numpy(), preprocess(rgb[[0, H, 2 * H]], size).numpy())
+    with torch.no_grad():
+        h = model.hidden(item["tokens"][None], cond=item["cond"][None], pixels=item["pixels"][None])
+        want = model.plan(h[0, item["plan_pos"][-1]]).clamp(-1, 1).view(H, 7).numpy()
+        with pytest.raises(ValueError, match="camera frames"):
+            model.hidden(item["tokens"][None], cond=item["cond"][None])
+    pol = make_policy(f"actions:{tmp_path / 'px'}", None, "tabletop")
+    start = int(split.ep_ids[k][0])
+    ann = next(a for a in split.annotations() if a["start"] <= start <= a["end"])
+    for f in rgb[: 2 * H + 1]:
+        pol.step({"rgb_static": f}, ann["instruction"])
+    pol.actions, pol._codes = [np.asarray(a, np.float32) for a in split.episode(k)["rel_actions"][: 2 * H]], {}
+    np.testing.assert_allclose(np.stack(pol._plan(ann["instruction"])), want, atol=1e-5)

@@ -15,17 +15,23 @@ With ``plan`` (``actions`` only) the step's actions are regressed instead of wri
 ``plan (K, 7H)``, each step's H actions as recorded (continuous), and ``plan_pos (K,)``, where each step's
 ``<act>`` token sits in ``tokens`` (its state, which has seen the step's frame and everything before, predicts
 the plan); the action tokens stay in the sequence as context (a player knows the actions it executed) and carry
-no target.
+no target. With ``pixels = S`` as well, an item carries ``pixels (K, 3, S, S)``: each step's camera frame (the
+frame of its ``<act>``) from the split the tokens were made from (``robot_tokens.json``'s ``data``), resized as
+the policies resize what the camera shows (``robot_tokens.preprocess``).
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import torch
 from torch.utils.data import Dataset
 
 from ..errors import BadValue
-from .robot_tokens import ActionBins, RobotTokens
+from .calvin import CalvinSplit
+from .robot_clips import CACHE_BYTES, episodes_in_budget
+from .robot_tokens import ActionBins, RobotTokens, preprocess
 from .sequences import Vocab, collate_sequences, encode_window
 
 ROBOT_LAYOUTS = ("videoworld", "video", "actions")
@@ -58,13 +64,21 @@ def step_actions(tokens: RobotTokens, t: int, end: int, horizon: int) -> np.ndar
 
 class RobotSequenceDataset(Dataset):
     def __init__(self, tokens: RobotTokens | str, layout: str, vocab: Vocab, context: int = 3, episodes=None,
-                 bins: ActionBins | None = None, plan: bool = False):
+                 bins: ActionBins | None = None, plan: bool = False, pixels: int = 0):
         if layout not in ROBOT_LAYOUTS:
             raise BadValue(f"unknown robot layout {layout!r}; choose from {ROBOT_LAYOUTS}")
         if plan and layout != "actions":
             raise BadValue(f"a regressed plan replaces the action tokens of the actions layout, not {layout!r}")
-        self.plan = plan
+        if pixels and not plan:
+            raise BadValue("camera frames (pixels) are read at the <act> tokens of a regressed plan: pass plan=True")
+        self.plan, self.pixels = plan, pixels
         self.tokens = tokens if isinstance(tokens, RobotTokens) else RobotTokens(tokens)
+        if pixels:  # the split the tokens were made from, its episodes decoded once
+            self.split = CalvinSplit(self.tokens.meta["data"])
+            if len(self.split) != len(self.tokens):
+                raise BadValue(f"{self.tokens.folder}: {len(self.tokens)} episodes, but its split "
+                               f"{self.split.folder} holds {len(self.split)}")
+            self._episode = functools.lru_cache(maxsize=episodes_in_budget(self.split, CACHE_BYTES))(self.split.episode)
         self.layout, self.vocab, self.context, self.bins = layout, vocab, context, bins or ActionBins()
         self.H = self.tokens.horizon
         episodes = range(len(self.tokens)) if episodes is None else episodes
@@ -106,12 +120,20 @@ class RobotSequenceDataset(Dataset):
             item["plan"] = torch.from_numpy(np.stack([step_actions(self.tokens, int(r), end, self.H).reshape(-1)
                                                       for r in steps]))  # (K, 7H)
             item["plan_pos"] = torch.from_numpy(np.flatnonzero(toks[:-1] == self.vocab.special("<act>")))  # (K,)
+        if self.pixels:
+            item["pixels"] = self.camera(np.minimum(steps, end))  # (K, 3, S, S)
         return item
+
+    def camera(self, rows: np.ndarray) -> torch.Tensor:
+        """The camera frames of token rows ``rows`` (one episode's) -> ``(n, 3, S, S)`` in [-1, 1]."""
+        k = int(np.searchsorted(self.tokens.ep_ids[:, 1], rows[0]))  # the episode holding the rows
+        rgb = self._episode(k)["rgb_static"][rows - int(self.tokens.ep_ids[k, 0])]  # (n, h, w, 3)
+        return preprocess(np.asarray(rgb), self.pixels)
 
 
 def collate_robot(items: list[dict], pad: int) -> dict:
     out = collate_sequences([{k: it[k] for k in ("tokens", "targets", "kind")} for it in items], pad)
-    for key in ("cond", "plan", "plan_pos"):  # (B, D), (B, K, 7H), (B, K)
+    for key in ("cond", "plan", "plan_pos", "pixels"):  # (B, D), (B, K, 7H), (B, K), (B, K, 3, S, S)
         if key in items[0]:
             out[key] = torch.stack([it[key] for it in items])
     return out

@@ -34,6 +34,7 @@ import torch.nn.functional as F
 
 from .board_tokens import CellEmbedding, PointHead, local_prior, state_points
 from .code_pointer import CodePointer
+from .pixel_frames import PixelFrames
 from .frame_digits import FrameDigits, factorised_log_probs, factorised_nll
 from .slot_loss import slot_nll
 
@@ -62,6 +63,7 @@ class TransformerConfig:
     whole_frames: bool = False  # the tokens of a frame see each other (frames as context only)
     frame_ids: int = 0  # ids [0, frame_ids) are frame tokens (set from the vocabulary; whole_frames)
     plan_dim: int = 0  # > 0: a regression head reading this many continuous values (robots: a step's H x 7 actions)
+    pixel_width: int = 0  # > 0: each step's camera frame read by a ResNet-18 of this width, added at its <act> (act_id)
     code_pointer: int = 0  # > 0: tokens per frame G: the first latent code's logits read at the frame's slots
     code_ids: tuple = ()  # code_pointer: the code token ids [lo, hi) (with the unknown code; set from the vocabulary)
     act_id: int = -1  # code_pointer: the <act> token, where the first code is written (set from the vocabulary)
@@ -261,6 +263,9 @@ class Transformer(nn.Module):
         self.point_head = PointHead(cfg) if cfg.point_head else None
         self.code_pointer = CodePointer(cfg) if cfg.code_pointer else None
         self.plan_head = nn.Linear(cfg.dim, cfg.plan_dim) if cfg.plan_dim else None  # ``plan``
+        if cfg.pixel_width and cfg.act_id < 0:
+            raise ValueError("pixel_width adds each camera frame at its step's <act>: set act_id from the vocabulary")
+        self.pixel_frames = PixelFrames(cfg.pixel_width, cfg.dim) if cfg.pixel_width else None
         self.cell_embed = CellEmbedding(cfg) if cfg.cell_embed else None
         if cfg.cell_embed and cfg.frame_levels:
             raise ValueError("cell_embed reads state cells; it does not combine with frame_levels")
@@ -381,9 +386,14 @@ class Transformer(nn.Module):
         return head(cache.hidden[:, : cache.pos], cache.ids[:, : cache.pos], cache.pos - idx.shape[1])
 
     def hidden(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
-               cond: torch.Tensor | None = None) -> torch.Tensor:
-        """The last layer's normalised states ``(B, T, dim)`` of the tokens (the prefix left out)."""
+               cond: torch.Tensor | None = None, pixels: torch.Tensor | None = None) -> torch.Tensor:
+        """The last layer's normalised states ``(B, T, dim)`` of the tokens (the prefix left out). ``pixels (B, K,
+        3, S, S)`` (models with ``pixel_width``): the camera frame of each of the K ``<act>`` tokens in ``idx``."""
         x = self.embed(idx)  # (B, T, dim)
+        if (pixels is None) != (self.pixel_frames is None):
+            raise ValueError("a transformer with pixel_width reads the camera frames (pixels=...), one without does not")
+        if pixels is not None:
+            x = self.pixel_frames.add_at(x, idx == self.cfg.act_id, pixels.to(x.dtype))
         b, t = idx.shape
         n_cond = 0
         if cond is not None:

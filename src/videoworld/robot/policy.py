@@ -10,7 +10,8 @@ generates the next step:
 - ``video:RUN@idm=IDM``: the frame ``x_{t+H}`` only; the codes-free IDM (``robot_idm`` preset
   ``*-video``) reads the two frames;
 - ``actions:RUN``: the action-oracle baseline, H x 7 action tokens, executed directly (a run trained with
-  ``--plan-head`` regresses them in one forward instead).
+  ``--plan-head`` regresses them in one forward instead; one with ``pixel_width``, preset ``cpu-oracle``, also
+  reads each prompt step's camera frame at its ``<act>``).
 
 The plan's actions run one by one in closed loop (the scene's response is observed at every control step);
 ``@execute=N`` runs the first N of the H planned actions before planning again (default H; 1 is the
@@ -71,6 +72,7 @@ class TransformerPolicy:
         self.view = view
         self.tokenizer = load_model(tmeta["tokenizer"], kind="tokenizer", device=device)[0]
         self.size = self.tokenizer.cfg.image_size
+        self.pixels = int(json.loads(meta.get("pixels", "0")))  # the camera frames' size at <act> (0: none)
         self.ldm = load_model(tmeta["ldm"], kind="ldm", device=device)[0] if layout == "videoworld" else None
         self.idm = None
         if layout != "actions":
@@ -87,6 +89,7 @@ class TransformerPolicy:
 
     def reset(self) -> None:
         self.frames: list[torch.Tensor] = []  # every frame observed this episode, (3, S, S)
+        self.camera: list[torch.Tensor] = []  # the same at the size the transformer reads at <act> (``pixels``)
         self.actions: list[np.ndarray] = []  # every action executed this episode, (7,)
         self._tokens: dict[int, np.ndarray] = {}  # frame tokens by control step, made when first needed
         self._codes: dict[int, np.ndarray] = {}  # codes of the H steps from a control step, made once
@@ -125,11 +128,15 @@ class TransformerPolicy:
                 self._codes[a] = np.zeros(0, np.int64)
         return self._codes[a]
 
-    def prompt_context(self) -> tuple[np.ndarray, np.ndarray]:
-        """The prompt's steps: frame tokens ``(k, G)`` of the control steps ``t - (k-1)H, ..., t - H, t`` (``t``
-        the current one, ``k <= context``) and the codes ``(k-1, ...)`` of each interval between them."""
+    def prompt_steps(self) -> list[int]:
+        """The control steps ``t - (k-1)H, ..., t - H, t`` of the prompt (``t`` the current one, ``k <= context``)."""
         t = len(self.frames) - 1
-        steps = [s for s in range(t - (self.context - 1) * self.H, t + 1, self.H) if s >= 0]
+        return [s for s in range(t - (self.context - 1) * self.H, t + 1, self.H) if s >= 0]
+
+    def prompt_context(self) -> tuple[np.ndarray, np.ndarray]:
+        """The prompt's steps: frame tokens ``(k, G)`` of the ``prompt_steps`` and the codes ``(k-1, ...)`` of each
+        interval between them."""
+        steps = self.prompt_steps()
         frames = np.stack([self._frame_tokens(s) for s in steps])
         codes = [self._interval_codes(s) for s in steps[:-1]]
         return frames, (np.stack(codes) if codes and self.layout != "video" else np.zeros((0, 1)))
@@ -174,12 +181,18 @@ class TransformerPolicy:
     def _regressed_plan(self, prompt: np.ndarray, goal: str) -> list[np.ndarray]:
         """The prompt and the step's ``<act>``, as at training (``RobotSequenceDataset(plan=True)``) -> H actions."""
         idx = torch.from_numpy(np.append(prompt, self.vocab.special("<act>")))[None].to(self.device)  # (1, L+1)
-        h = self.model.hidden(idx, cond=self._goal(goal))  # (1, L+1, dim)
+        pixels = None
+        if self.pixels:  # the camera frame of each prompt step, one a <act>
+            pixels = torch.stack([self.camera[s] for s in self.prompt_steps()])[None].to(self.device)  # (1, k, 3, S, S)
+        h = self.model.hidden(idx, cond=self._goal(goal), pixels=pixels)  # (1, L+1, dim)
         acts = self.model.plan(h[0, -1]).float().view(self.H, 7).cpu().numpy()  # (H, 7)
         return list(np.clip(acts, -1.0, 1.0))
 
     def step(self, obs: dict, goal: str) -> np.ndarray:
-        self.frames.append(preprocess(np.asarray(obs["rgb_static"])[None], self.size)[0])  # (3, S, S)
+        rgb = np.asarray(obs["rgb_static"])[None]
+        self.frames.append(preprocess(rgb, self.size)[0])  # (3, S, S)
+        if self.pixels:
+            self.camera.append(self.frames[-1] if self.pixels == self.size else preprocess(rgb, self.pixels)[0])
         if not self.queue:
             self.queue = self._plan(goal)[: self.execute]
         a = np.asarray(self.queue.pop(0), np.float32)

@@ -236,6 +236,16 @@ RECIPES["robot_bc"]["cpu"] = Recipe(robot_bc.PRESETS["cpu"],
 for _name in ("tiny", "cpu", "paper"):
     _r = RECIPES["robot_bc"][_name]
     RECIPES["robot_bc"][f"{_name}-all"] = replace(_r, data=replace(_r.data, all_actions=True))
+# the action-oracle at the reference's schedule: each step's H x 7 actions regressed at its <act> (plan head), the
+# camera frame at 64 px read there by a ResNet-18 of the reference's width, shifted by up to 4 pixels in training
+# (``cpu-oracle``); ``cpu-oracle-tokens``: the same without the camera frames (the scene as frame tokens only)
+_oracle = Recipe(replace(transformer.PRESETS["tiny"], pixel_width=32),
+                 TrainConfig(steps=3000, batch_size=16, lr=1e-3, warmup=100, betas=(0.9, 0.98), ckpt_every=500,
+                             eval_every=500, keep_checkpoints=8),
+                 DataConfig(context=3, layout="actions", plan_head=True, image_size=64, shift=4))
+RECIPES["robot_transformer"]["cpu-oracle"] = _oracle
+RECIPES["robot_transformer"]["cpu-oracle-tokens"] = replace(_oracle, model=transformer.PRESETS["tiny"],
+                                                            data=replace(_oracle.data, shift=0))
 # the video-only baseline's IDM: the same recipes without latent codes
 for _name in ("tiny", "paper"):
     _r = RECIPES["robot_idm"][_name]

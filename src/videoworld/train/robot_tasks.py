@@ -52,12 +52,17 @@ def _batches(val, batches: int, batch_size: int):
     return DataLoader(spaced_subset(val, batches * batch_size), batch_size=batch_size)
 
 
-def plan_losses(model, batch, device) -> tuple[torch.Tensor, dict, int]:
+def plan_losses(model, batch, device, shift: int = 0) -> tuple[torch.Tensor, dict, int]:
     """The action-oracle with a plan head (``RobotSequenceDataset(plan=True)``): the next-token loss on the frames
-    plus the mean squared error of each step's H x 7 actions, read from the state at its ``<act>`` token.
+    plus the mean squared error of each step's H x 7 actions, read from the state at its ``<act>`` token (with
+    ``pixel_width``, the step's camera frame added there, shifted by up to ``shift`` pixels in training).
     Returns (loss, logs, windows)."""
     toks, tgt, pos, plan = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "plan_pos", "plan"))
-    h = model.hidden(toks, cond=batch["cond"].to(device, non_blocking=True))  # (B, T, dim)
+    pixels = None
+    if "pixels" in batch:
+        px = batch["pixels"].to(device, non_blocking=True)  # (B, K, 3, S, S)
+        pixels = random_shift(px.flatten(0, 1), shift).view_as(px)
+    h = model.hidden(toks, cond=batch["cond"].to(device, non_blocking=True), pixels=pixels)  # (B, T, dim)
     nll = model.target_nll(h, tgt)  # (B*T,)
     frame = nll.sum() / (tgt != -100).sum().clamp(min=1)
     pred = model.plan(h[torch.arange(len(h), device=h.device)[:, None], pos]).float()  # (B, K, 7H)
@@ -223,12 +228,17 @@ class RobotTransformerTask(TransformerTask):
         if self.dcfg.vocab == "digits":  # every frame code, read and written by its FSQ digits
             self.model_config = replace(self.model_config, frame_levels=tokenizer_levels(store.meta))
         plan = self.dcfg.plan_head
-        self._train = RobotSequenceDataset(store, lay, self.vocab, self.dcfg.context, train_eps, self.bins, plan)
-        self._val_ds = RobotSequenceDataset(val_store, lay, self.vocab, self.dcfg.context, val_eps, self.bins, plan)
+        px = self.dcfg.image_size if self.model_config.pixel_width else 0  # the camera frames at <act>, at this size
+        if px and not plan:
+            raise BadValue("a transformer reading camera frames (pixel_width) regresses the plan: pass --plan-head")
+        kw = {"bins": self.bins, "plan": plan, "pixels": px}
+        self._train = RobotSequenceDataset(store, lay, self.vocab, self.dcfg.context, train_eps, **kw)
+        self._val_ds = RobotSequenceDataset(val_store, lay, self.vocab, self.dcfg.context, val_eps, **kw)
         cond = self._train.cond_dim
         self.model_config = replace(self.model_config, vocab_size=self.vocab.size, cond_dim=cond,
                                     block_size=self._train.max_len + (self.model_config.cond_tokens if cond else 0),
-                                    plan_dim=7 * self._train.H if plan else 0)
+                                    plan_dim=7 * self._train.H if plan else 0,
+                                    act_id=self.vocab.special("<act>") if px else self.model_config.act_id)
 
     @property
     def bins(self):
@@ -239,12 +249,13 @@ class RobotTransformerTask(TransformerTask):
 
     def checkpoint_extra(self, run: Path) -> dict:
         return {"vocab": self.vocab.to_dict(), "layout": self.dcfg.layout, "context": self.dcfg.context,
-                "robot_tokens": self._store.meta, "action_bins": self.bins.n}
+                "robot_tokens": self._store.meta, "action_bins": self.bins.n,
+                "pixels": self._train.pixels}  # the camera frames' size at <act> (0: none)
 
     def loss(self, model, batch, device):
         if not self.dcfg.plan_head:
             return super().loss(model, batch, device)
-        loss, logs, _ = plan_losses(model, batch, device)
+        loss, logs, _ = plan_losses(model, batch, device, self.dcfg.shift)
         return loss, logs
 
     @torch.no_grad()
