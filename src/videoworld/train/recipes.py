@@ -240,7 +240,7 @@ for _name in ("tiny", "cpu", "paper"):
 # camera frame at 64 px read there by a ResNet-18 of the reference's width, shifted by up to 4 pixels in training
 # (``cpu-oracle``); ``cpu-oracle-tokens``: the same without the camera frames (the scene as frame tokens only)
 _oracle = Recipe(replace(transformer.PRESETS["tiny"], pixel_width=32),
-                 TrainConfig(steps=3000, batch_size=16, lr=1e-3, warmup=100, betas=(0.9, 0.98), ckpt_every=500,
+                 TrainConfig(steps=2000, batch_size=16, lr=1e-3, warmup=100, betas=(0.9, 0.98), ckpt_every=500,
                              eval_every=500, keep_checkpoints=8),
                  DataConfig(context=3, layout="actions", plan_head=True, image_size=64, shift=4))
 RECIPES["robot_transformer"]["cpu-oracle"] = _oracle
