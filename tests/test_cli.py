@@ -1,3 +1,4 @@
+import argparse
 import json
 import subprocess
 import sys
@@ -12,6 +13,24 @@ def test_help_lists_subcommands():
         assert cmd in out
     sub = build_parser()._subparsers._group_actions[0].choices["gobench"]
     assert {"import", "render", "stats", "generate", "testset", "build"} <= set(sub._subparsers._group_actions[0].choices)
+
+
+def _parsers(parser, path=()):
+    """Every parser of the CLI, with the words that reach it."""
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, child in action.choices.items():
+                yield from _parsers(child, path + (name,))
+
+
+def test_every_command_renders_its_help():
+    # a stray "%" in a help string breaks `--help` of the group above it (argparse formats help with %)
+    seen = 0
+    for path, parser in _parsers(build_parser()):
+        assert parser.format_help(), path
+        seen += 1
+    assert seen > 30
 
 
 def test_engines_json(capsys):

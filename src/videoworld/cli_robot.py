@@ -242,7 +242,7 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_curve)
 
-    x = rs.add_parser("eval", help="closed-loop success rates (95% intervals), CALVIN-style chains, episode videos")
+    x = rs.add_parser("eval", help="closed-loop success rates (95%% intervals), CALVIN-style chains, episode videos")
     x.add_argument("--env", default="tabletop", choices=ENVS)
     x.add_argument("--policy", default="expert", help="expert | random | a registered learned policy")
     x.add_argument("--episodes", type=int, default=10, help="per task (0: chains only)")
