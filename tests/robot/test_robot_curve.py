@@ -8,13 +8,23 @@ import pytest
 from videoworld.cli import main
 from videoworld.data.calvin import write_split
 from videoworld.errors import BadValue
-from videoworld.robot.curve import pooled_success, read_robot_curve, robot_curve
+from videoworld.robot.curve import pooled_success, read_robot_curve, robot_curve, validation_curve
 
 
 def test_success_is_pooled_over_every_episode():
     r = pooled_success({"a": {"success": 0.5, "episodes": 4}, "b": {"success": 0.0, "episodes": 6}})
     assert r["episodes"] == 10 and r["success"] == pytest.approx(0.2)
     assert r["success_ci"][0] < 0.2 < r["success_ci"][1]
+
+
+def test_a_plan_regressing_run_is_drawn_by_its_plan_mse(tmp_path):
+    # an action-oracle's val_loss adds its frame tokens' loss; the figure shows the loss of the actions it executes
+    (tmp_path / "config.json").write_text(json.dumps({"train": {"batch_size": 2}}))
+    (tmp_path / "train.csv").write_text("step,loss,samples_per_s\n10,1.0,1.0\n20,0.5,1.0\n")
+    (tmp_path / "eval.csv").write_text("step,val_loss,val_frame_loss,val_plan_mse\n10,6.1,6.0,0.1\n20,6.5,6.45,0.05\n")
+    assert validation_curve(tmp_path) == [(pytest.approx(1 / 3, abs=1e-3), 0.1), (pytest.approx(2 / 3, abs=1e-3), 0.05)]
+    (tmp_path / "eval.csv").write_text("step,val_loss\n10,0.2\n20,0.1\n")
+    assert [v for _, v in validation_curve(tmp_path)] == [0.2, 0.1]
 
 
 def _split(folder):

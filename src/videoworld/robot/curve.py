@@ -68,10 +68,12 @@ def read_robot_curve(run: str | Path) -> list[dict]:
 
 
 def validation_curve(run: str | Path) -> list[tuple[float, float]]:
-    """``(training minutes, validation loss)`` at every periodic validation of ``run`` (``eval.csv``)."""
-    minutes = training_minutes(run)
-    return [(m, r["val_loss"]) for step, r in sorted(validation_by_step(run).items())
-            if "val_loss" in r and (m := minutes_at(minutes, step)) is not None]
+    """``(training minutes, validation loss)`` at every periodic validation of ``run`` (``eval.csv``): the loss of
+    the actions a policy executes, i.e. the plan MSE where the run regresses a plan (an action-oracle with
+    ``--plan-head``, whose ``val_loss`` adds the frame tokens' loss), else ``val_loss``."""
+    minutes, rows = training_minutes(run), sorted(validation_by_step(run).items())
+    key = "val_plan_mse" if any("val_plan_mse" in r for _, r in rows) else "val_loss"
+    return [(m, r[key]) for step, r in rows if key in r and (m := minutes_at(minutes, step)) is not None]
 
 
 def robot_curve_figure(runs: dict[str, str | Path], path: str | Path) -> Path:
@@ -92,7 +94,7 @@ def robot_curve_figure(runs: dict[str, str | Path], path: str | Path) -> Path:
         val = validation_curve(run)
         if val:
             ax_l.plot(*zip(*val), marker=".", color=line.get_color(), label=name)
-    for ax, title in ((ax_s, "closed-loop success (held-out seeds)"), (ax_l, "validation loss")):
+    for ax, title in ((ax_s, "closed-loop success (held-out seeds)"), (ax_l, "validation loss of the actions")):
         ax.set_xlabel("training minutes")
         ax.set_title(title)
         ax.grid(alpha=0.3)
