@@ -219,7 +219,8 @@ def test_tasks_name_their_environment():
 
 
 def test_the_reference_trains_by_its_own_recipe_when_asked(tmp_path, monkeypatch):
-    """``bc_preset``: both reference stages take that recipe with its own steps; without it, the pipeline's."""
+    """``bc_preset``: both reference stages take that recipe with its own steps; without it, the pipeline's;
+    ``oracle_preset`` likewise for the action-oracle's transformer alone."""
     from videoworld.robot import pipeline as pl
 
     calls = []
@@ -234,6 +235,11 @@ def test_the_reference_trains_by_its_own_recipe_when_asked(tmp_path, monkeypatch
         pl._train_models(cfg, tmp_path, tmp_path, pl._Stages(lambda *a: None), progress=False)
         assert [c for c in calls if c[0] == "robot_bc"] == want
         assert all(c[2] == 7 for c in calls if c[0] != "robot_bc")
+    calls.clear()
+    cfg = pl.RobotPipelineConfig(preset="tiny", steps=7, oracle_preset="cpu-oracle")
+    pl._train_models(cfg, tmp_path, tmp_path, pl._Stages(lambda *a: None), progress=False)
+    assert [c for c in calls if c[0] == "robot_transformer"] == [("robot_transformer", "tiny", 7)] * 2 + [
+        ("robot_transformer", "cpu-oracle", None)]
 
 
 def test_the_bc_reference_plays_from_what_it_was_trained_on(pipeline):

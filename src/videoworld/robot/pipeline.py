@@ -56,6 +56,7 @@ class RobotPipelineConfig:
     preset: str = "tiny"
     steps: int | None = None  # every training stage's steps (None: the recipe's)
     bc_preset: str | None = None  # the reference's own recipe, its steps included (None: ``preset`` at ``steps``)
+    oracle_preset: str | None = None  # the action-oracle's own recipe, steps included (e.g. ``cpu-oracle``; None: as above)
     eval_episodes: int = 20  # closed-loop episodes per task and policy
     eval_max_steps: int | None = None  # episode limit in evaluation and chains (None: the environment's: tabletop 150)
     seed: int = 0
@@ -100,9 +101,10 @@ def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progr
         sources = {"tokenizer": str(resolve_checkpoint(out / "tokenizer")), "ldm": str(resolve_checkpoint(out / "ldm"))}
         tokenize_split(tok, ldm, demos, out / "tokens", sources, progress=progress)
     for lay in POLICIES:
+        preset, steps = (cfg.oracle_preset, None) if lay == "actions" and cfg.oracle_preset else (cfg.preset, cfg.steps)
         with stage(f"transformer-{lay}"):
-            summaries[f"transformer-{lay}"] = _train("robot_transformer", cfg.preset, out / "tokens",
-                                                     out / f"transformer-{lay}", cfg.steps, layout=lay, vocab=cfg.vocab,
+            summaries[f"transformer-{lay}"] = _train("robot_transformer", preset, out / "tokens",
+                                                     out / f"transformer-{lay}", steps, layout=lay, vocab=cfg.vocab,
                                                      progress=progress)
     with stage("idm"):
         summaries["idm"] = _train("robot_idm", cfg.preset, demos, out / "idm", cfg.steps, ldm=str(out / "ldm"),
