@@ -10,10 +10,11 @@ from .errors import BadValue
 from .robot.experts import CALVIN_ENVS, ENVS
 
 
-def _progress(total: int, desc: str):
+def _progress(total: int, desc: str, show: bool = True):
+    """A bar of episodes on stderr (``show=False``: none, for logs: ``--no-progress``) and its tick."""
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit="episode", dynamic_ncols=True, file=sys.stderr)
+    bar = tqdm(total=total, desc=desc, unit="episode", dynamic_ncols=True, file=sys.stderr, disable=not show)
     return bar, (lambda task, k: (bar.set_postfix_str(task), bar.update(1)))
 
 
@@ -21,7 +22,7 @@ def cmd_experts(args) -> int:
     from .robot.experts import env_tasks, expert_success
 
     tasks = _specs(args.tasks) if args.tasks else env_tasks(args.env)
-    bar, tick = _progress(len(tasks) * args.episodes, f"experts ({args.env})")
+    bar, tick = _progress(len(tasks) * args.episodes, f"experts ({args.env})", not args.no_progress)
     try:
         rates = expert_success(args.episodes, args.env, tasks, seed=args.seed, progress=tick)
     finally:
@@ -42,7 +43,7 @@ def cmd_demos(args) -> int:
     tasks = _specs(args.tasks) if args.tasks else [t for e in envs for t in env_tasks(e)]
     i, n = args.shard
     mine = len(range(i, args.episodes, n))
-    bar, tick = _progress(len(tasks) * mine, f"demos ({args.env}, shard {i}/{n})")
+    bar, tick = _progress(len(tasks) * mine, f"demos ({args.env}, shard {i}/{n})", not args.no_progress)
     try:
         meta = record_demos(args.out, tasks, args.episodes, labelled=args.labelled, image_size=args.image_size,
                             seed=args.seed, progress=tick, shard=args.shard, workers=args.workers or None,
@@ -72,7 +73,8 @@ def cmd_eval(args) -> int:
     if args.chains and args.env == "metaworld":
         raise BadValue("--chains runs on the tabletop and in CALVIN (Meta-World's tasks are separate scenes)")
     workers = args.workers or os.cpu_count() or 1
-    bar, tick = _progress(len(tasks) * args.episodes + args.chains, f"eval {args.policy} ({args.env})")
+    bar, tick = _progress(len(tasks) * args.episodes + args.chains, f"eval {args.policy} ({args.env})",
+                           not args.no_progress)
     try:
         res = {"env": args.env, "policy": args.policy, "workers": workers,
                **evaluate_all(args.env, args.policy, args.episodes, tasks, chains=args.chains, seed=args.seed,
@@ -164,6 +166,7 @@ def add_parser(sub) -> None:
     x.add_argument("--tasks", default="", help="comma list (default: all of the environment's tasks)")
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--json", action="store_true")
+    x.add_argument("--no-progress", action="store_true", help="no progress bar (logs)")
     x.set_defaults(fn=cmd_experts)
     x = rs.add_parser("demos", help="record expert demonstrations as video, written in CALVIN's on-disk format")
     x.add_argument("--env", default="tabletop",
@@ -177,6 +180,7 @@ def add_parser(sub) -> None:
     x.add_argument("--shard", type=_shard, default=(0, 1), help="i/n: record episodes k with k %% n == i")
     x.add_argument("--workers", type=int, default=0, help="processes (0: every core)")
     x.add_argument("--json", action="store_true")
+    x.add_argument("--no-progress", action="store_true", help="no progress bar (logs)")
     x.set_defaults(fn=cmd_demos)
     x = rs.add_parser("merge-demos", help="merge the folders of `robot demos --shard i/n` (i = 0..n-1) into one split")
     x.add_argument("shards", nargs="+")
@@ -260,4 +264,5 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--workers", type=int, default=0,
                    help="simulator processes (0: one per core); the results do not depend on it")
     x.add_argument("--json", action="store_true")
+    x.add_argument("--no-progress", action="store_true", help="no progress bar (logs)")
     x.set_defaults(fn=cmd_eval)

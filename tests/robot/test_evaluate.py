@@ -65,6 +65,16 @@ def test_cli_experts_and_eval(capsys, tmp_path):
     assert split.episode(0)["rgb_static"].shape[1:] == (64, 64, 3)
 
 
+def test_no_progress_leaves_stderr_to_the_log(capsys):
+    args = ["robot", "eval", "--policy", "random", "--episodes", "1", "--tasks", "push_block_left",
+            "--max-steps", "2", "--workers", "1", "--json"]
+    assert main(args) == 0
+    assert "episode" in capsys.readouterr().err
+    assert main(args + ["--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and json.loads(captured.out)["tasks"]["push_block_left"]["episodes"] == 1
+
+
 def test_evaluation_in_parallel_equals_one_process():
     """A job per task and per block of chains, each with its own environment and policy: the numbers do not
     depend on the number of simulator processes."""
