@@ -68,6 +68,11 @@ class RobotPipelineConfig:
     workers: int | None = None  # evaluation processes (None: every core)
 
 
+def _recipe(cfg: RobotPipelineConfig, own: str | None) -> tuple[str, int | None]:
+    """A stage's preset and steps: its ``own`` recipe with that recipe's steps, else the pipeline's at ``cfg.steps``."""
+    return (own, None) if own else (cfg.preset, cfg.steps)
+
+
 def _train(task: str, preset: str, data: Path, out: Path, steps, ldm=None, layout=None, vocab=None,
            progress=True) -> dict:
     recipe = get_recipe(task, preset, data={"layout": layout, "vocab": vocab}, steps=steps,
@@ -101,7 +106,7 @@ def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progr
         sources = {"tokenizer": str(resolve_checkpoint(out / "tokenizer")), "ldm": str(resolve_checkpoint(out / "ldm"))}
         tokenize_split(tok, ldm, demos, out / "tokens", sources, progress=progress)
     for lay in POLICIES:
-        preset, steps = (cfg.oracle_preset, None) if lay == "actions" and cfg.oracle_preset else (cfg.preset, cfg.steps)
+        preset, steps = _recipe(cfg, cfg.oracle_preset if lay == "actions" else None)
         with stage(f"transformer-{lay}"):
             summaries[f"transformer-{lay}"] = _train("robot_transformer", preset, out / "tokens",
                                                      out / f"transformer-{lay}", steps, layout=lay, vocab=cfg.vocab,
@@ -112,7 +117,7 @@ def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progr
     with stage("idm-video"):
         summaries["idm-video"] = _train("robot_idm", f"{cfg.preset}-video", demos, out / "idm-video", cfg.steps,
                                         progress=progress)
-    bc_preset, bc_steps = (cfg.bc_preset, None) if cfg.bc_preset else (cfg.preset, cfg.steps)
+    bc_preset, bc_steps = _recipe(cfg, cfg.bc_preset)
     for name, suffix in REFERENCES.items():
         with stage(name):
             summaries[name] = _train("robot_bc", bc_preset + suffix, demos, out / name, bc_steps, progress=progress)
