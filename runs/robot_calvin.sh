@@ -8,7 +8,8 @@
 # The behaviour-cloning reference trains by its own `cpu` recipe (64 px, 3,000 steps, frames shifted; BC_PRESET=tiny
 # for the 600-step one). ORACLE_PRESET=cpu-oracle trains the action-oracle by its own recipe (the camera frame read at
 # each <act>, the plan regressed, 2,000 steps: ~46 min of one core more; 47.6% against 17.6% without the frames in
-# RESULTS.md). Resumable: rerun the same command.
+# RESULTS.md). IDM_PRESET=cpu trains both IDMs by their own recipe (the 64 px camera frame, the BC reference's width,
+# frames shifted, 3,000 x 32). Resumable: rerun the same command.
 set -euo pipefail
 OUT=${1:-runs/out/robot-calvin}
 TASKS=open_drawer,close_drawer,move_slider_left,move_slider_right,turn_on_lightbulb,turn_off_lightbulb
@@ -16,4 +17,4 @@ TASKS=$TASKS,turn_on_led,turn_off_led,push_red_block_left,push_red_block_right,l
 videoworld robot pipeline --env "${ENV:-calvin-tiny}" --tasks "$TASKS" --episodes "${EPISODES:-10}" \
   --labelled "${LABELLED:-33}" --steps "${STEPS:-600}" --eval-episodes "${EVAL_EPISODES:-10}" \
   --eval-max-steps "${MAX_STEPS:-120}" --chains "${CHAINS:-10}" --bc-preset "${BC_PRESET:-cpu}" \
-  ${ORACLE_PRESET:+--oracle-preset "$ORACLE_PRESET"} --out "$OUT"
+  ${ORACLE_PRESET:+--oracle-preset "$ORACLE_PRESET"} ${IDM_PRESET:+--idm-preset "$IDM_PRESET"} --out "$OUT"

@@ -142,7 +142,7 @@ def cmd_pipeline(args) -> int:
 
     cfg = RobotPipelineConfig(tasks=_specs(args.tasks), episodes=args.episodes, labelled=args.labelled,
                               image_size=args.image_size, preset=args.preset, steps=args.steps, bc_preset=args.bc_preset,
-                              oracle_preset=args.oracle_preset,
+                              oracle_preset=args.oracle_preset, idm_preset=args.idm_preset,
                               eval_episodes=args.eval_episodes, seed=args.seed, temperature=args.temperature,
                               eval_max_steps=args.eval_max_steps, vocab=args.vocab, view=args.view,
                               chains=args.chains, workers=args.workers or None, env=args.env)
@@ -215,6 +215,9 @@ def _add_learning_parsers(rs) -> None:
     x.add_argument("--oracle-preset", default=None,
                    help="the action-oracle transformer's own recipe, steps included, e.g. cpu-oracle (the camera "
                         "frame at each <act>, the plan regressed; default: --preset at --steps)")
+    x.add_argument("--idm-preset", default=None,
+                   help="both IDMs' own recipe, steps included, e.g. cpu (the 64 px camera frame, frames shifted; "
+                        "default: --preset at --steps)")
     x.add_argument("--steps", type=int, default=None, help="every training stage's steps (default: the recipes')")
     x.add_argument("--eval-episodes", type=int, default=20, help="closed-loop episodes per task and policy")
     x.add_argument("--temperature", type=float, default=0.0)

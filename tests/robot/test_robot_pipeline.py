@@ -220,7 +220,7 @@ def test_tasks_name_their_environment():
 
 def test_the_reference_trains_by_its_own_recipe_when_asked(tmp_path, monkeypatch):
     """``bc_preset``: both reference stages take that recipe with its own steps; without it, the pipeline's;
-    ``oracle_preset`` likewise for the action-oracle's transformer alone."""
+    ``oracle_preset`` likewise for the action-oracle's transformer alone, ``idm_preset`` for the two IDMs."""
     from videoworld.robot import pipeline as pl
 
     calls = []
@@ -240,6 +240,11 @@ def test_the_reference_trains_by_its_own_recipe_when_asked(tmp_path, monkeypatch
     pl._train_models(cfg, tmp_path, tmp_path, pl._Stages(lambda *a: None), progress=False)
     assert [c for c in calls if c[0] == "robot_transformer"] == [("robot_transformer", "tiny", 7)] * 2 + [
         ("robot_transformer", "cpu-oracle", None)]
+    calls.clear()
+    pl._train_models(pl.RobotPipelineConfig(preset="tiny", steps=7, idm_preset="cpu"), tmp_path, tmp_path,
+                     pl._Stages(lambda *a: None), progress=False)
+    assert [c for c in calls if c[0] == "robot_idm"] == [("robot_idm", "cpu", None), ("robot_idm", "cpu-video", None)]
+    assert all(c[2] == 7 for c in calls if c[0] != "robot_idm")
 
 
 def test_the_bc_reference_plays_from_what_it_was_trained_on(pipeline):
@@ -266,6 +271,41 @@ def test_the_bc_reference_plays_from_what_it_was_trained_on(pipeline):
     policy.reset()
     first = policy.step(obs, ann["instruction"])  # executes the plan in order
     np.testing.assert_allclose(first, want[0], atol=1e-5)
+
+
+def test_the_idm_reads_the_camera_at_its_own_size_as_it_trained(pipeline, tmp_path):
+    """``robot_idm/cpu``: the IDM reads the camera at 64 px while the tokenizer imagines at 32. In training the real
+    x_{t+H} is seen at the tokenizer's size and the codes are the LDM's of the clip at the LDM's size, so a policy
+    whose imagination were exact (x_{t+H} as its tokenizer reads it, the codes of the frames it saw) gives the IDM
+    what the training item gave it."""
+    import torch
+
+    from videoworld.data.calvin import CalvinSplit
+    from videoworld.data.robot_clips import RobotClipDataset
+    from videoworld.robot.evaluate import make_policy
+    from videoworld.train.recipes import ALL_TASKS, get_recipe, run
+
+    out, *_ = pipeline
+    recipe = get_recipe("robot_idm", "cpu", steps=2, batch_size=4, ckpt_every=2, eval_every=2)
+    run("robot_idm", recipe, str(out / "demos"), str(tmp_path / "idm"), ldm=str(out / "ldm"), progress=False)
+    pol = make_policy(f"videoworld:{out / 'transformer-videoworld'}@idm={tmp_path / 'idm'}", None, "tabletop")
+    assert (pol.size, pol.idm_size, pol.idm.cfg.future_size) == (32, 64, 32)
+    H, split = pol.H, CalvinSplit(out / "demos")
+    ds = RobotClipDataset(split, horizon=H, size=64, labelled_only=True)
+    k, t = (int(x) for x in ds.index[0])
+    rgb = split.episode(k)["rgb_static"][t - int(split.ep_ids[k][0]):][: H + 1]  # (H+1, 64, 64, 3)
+    pol._plan = lambda goal: [np.zeros(7, np.float32)] * H  # observe only
+    for frame in rgb:
+        pol.step({"rgb_static": frame}, "press the button")
+    assert pol.idm_frames[0].shape == (3, 64, 64) and pol.frames[0].shape == (3, 32, 32)
+    task = ALL_TASKS.require("robot_idm")(recipe.model, data=str(out / "demos"), dcfg=recipe.data, ldm=str(out / "ldm"))
+    with torch.no_grad():
+        trained = task._predict(pol.idm, {"frames": ds[0]["frames"][None]}, "cpu")  # (1, H, 7), no shift
+        z = pol.ldm.fsq.indices_to_codes(torch.from_numpy(pol._interval_codes(0))[None]).float()
+        played = pol.idm(pol.idm_frames[0][None], pol.frames[H][None], z)
+    torch.testing.assert_close(played, trained)
+    shifted = get_recipe("robot_idm", "cpu").data.shift
+    assert shifted == 4 and task.checkpoint_extra(tmp_path) == {"image_size": 64, "shift": 4}
 
 
 def test_the_action_oracle_plan_head_regresses_in_one_forward_what_it_trained_on(pipeline, tmp_path, monkeypatch):

@@ -9,6 +9,11 @@ mean squared error over the steps whose action is known (the labelled subset's m
 
 ``use_codes=False`` is the IDM of the video-only baseline (no LDM): the same network reads the two
 frames and the step index only.
+
+The predicted frame is imagined at the tokenizer's size, which may be below the camera frame's the IDM reads
+(``future_size``: the CPU recipe reads the camera at 64 px, the tiny tokenizer imagines at 32): it is brought to
+the frame's size by one bilinear resize (``stack``), the same in training, where it is the real ``x_{t+H}`` at
+``future_size``, and at play, where it is the decoded prediction.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ class RobotIDMConfig:
     hidden: int = 256
     action_dim: int = 7
     use_codes: bool = True  # False: the video-only baseline's IDM (frames and step index only)
+    future_size: int = 0  # the size x_{t+H} is seen at in training (the tokenizer's, as imagined); 0: the frame's
 
 
 class BasicBlock(nn.Module):
@@ -83,9 +89,22 @@ class RobotIDM(nn.Module):
         self.mlp = nn.Sequential(nn.GELU(), nn.Linear(cfg.hidden, cfg.hidden), nn.GELU(),
                                  nn.Linear(cfg.hidden, cfg.action_dim))
 
+    @staticmethod
+    def stack(frame: torch.Tensor, predicted: torch.Tensor) -> torch.Tensor:
+        """frame ``[B, 3, S, S]``, predicted ``[B, 3, s, s]`` (any size) -> ``[B, 6, S, S]``: the two frames on the
+        channel axis, the prediction resized to the frame's size (bilinear) where it differs."""
+        if predicted.shape[-2:] != frame.shape[-2:]:
+            predicted = F.interpolate(predicted, size=frame.shape[-2:], mode="bilinear", align_corners=False)
+        return torch.cat([frame, predicted], dim=1)
+
     def forward(self, frame: torch.Tensor, predicted: torch.Tensor, codes: torch.Tensor | None) -> torch.Tensor:
-        """frame, predicted ``[B, 3, S, S]`` in [-1, 1]; codes ``[B, H, d]`` (None without codes) -> ``[B, H, 7]``."""
-        f = self.frame_in(self.encoder(torch.cat([frame, predicted], dim=1)))  # [B, hidden]
+        """frame ``[B, 3, S, S]``, predicted ``[B, 3, s, s]`` in [-1, 1]; codes ``[B, H, d]`` (None without codes)
+        -> ``[B, H, 7]``."""
+        return self.read(self.stack(frame, predicted), codes)
+
+    def read(self, frames: torch.Tensor, codes: torch.Tensor | None) -> torch.Tensor:
+        """The stacked frames ``[B, 6, S, S]`` (``stack``) and the codes -> the H actions ``[B, H, 7]``."""
+        f = self.frame_in(self.encoder(frames))  # [B, hidden]
         H = codes.shape[1] if codes is not None else self.cfg.horizon
         h = self.step.weight[:H][None] + f[:, None, :]  # [B, H, hidden]
         if self.cfg.use_codes:
@@ -97,4 +116,6 @@ class RobotIDM(nn.Module):
     loss = staticmethod(masked_mse)
 
 
-PRESETS = {"tiny": RobotIDMConfig(width=8, hidden=64), "paper": RobotIDMConfig(width=64, hidden=512)}
+PRESETS = {"tiny": RobotIDMConfig(width=8, hidden=64), "paper": RobotIDMConfig(width=64, hidden=512),
+           # the BC reference's width on the 64 px camera, x_{t+H} at the tiny tokenizer's 32 px
+           "cpu": RobotIDMConfig(width=32, hidden=256, future_size=32)}

@@ -57,6 +57,7 @@ class RobotPipelineConfig:
     steps: int | None = None  # every training stage's steps (None: the recipe's)
     bc_preset: str | None = None  # the reference's own recipe, its steps included (None: ``preset`` at ``steps``)
     oracle_preset: str | None = None  # the action-oracle's own recipe, steps included (e.g. ``cpu-oracle``; None: as above)
+    idm_preset: str | None = None  # both IDMs' own recipe, steps included (``cpu``: the 64 px camera; None: as above)
     eval_episodes: int = 20  # closed-loop episodes per task and policy
     eval_max_steps: int | None = None  # episode limit in evaluation and chains (None: the environment's: tabletop 150)
     seed: int = 0
@@ -111,11 +112,12 @@ def _train_models(cfg: RobotPipelineConfig, out: Path, demos: Path, stage, progr
             summaries[f"transformer-{lay}"] = _train("robot_transformer", preset, out / "tokens",
                                                      out / f"transformer-{lay}", steps, layout=lay, vocab=cfg.vocab,
                                                      progress=progress)
+    idm_preset, idm_steps = _recipe(cfg, cfg.idm_preset)
     with stage("idm"):
-        summaries["idm"] = _train("robot_idm", cfg.preset, demos, out / "idm", cfg.steps, ldm=str(out / "ldm"),
+        summaries["idm"] = _train("robot_idm", idm_preset, demos, out / "idm", idm_steps, ldm=str(out / "ldm"),
                                   progress=progress)
     with stage("idm-video"):
-        summaries["idm-video"] = _train("robot_idm", f"{cfg.preset}-video", demos, out / "idm-video", cfg.steps,
+        summaries["idm-video"] = _train("robot_idm", f"{idm_preset}-video", demos, out / "idm-video", idm_steps,
                                         progress=progress)
     bc_preset, bc_steps = _recipe(cfg, cfg.bc_preset)
     for name, suffix in REFERENCES.items():

@@ -30,6 +30,7 @@ import json
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from ..data.robot_tokens import ActionBins, preprocess
 from ..data.sequences import Vocab, encode_window
@@ -74,11 +75,12 @@ class TransformerPolicy:
         self.size = self.tokenizer.cfg.image_size
         self.pixels = int(json.loads(meta.get("pixels", "0")))  # the camera frames' size at <act> (0: none)
         self.ldm = load_model(tmeta["ldm"], kind="ldm", device=device)[0] if layout == "videoworld" else None
-        self.idm = None
+        self.idm, self.idm_size = None, self.size
         if layout != "actions":
             if idm is None:
                 raise BadValue(f"the {layout} policy turns imagined frames into actions: pass @idm=RUN (robot_idm)")
-            self.idm = load_model(idm, kind="robot_idm", device=device)[0]
+            self.idm, imeta = load_model(idm, kind="robot_idm", device=device)
+            self.idm_size = int(json.loads(imeta.get("image_size", str(self.size))))  # the camera frame it reads
             if self.idm.cfg.use_codes != (layout == "videoworld"):
                 raise BadValue(f"{idm}: an IDM {'with' if self.idm.cfg.use_codes else 'without'} latent codes "
                                  f"does not fit the {layout} policy")
@@ -90,6 +92,7 @@ class TransformerPolicy:
     def reset(self) -> None:
         self.frames: list[torch.Tensor] = []  # every frame observed this episode, (3, S, S)
         self.camera: list[torch.Tensor] = []  # the same at the size the transformer reads at <act> (``pixels``)
+        self.idm_frames: list[torch.Tensor] = []  # the same at the size the IDM reads the current frame at
         self.actions: list[np.ndarray] = []  # every action executed this episode, (7,)
         self._tokens: dict[int, np.ndarray] = {}  # frame tokens by control step, made when first needed
         self._codes: dict[int, np.ndarray] = {}  # codes of the H steps from a control step, made once
@@ -159,7 +162,6 @@ class TransformerPolicy:
     def _plan(self, goal: str) -> list[np.ndarray]:
         """The next H actions from the current frame and the context."""
         frames, codes = self.prompt_context()
-        x = self.frames[-1] if self.view == "pixels" else self._decode(frames[-1:])[0]  # (3, S, S)
         lay = "video" if self.layout == "video" else "videoworld"
         prompt, _ = encode_window(self.vocab, lay, frames, codes)
         if self.model.cfg.plan_dim:  # the action-oracle's plan head: the H actions in one forward, at <act>
@@ -174,7 +176,10 @@ class TransformerPolicy:
         if self.layout == "videoworld":
             idx = torch.from_numpy(self.vocab.tokens_to_codes(out[1 : 1 + self.H]))[None].to(self.device)  # (1, H)
             z = self.ldm.fsq.indices_to_codes(idx).float()  # (1, H, d)
-        acts = self.idm(x[None].to(self.device), pred, z)[0].float().cpu().numpy()  # (H, 7)
+        x = (self.idm_frames[-1] if self.view == "pixels" else self._decode(frames[-1:])[0])[None].to(self.device)
+        if x.shape[-1] != self.idm_size:  # the tokens' view of the frame, at the IDM's size
+            x = F.interpolate(x, size=(self.idm_size, self.idm_size), mode="bilinear", align_corners=False)
+        acts = self.idm(x, pred, z)[0].float().cpu().numpy()  # (H, 7); pred resized to x's size by the IDM
         return list(np.clip(acts, -1.0, 1.0))
 
     @torch.no_grad()
@@ -188,11 +193,17 @@ class TransformerPolicy:
         acts = self.model.plan(h[0, -1]).float().view(self.H, 7).cpu().numpy()  # (H, 7)
         return list(np.clip(acts, -1.0, 1.0))
 
+    def _at(self, rgb: np.ndarray, size: int) -> torch.Tensor:
+        """The camera frame ``(1, h, w, 3)`` just observed at ``size`` -> ``(3, size, size)``."""
+        return self.frames[-1] if size == self.size else preprocess(rgb, size)[0]
+
     def step(self, obs: dict, goal: str) -> np.ndarray:
         rgb = np.asarray(obs["rgb_static"])[None]
         self.frames.append(preprocess(rgb, self.size)[0])  # (3, S, S)
         if self.pixels:
-            self.camera.append(self.frames[-1] if self.pixels == self.size else preprocess(rgb, self.pixels)[0])
+            self.camera.append(self._at(rgb, self.pixels))
+        if self.idm is not None:
+            self.idm_frames.append(self._at(rgb, self.idm_size))
         if not self.queue:
             self.queue = self._plan(goal)[: self.execute]
         a = np.asarray(self.queue.pop(0), np.float32)

@@ -246,8 +246,12 @@ _oracle = Recipe(replace(transformer.PRESETS["tiny"], pixel_width=32),
 RECIPES["robot_transformer"]["cpu-oracle"] = _oracle
 RECIPES["robot_transformer"]["cpu-oracle-tokens"] = replace(_oracle, model=transformer.PRESETS["tiny"],
                                                             data=replace(_oracle.data, shift=0))
+# VideoWorld's IDM at the reference's recipe: the 64 px camera frame, a ResNet-18 of width 32, the two frames
+# shifted together by up to 4 pixels, 3,000 steps x 32; x_{t+H} seen at the tiny tokenizer's 32 px, as imagined
+RECIPES["robot_idm"]["cpu"] = Recipe(robot_idm.PRESETS["cpu"], RECIPES["robot_bc"]["cpu"].train,
+                                     DataConfig(image_size=64, horizon=10, shift=4))
 # the video-only baseline's IDM: the same recipes without latent codes
-for _name in ("tiny", "paper"):
+for _name in ("tiny", "cpu", "paper"):
     _r = RECIPES["robot_idm"][_name]
     RECIPES["robot_idm"][f"{_name}-video"] = replace(_r, model=replace(_r.model, use_codes=False))
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
 from ..data.calvin import CalvinSplit
@@ -39,6 +40,14 @@ def _clips(task, horizon: int, labelled_only: bool = False, all_actions: bool = 
         train = RobotClipDataset(split, episodes=tr, labelled_only=labelled_only, all_actions=all_actions, **kw)
         val = RobotClipDataset(split, episodes=va, all_actions=True, **kw)
     return train, val
+
+
+def resized(clip: torch.Tensor, size: int) -> torch.Tensor:
+    """Clips ``(B, T, 3, S, S)`` at ``size`` (area-averaged, as ``data.robot_tokens.preprocess`` reads the camera)."""
+    if clip.shape[-1] == size:
+        return clip
+    b, t = clip.shape[:2]
+    return F.interpolate(clip.flatten(0, 1), size=(size, size), mode="area").view(b, t, 3, size, size)
 
 
 def _finish(task, model, val, out: Path, device, name: str, batch_size: int) -> dict:
@@ -143,18 +152,27 @@ class RobotIDMTask(Task):
         train, val = _clips(self, self.model_config.horizon, labelled_only=True)
         return Only(train, keys), Only(val, keys)
 
-    def _predict(self, model, batch, device):
+    def _predict(self, model, batch, device, shift: int = 0):
+        """The H actions of a batch of clips: x_t and x_{t+H} at the IDM's sizes (``future_size``: the real future
+        frame as the tokenizer would imagine it), the LDM's codes of the clip at the LDM's size; with ``shift``,
+        the two frames shifted together by up to that many pixels (training)."""
         clip = batch["frames"].to(device, non_blocking=True)  # (B, H+1, 3, S, S)
         codes = None
         if self._ldm is not None:
             ldm = self._ldm.on(device)
             with torch.no_grad():
-                codes = ldm.fsq.indices_to_codes(ldm.encode(clip)).float()  # (B, H, d)
-        return model(clip[:, 0], clip[:, -1], codes)
+                codes = ldm.fsq.indices_to_codes(ldm.encode(resized(clip, ldm.cfg.image_size))).float()  # (B, H, d)
+        future = clip[:, -1]
+        if model.cfg.future_size:
+            future = resized(future[:, None], model.cfg.future_size)[:, 0]  # (B, 3, s, s)
+        return model.read(random_shift(model.stack(clip[:, 0], future), shift), codes)
 
     def loss(self, model, batch, device):
-        pred = self._predict(model, batch, device)
+        pred = self._predict(model, batch, device, self.dcfg.shift)  # training frames shifted (``--shift``)
         return model.loss(pred.float(), batch["actions"].to(device), batch["action_mask"].to(device)), {}
+
+    def checkpoint_extra(self, run: Path) -> dict:
+        return {"image_size": self.dcfg.image_size, "shift": self.dcfg.shift}
 
     @torch.no_grad()
     def validate(self, model, val, batches, batch_size, device):
