@@ -300,10 +300,20 @@ def test_the_idm_reads_the_camera_at_its_own_size_as_it_trained(pipeline, tmp_pa
     assert pol.idm_frames[0].shape == (3, 64, 64) and pol.frames[0].shape == (3, 32, 32)
     task = ALL_TASKS.require("robot_idm")(recipe.model, data=str(out / "demos"), dcfg=recipe.data, ldm=str(out / "ldm"))
     with torch.no_grad():
-        trained = task._predict(pol.idm, {"frames": ds[0]["frames"][None]}, "cpu")  # (1, H, 7), no shift
+        trained = task._predict(pol.idm, {"frames": ds[0]["frames"][None], "row": torch.tensor([t])}, "cpu")  # (1, H, 7)
         z = pol.ldm.fsq.indices_to_codes(torch.from_numpy(pol._interval_codes(0))[None]).float()
         played = pol.idm(pol.idm_frames[0][None], pol.frames[H][None], z)
     torch.testing.assert_close(played, trained)
+    clips = torch.stack([ds[i]["frames"] for i in range(6)])  # the frozen LDM's codes, each clip's encoded once
+    rows = torch.tensor([int(ds.index[i][1]) for i in range(6)])
+    with torch.no_grad():
+        fresh = pol.ldm.fsq.indices_to_codes(pol.ldm.encode(torch.nn.functional.interpolate(
+            clips.flatten(0, 1), size=(32, 32), mode="area").view(6, H + 1, 3, 32, 32))).float()
+    cache = {}
+    torch.testing.assert_close(task.clip_codes(clips[:4], rows[:4], cache), fresh[:4])
+    assert sorted(cache) == rows[:4].tolist()
+    torch.testing.assert_close(task.clip_codes(clips[[5, 0, 4]], rows[[5, 0, 4]], cache), fresh[[5, 0, 4]])
+    assert len(cache) == 6
     shifted = get_recipe("robot_idm", "cpu").data.shift
     assert shifted == 4 and task.checkpoint_extra(tmp_path) == {"image_size": 64, "shift": 4}
 

@@ -87,4 +87,4 @@ class RobotClipDataset(Dataset):
         emb = self.embs[emb_row] if emb_row >= 0 else np.zeros(self.dim, np.float32)
         return {"frames": frames, "actions": torch.from_numpy(acts), "action_mask": torch.from_numpy(mask),
                 "instruction": torch.from_numpy(np.asarray(emb, np.float32)),
-                "task": torch.tensor(int(self.step_task[t]))}
+                "task": torch.tensor(int(self.step_task[t])), "row": torch.tensor(t)}

@@ -146,22 +146,32 @@ class RobotIDMTask(Task):
     def __post_init__(self):
         self._ldm = frozen_ldm(self.ldm, self.model_config.horizon, self.model_config.use_codes,
                                "the robot IDM reads latent codes: pass --ldm RUN (a robot LDM), or use_codes=False")
+        self._codes = {"train": {}, "val": {}}  # the frozen LDM's code indices (H,) of each clip seen, by its row
 
     def datasets(self):
-        keys = ("frames", "actions", "action_mask")
+        keys = ("frames", "actions", "action_mask", "row")
         train, val = _clips(self, self.model_config.horizon, labelled_only=True)
         return Only(train, keys), Only(val, keys)
 
-    def _predict(self, model, batch, device, shift: int = 0):
+    def clip_codes(self, clip: torch.Tensor, rows: torch.Tensor, cache: dict) -> torch.Tensor:
+        """The frozen LDM's codes ``(B, H, d)`` of clips ``(B, H+1, 3, S, S)`` (read at the LDM's size, unshifted),
+        each clip's encoded once and kept by its ``rows`` (the LDM is frozen and in eval mode: a clip's codes
+        never change, so the cache gives what encoding every batch gives)."""
+        ldm = self._ldm.on(clip.device)
+        keys = rows.tolist()
+        todo = [i for i, r in enumerate(keys) if r not in cache]
+        if todo:
+            with torch.no_grad():
+                idx = ldm.encode(resized(clip[todo], ldm.cfg.image_size)).cpu()  # (n, H)
+            cache.update({keys[i]: ix for i, ix in zip(todo, idx)})
+        return ldm.fsq.indices_to_codes(torch.stack([cache[r] for r in keys]).to(clip.device)).float()
+
+    def _predict(self, model, batch, device, shift: int = 0, part: str = "train"):
         """The H actions of a batch of clips: x_t and x_{t+H} at the IDM's sizes (``future_size``: the real future
         frame as the tokenizer would imagine it), the LDM's codes of the clip at the LDM's size; with ``shift``,
         the two frames shifted together by up to that many pixels (training)."""
         clip = batch["frames"].to(device, non_blocking=True)  # (B, H+1, 3, S, S)
-        codes = None
-        if self._ldm is not None:
-            ldm = self._ldm.on(device)
-            with torch.no_grad():
-                codes = ldm.fsq.indices_to_codes(ldm.encode(resized(clip, ldm.cfg.image_size))).float()  # (B, H, d)
+        codes = None if self._ldm is None else self.clip_codes(clip, batch["row"], self._codes[part])  # (B, H, d)
         future = clip[:, -1]
         if model.cfg.future_size:
             future = resized(future[:, None], model.cfg.future_size)[:, 0]  # (B, 3, s, s)
@@ -178,7 +188,7 @@ class RobotIDMTask(Task):
     def validate(self, model, val, batches, batch_size, device):
         err, sign, n, n_moving = 0.0, 0.0, 0.0, 0.0
         for batch in _batches(val, batches, batch_size):
-            pred = self._predict(model, batch, device).float()
+            pred = self._predict(model, batch, device, part="val").float()
             target, mask = batch["actions"].to(device), batch["action_mask"].to(device)
             err += float((((pred - target) ** 2).mean(-1) * mask).sum())
             moving = (target[..., :3].abs() > 0.1).float() * mask[..., None]  # axes that really move
@@ -207,7 +217,7 @@ class RobotBCTask(RobotIDMTask):
                             all_actions=self.dcfg.all_actions)
         return Only(train, keys), Only(val, keys)
 
-    def _predict(self, model, batch, device, shift: int = 0):
+    def _predict(self, model, batch, device, shift: int = 0, part: str = "train"):
         frame = batch["frames"][:, 0].to(device, non_blocking=True)  # (B, 3, S, S): x_t only
         return model(random_shift(frame, shift), batch["instruction"].to(device, non_blocking=True))
 
