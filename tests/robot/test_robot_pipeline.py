@@ -402,3 +402,14 @@ def test_the_pixel_oracle_reads_at_each_act_the_camera_frame_a_player_sees(pipel
         pol.step({"rgb_static": f}, ann["instruction"])
     pol.actions, pol._codes = [np.asarray(a, np.float32) for a in split.episode(k)["rel_actions"][: 2 * H]], {}
     np.testing.assert_allclose(np.stack(pol._plan(ann["instruction"])), want, atol=1e-5)
+    one = make_policy(f"actions:{tmp_path / 'px'}@context=1", None, "tabletop")  # the prompt: the current step only
+    for f in rgb[: 2 * H + 1]:
+        one.step({"rgb_static": f}, ann["instruction"])
+    late = ds[i + 2 * H]  # the window from step 2H: its first <act> sees that step alone
+    with torch.no_grad():
+        h = model.hidden(late["tokens"][None], cond=late["cond"][None], pixels=late["pixels"][None])
+        first = model.plan(h[0, late["plan_pos"][0]]).clamp(-1, 1).view(H, 7).numpy()
+    assert one.prompt_steps() == [2 * H]
+    np.testing.assert_allclose(np.stack(one._plan(ann["instruction"])), first, atol=1e-5)
+    with pytest.raises(ValueError, match="context must be 1..3"):
+        make_policy(f"actions:{tmp_path / 'px'}@context=4", None, "tabletop")

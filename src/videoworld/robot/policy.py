@@ -18,7 +18,8 @@ The plan's actions run one by one in closed loop (the scene's response is observ
 paper's "predict, execute one action, observe, predict again", at H times the policy compute). Whatever N,
 the prompt is what training saw: the frames H control steps apart that end at the current frame, and per
 layout the codes of each H-step interval between them (re-encoded by the LDM from the frames the policy
-observed, or the actions it executed). ``@view=tokens`` gives the IDM the current frame as the transformer
+observed, or the actions it executed). ``@context=K`` keeps the last K of them (at most the trained context;
+a prompt of K steps is what training gives the K-th step of every window). ``@view=tokens`` gives the IDM the current frame as the transformer
 sees it (its 16 tokens, decoded) instead of the camera's pixels (``pixels``, the default), so that all three
 policies see the scene alike. Options: ``@temperature=T`` (0: greedy, the default), ``@device=D``.
 The policies implement CALVIN's ``reset()`` / ``step(obs, goal)`` (``robot.evaluate``).
@@ -46,22 +47,28 @@ VIEWS = ("pixels", "tokens")  # what the IDM reads of the current frame: the cam
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
-    """``PATH[@idm=IDM][@temperature=T][@execute=N][@view=V][@device=D]`` -> (path, options)."""
+    """``PATH[@idm=IDM][@temperature=T][@execute=N][@context=K][@view=V][@device=D]`` -> (path, options)."""
     if not arg:
         raise BadValue("a learned robot policy needs a transformer run: KIND:RUN[@idm=IDM][@temperature=T]")
-    return parse(arg, {"idm": str, "temperature": float, "execute": int, "view": str, "device": str}, "robot policy")
+    return parse(arg, {"idm": str, "temperature": float, "execute": int, "context": int, "view": str, "device": str},
+                 "robot policy")
 
 
 class TransformerPolicy:
     def __init__(self, transformer: str, layout: str, idm: str | None = None, temperature: float = 0.0,
-                 device: str = "cpu", seed: int = 0, execute: int | None = None, view: str = "pixels"):
+                 device: str = "cpu", seed: int = 0, execute: int | None = None, view: str = "pixels",
+                 context: int | None = None):
         self.model, meta = load_model(transformer, kind="transformer", device=device)
         got = json.loads(meta["layout"])
         if got != layout:
             raise BadValue(f"{transformer}: a transformer of layout {got!r}, not {layout!r}")
         self.layout, self.device, self.temperature = layout, device, temperature
         self.vocab = Vocab.from_dict(json.loads(meta["vocab"]))
-        self.context = int(json.loads(meta["context"]))
+        self.context = trained = int(json.loads(meta["context"]))
+        if context is not None:
+            if not 1 <= context <= trained:
+                raise BadValue(f"context must be 1..{trained} (the steps a training window holds), got {context}")
+            self.context = int(context)
         tmeta = json.loads(meta["robot_tokens"])
         self.H, self.G = int(tmeta["horizon"]), int(tmeta["grid_tokens"])
         self.bins = ActionBins(int(json.loads(meta["action_bins"])))
