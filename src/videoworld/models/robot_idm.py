@@ -72,6 +72,13 @@ class ResNet18(nn.Module):
         return self.layers(self.stem(x)).mean(dim=(2, 3))
 
 
+def resize_to(frames: torch.Tensor, size: int) -> torch.Tensor:
+    """Frames ``[B, 3, s, s]`` at ``size`` (bilinear, the way an imagined frame reaches the IDM's size)."""
+    if frames.shape[-1] == size:
+        return frames
+    return F.interpolate(frames, size=(size, size), mode="bilinear", align_corners=False)
+
+
 def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """MSE of actions ``[B, H, 7]`` over the steps with a known action (``mask [B, H]``); 0 when none is known."""
     err = ((pred - target) ** 2).mean(-1) * mask
@@ -93,9 +100,7 @@ class RobotIDM(nn.Module):
     def stack(frame: torch.Tensor, predicted: torch.Tensor) -> torch.Tensor:
         """frame ``[B, 3, S, S]``, predicted ``[B, 3, s, s]`` (any size) -> ``[B, 6, S, S]``: the two frames on the
         channel axis, the prediction resized to the frame's size (bilinear) where it differs."""
-        if predicted.shape[-2:] != frame.shape[-2:]:
-            predicted = F.interpolate(predicted, size=frame.shape[-2:], mode="bilinear", align_corners=False)
-        return torch.cat([frame, predicted], dim=1)
+        return torch.cat([frame, resize_to(predicted, frame.shape[-1])], dim=1)
 
     def forward(self, frame: torch.Tensor, predicted: torch.Tensor, codes: torch.Tensor | None) -> torch.Tensor:
         """frame ``[B, 3, S, S]``, predicted ``[B, 3, s, s]`` in [-1, 1]; codes ``[B, H, d]`` (None without codes)

@@ -31,12 +31,12 @@ import json
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from ..data.robot_tokens import ActionBins, preprocess
 from ..data.sequences import Vocab, encode_window
 from ..errors import BadValue
 from ..models.checkpoint import load_model
+from ..models.robot_idm import resize_to
 from ..models.sampling import Slot, generate
 from ..specs import parse_options as parse
 from .evaluate import register_policy
@@ -184,8 +184,7 @@ class TransformerPolicy:
             idx = torch.from_numpy(self.vocab.tokens_to_codes(out[1 : 1 + self.H]))[None].to(self.device)  # (1, H)
             z = self.ldm.fsq.indices_to_codes(idx).float()  # (1, H, d)
         x = (self.idm_frames[-1] if self.view == "pixels" else self._decode(frames[-1:])[0])[None].to(self.device)
-        if x.shape[-1] != self.idm_size:  # the tokens' view of the frame, at the IDM's size
-            x = F.interpolate(x, size=(self.idm_size, self.idm_size), mode="bilinear", align_corners=False)
+        x = resize_to(x, self.idm_size)  # the tokens' view of the frame, at the IDM's size
         acts = self.idm(x, pred, z)[0].float().cpu().numpy()  # (H, 7); pred resized to x's size by the IDM
         return list(np.clip(acts, -1.0, 1.0))
 
