@@ -136,6 +136,15 @@ def cmd_generate(args) -> int:
     return 0
 
 
+def cmd_playon(args) -> int:
+    from .agent.playon import play_on_store
+
+    rep = play_on_store(args.games, args.out, engine=args.engine, max_moves=args.max_moves, max_games=args.max_games,
+                        shard=args.shard, workers=args.workers, progress=not args.json)
+    return _report(args, rep, f"played on {rep['played_on']} resigned games of {rep['games']} (+{rep['moves_added']} "
+                              f"moves) in {rep['seconds']:.1f} s; {rep['store_games']} games in {args.out}")
+
+
 def cmd_annotate(args) -> int:
     from .data.annotate import annotate_store
 
@@ -224,6 +233,17 @@ def _add_making_parsers(gs) -> None:
     x.add_argument("--chunk", type=int, default=8, help="games per output shard")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_generate)
+
+    x = gs.add_parser("playon", help="a store's resigned games played on to their end by katanet (resumable)")
+    x.add_argument("--games", required=True, help="the game store whose resigned games to play on")
+    x.add_argument("--out", required=True)
+    x.add_argument("--engine", default="katanet", help="katanet self-play spec (no resignation is applied)")
+    x.add_argument("--max-moves", type=int, default=160)
+    x.add_argument("--max-games", type=int, default=None, help="only the first shards covering this many games")
+    x.add_argument("--shard", type=_shard, default=(0, 1))
+    x.add_argument("--workers", type=int, default=None)
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_playon)
 
     x = gs.add_parser("testset", help="annotate unique mid-game positions with an oracle")
     x.add_argument("--games", required=True)

@@ -9,6 +9,9 @@ from pathlib import Path
 from .cli_gobench import _print_json, _register_neural_players, _shard
 
 
+EXCLUDE_HELP = ("a game store (a model's training games): leave out the test positions whose state occurs in it, "
+                "as the test set was built disjoint from its own training games")
+
 def cmd_ablate(args) -> int:
     from .train.ablate import AblationConfig, ablate
 
@@ -99,7 +102,8 @@ def cmd_eval_gobench(args) -> int:
     _register_neural_players()
     player = make_player(args.player, seed=args.seed)
     try:
-        res = evaluate_player(player, args.testset, limit=args.limit, progress=not args.no_progress)
+        res = evaluate_player(player, args.testset, limit=args.limit, progress=not args.no_progress,
+                              exclude_games=args.exclude_games)
     finally:
         player.close()
     if args.out:
@@ -116,7 +120,8 @@ def cmd_eval_curve(args) -> int:
     from .eval.curve import learning_curve, run_player_kind
 
     layout = run_player_kind(args.run)
-    rows = learning_curve(args.run, layout, args.testset, args.options, args.limit, args.seed)
+    rows = learning_curve(args.run, layout, args.testset, args.options, args.limit, args.seed,
+                          exclude_games=args.exclude_games)
     if args.json:
         _print_json(rows)
     for r in [] if args.json else rows:
@@ -304,6 +309,7 @@ def add_evaluation_parsers(sub) -> None:
     x.add_argument("--player", required=True, help="any player spec: gnugo:10, videoworld:RUN, state:RUN, ...")
     x.add_argument("--testset", required=True)
     x.add_argument("--limit", type=int, default=None)
+    x.add_argument("--exclude-games", default=None, help=EXCLUDE_HELP)
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--out", default=None, help="write metrics.json and metrics.md here")
     x.add_argument("--no-progress", action="store_true")
@@ -314,6 +320,7 @@ def add_evaluation_parsers(sub) -> None:
     x.add_argument("--testset", required=True)
     x.add_argument("--options", default="", help="player options for every checkpoint, e.g. @reader=idm@idm=RUN")
     x.add_argument("--limit", type=int, default=200, help="test positions per checkpoint")
+    x.add_argument("--exclude-games", default=None, help=EXCLUDE_HELP)
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--figure", default=None, help="also plot the curve (PNG) against training minutes ...")
     x.add_argument("--name", default=None, help="the run's label on the figure (default: its folder's name)")

@@ -148,3 +148,33 @@ def test_settings_are_parsed_and_checked(katanet_model, tmp_path):
         SelfPlaySettings.parse("katanet:@temprature=1")
     with pytest.raises(ValueError, match="scores with the network"):
         generate(_cfg(scorer="gnugo:10", games=1, chunk=1), tmp_path / "x", workers=1, progress=False)
+
+
+
+def test_resigned_games_are_played_on_and_the_others_kept(katanet_model, tmp_path):
+    """``gobench playon``: a resigned game keeps its moves and goes on to the cap or two passes, scored by area;
+    a game that ended otherwise comes back as it was; a rerun does nothing; shards split like ``generate``'s."""
+    from conftest import random_records
+
+    from videoworld.agent.playon import play_on_store
+    from videoworld.data.store import write_shard
+
+    store = tmp_path / "games"
+    resigned = random_records(2, seed=5, max_moves=6)
+    for r in resigned:
+        r.result = "W+R"
+    write_shard(store / "a", resigned)
+    write_shard(store / "b", random_records(1, seed=6, max_moves=8))
+    before = list(GameStore(store))
+    rep = play_on_store(store, tmp_path / "on", max_moves=16, shard=(1, 2), workers=1, progress=False)
+    assert rep["shards"] == 2 and rep["shards_done"] == 1 and rep["played_on"] == 0  # shard 1 is the unresigned one
+    rep = play_on_store(store, tmp_path / "on", max_moves=16, workers=1, progress=False)
+    assert rep["shards_done"] == 1 and rep["played_on"] == 2 and rep["store_games"] == 3
+    after = list(GameStore(tmp_path / "on"))
+    for a, b in zip(before[:2], after[:2]):
+        assert b.name == a.name and b.moves[:6] == a.moves and 6 < len(b.moves) <= 16
+        assert b.result[:2] in ("B+", "W+") and not b.result.endswith("+R") and "played on from move 6" in b.source
+        b.replay()  # every move legal
+        assert len(b.moves) == 16 or [p for _, p in b.moves[-2:]] == [-1, -1]
+    assert after[2] == before[2]
+    assert play_on_store(store, tmp_path / "on", max_moves=16, workers=1, progress=False)["shards_done"] == 0

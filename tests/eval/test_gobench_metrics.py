@@ -49,3 +49,24 @@ def test_illegal_moves_score_zero_and_the_best_move_one(tmp_path):
     assert res["action_accuracy"] == 1 and res["action_value"] == 1 and res["legal_rate_ci"][0] > 0.4
     passer = _Fixed(lambda b, c: PASS)  # legal, valued 0.5 of 0.8
     assert abs(evaluate_player(passer, tmp_path / "ts", progress=False)["action_value"] - 0.625) < 1e-6
+
+
+def test_positions_whose_state_a_training_store_holds_are_left_out(tmp_path):
+    """``--exclude-games``: a model trained on other games than the test set's excluded ones is scored only on
+    the positions those games never reach (here a store holding the first 13 moves of the test game)."""
+    from dataclasses import replace
+
+    from conftest import random_records
+
+    from videoworld.data.testset import Testset
+    from videoworld.eval.gobench import disjoint_positions
+
+    rec = random_records(1, seed=3, max_moves=30)[0]
+    _testset(tmp_path / "ts", rec, [10, 12, 14, 16])
+    write_shard(tmp_path / "train" / "a.games.npz", [replace(rec, moves=rec.moves[:13])])
+    assert disjoint_positions(Testset(tmp_path / "ts"), str(tmp_path / "train")) == [2, 3]
+    assert disjoint_positions(Testset(tmp_path / "ts"), None) == [0, 1, 2, 3]
+    passer = _Fixed(lambda b, c: PASS)
+    res = evaluate_player(passer, tmp_path / "ts", progress=False, exclude_games=str(tmp_path / "train"))
+    assert res["positions"] == 2 and res["left_out_in_exclude_games"] == 2
+    assert evaluate_player(passer, tmp_path / "ts", progress=False)["positions"] == 4

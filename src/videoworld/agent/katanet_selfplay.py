@@ -21,7 +21,7 @@ hardware has bfloat16 instructions (CUDA, AMX / AVX-512 BF16 CPUs) and in float3
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -153,6 +153,44 @@ def play_batch(cfg, js: list[int]) -> tuple[list[GameRecord], int]:
                 seen.add(rec.key())
                 done[g.j] = rec
     return [done[j] for j in js if j in done], repeats
+
+
+def play_on(records: list[GameRecord], spec: str, max_moves: int, scorer: bool = True) -> list[GameRecord]:
+    """``records`` with every game that ended by resignation played on from where it stopped.
+
+    The position at the resignation, with its history, is played to two passes or ``max_moves`` by the
+    network's argmax (``spec``'s temperature applies only before its ``temperature_moves``, long past at a
+    resignation) without resigning, then scored by area like any finished game. Every other record comes back
+    unchanged. A played-on record keeps its name and moves; its ``source`` says from which move it was played on."""
+    s = replace(SelfPlaySettings.parse(spec), resign=0.0)
+    ev = KataNetEvaluator(s.path, s.device, bf16=choose_bf16(s.device or default_device(), s.bf16),
+                          compile=s.compile)
+    resigned = [i for i, r in enumerate(records) if r.result.upper().endswith("+R")]
+    games = {i: _resumed(records[i], i) for i in resigned}
+    active = [g for g in games.values() if not g.over and len(g.board.history) < max_moves]
+    while active:
+        _step(active, _NO_OPENING, s, ev)
+        active = [g for g in active if not g.over and len(g.board.history) < max_moves]
+    _score(list(games.values()), KataNetEvaluator(s.path, s.device, symmetries=8) if scorer else None)
+    out = list(records)
+    for i, g in games.items():
+        r = records[i]
+        out[i] = replace(r, moves=list(g.board.history), result=g.result,
+                         source=f"{r.source} played on from move {len(r.moves)}")
+    return out
+
+
+@dataclass(frozen=True)
+class _NoOpening:
+    opening_moves: int = 0
+
+
+_NO_OPENING = _NoOpening()
+
+
+def _resumed(rec: GameRecord, i: int) -> _Game:
+    board = rec.board_at(len(rec.moves))
+    return _Game(i, 0, board, np.random.default_rng(i), RandomPlayer(i))
 
 
 def register() -> None:

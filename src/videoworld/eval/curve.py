@@ -98,12 +98,14 @@ def curves_beside(name: str, rows, beside: list[str], read=read_curve) -> dict:
 
 
 def learning_curve(run: str | Path, layout: str, testset: str | Path, options: str = "", limit: int = 200,
-                   seed: int = 0, progress: bool = False) -> list[dict]:
+                   seed: int = 0, progress: bool = False, exclude_games: str | None = None) -> list[dict]:
     """One row per checkpoint: step, training tokens, first-sample legal rate, best-action accuracy,
     action-value (each with its 95% interval); written to ``RUN/curve.json`` (rows of earlier calls with
     the same settings are kept, so an interrupted curve resumes)."""
     path = Path(run, "curve.json")
     key = {"layout": layout, "testset": str(testset), "options": options, "limit": limit, "seed": seed}
+    if exclude_games is not None:
+        key["exclude_games"] = str(exclude_games)
     rows = resumed_rows(path, key)
     per_step, minutes = tokens_per_step(run), training_minutes(run)
     for step, ckpt in list_checkpoints(run):
@@ -111,7 +113,7 @@ def learning_curve(run: str | Path, layout: str, testset: str | Path, options: s
             continue
         player = make_player(f"{layout}:{ckpt}{options}", seed=seed)
         try:
-            m = evaluate_player(player, testset, limit=limit, progress=progress)
+            m = evaluate_player(player, testset, limit=limit, progress=progress, exclude_games=exclude_games)
         finally:
             player.close()
         rows[step] = {"step": step, "tokens": step * per_step, "minutes": minutes_at(minutes, step), **{k: m.get(k) for k in (

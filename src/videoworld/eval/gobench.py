@@ -17,7 +17,9 @@ import math
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..data.testset import Testset
+from ..data.stats import state_key
+from ..data.store import GameStore
+from ..data.testset import Testset, game_states
 from ..go.board import PASS
 from ..stats import mean_interval, wilson
 
@@ -35,14 +37,25 @@ def _summary(rows: list[dict]) -> dict:
     return out
 
 
+def disjoint_positions(ts: Testset, exclude_games: str | None) -> list[int]:
+    """The test positions whose (stones, side to move) occurs nowhere in the store ``exclude_games`` (all without
+    one): a test set built disjoint from one training set stays honest for a model trained on another."""
+    a = ts.arrays
+    if exclude_games is None:
+        return list(range(len(ts)))
+    seen = game_states(GameStore(exclude_games))
+    return [i for i in range(len(ts)) if (state_key(a["boards"][i]), int(a["to_play"][i])) not in seen]
+
+
 def evaluate_player(player, testset: Testset | str, limit: int | None = None, buckets: int = 20,
-                    progress: bool = True) -> dict:
+                    progress: bool = True, exclude_games: str | None = None) -> dict:
     ts = testset if isinstance(testset, Testset) else Testset(testset)
     games = ts.games()
     a = ts.arrays
-    n = len(ts) if limit is None else min(limit, len(ts))
+    keep = disjoint_positions(ts, exclude_games)
+    keep = keep if limit is None else keep[:limit]
     rows = []
-    for i in tqdm(range(n), desc=f"eval {player.name}", disable=not progress):
+    for i in tqdm(keep, desc=f"eval {player.name}", disable=not progress):
         rec = games[int(a["game"][i])]
         board = rec.board_at(int(a["t"][i]))
         colour = int(a["to_play"][i])
@@ -60,6 +73,9 @@ def evaluate_player(player, testset: Testset | str, limit: int | None = None, bu
             value = float(vals[k] / vals[best])
         rows.append({"legal": bool(legal), "best": k == best, "value": value, "move_number": int(a["move_number"][i])})
     res = _summary(rows)
+    if exclude_games is not None:
+        res["exclude_games"] = str(exclude_games)
+        res["left_out_in_exclude_games"] = len(ts) - len(disjoint_positions(ts, exclude_games))
     by = {}
     for r in rows:
         lo = (r["move_number"] - 1) // buckets * buckets + 1
