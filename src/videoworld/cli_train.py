@@ -12,6 +12,7 @@ from .cli_gobench import _print_json, _register_neural_players, _shard
 EXCLUDE_HELP = ("a game store (a model's training games): leave out the test positions whose state occurs in it, "
                 "as the test set was built disjoint from its own training games")
 
+
 def cmd_ablate(args) -> int:
     from .train.ablate import AblationConfig, ablate
 

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -37,13 +38,19 @@ def _summary(rows: list[dict]) -> dict:
     return out
 
 
+@functools.lru_cache(maxsize=2)
+def _store_states(folder: str) -> frozenset:
+    """A store's (state, side to move) set, read once per process (a curve scores every checkpoint against it)."""
+    return frozenset(game_states(GameStore(folder)))
+
+
 def disjoint_positions(ts: Testset, exclude_games: str | None) -> list[int]:
     """The test positions whose (stones, side to move) occurs nowhere in the store ``exclude_games`` (all without
     one): a test set built disjoint from one training set stays honest for a model trained on another."""
     a = ts.arrays
     if exclude_games is None:
         return list(range(len(ts)))
-    seen = game_states(GameStore(exclude_games))
+    seen = _store_states(str(exclude_games))
     return [i for i in range(len(ts)) if (state_key(a["boards"][i]), int(a["to_play"][i])) not in seen]
 
 
@@ -52,8 +59,8 @@ def evaluate_player(player, testset: Testset | str, limit: int | None = None, bu
     ts = testset if isinstance(testset, Testset) else Testset(testset)
     games = ts.games()
     a = ts.arrays
-    keep = disjoint_positions(ts, exclude_games)
-    keep = keep if limit is None else keep[:limit]
+    disjoint = disjoint_positions(ts, exclude_games)
+    keep = disjoint if limit is None else disjoint[:limit]
     rows = []
     for i in tqdm(keep, desc=f"eval {player.name}", disable=not progress):
         rec = games[int(a["game"][i])]
@@ -75,7 +82,7 @@ def evaluate_player(player, testset: Testset | str, limit: int | None = None, bu
     res = _summary(rows)
     if exclude_games is not None:
         res["exclude_games"] = str(exclude_games)
-        res["left_out_in_exclude_games"] = len(ts) - len(disjoint_positions(ts, exclude_games))
+        res["left_out_in_exclude_games"] = len(ts) - len(disjoint)
     by = {}
     for r in rows:
         lo = (r["move_number"] - 1) // buckets * buckets + 1
