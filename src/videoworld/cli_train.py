@@ -195,7 +195,7 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--dedup", action="store_true", help="transformer: one window per (board, side, target move)")
     x.add_argument("--loss-balance", choices=["tokens", "parts", "codes"], default=None,
                    help="transformer: every loss token alike (default), the step's codes and frame alike, or "
-                        "the codes alone (the frames are context)")
+                        "the codes alone (the frames are context; with --plan-head: the plan alone)")
     x.add_argument("--symmetries", action="store_true",
                    help="transformer, state layout: one random board symmetry (of 8) per batch")
     x.add_argument("--relative", action="store_true",

@@ -413,3 +413,39 @@ def test_the_pixel_oracle_reads_at_each_act_the_camera_frame_a_player_sees(pipel
     np.testing.assert_allclose(np.stack(one._plan(ann["instruction"])), first, atol=1e-5)
     with pytest.raises(ValueError, match="context must be 1..3"):
         make_policy(f"actions:{tmp_path / 'px'}@context=4", None, "tabletop")
+
+
+def test_the_oracle_with_frames_as_context_is_trained_on_its_plan_alone(pipeline, tmp_path):
+    """``--loss-balance codes`` on a plan head: the objective is the plan's squared error alone; the frame tokens'
+    loss, still reported in validation, joins it otherwise; the tokens after the last ``<act>``, which no loss
+    reads, are not run, and the plan they would give is the same."""
+    from dataclasses import replace
+
+    import torch
+
+    from videoworld.data.robot_sequences import RobotSequenceDataset, collate_robot
+    from videoworld.data.robot_tokens import RobotTokens
+    from videoworld.data.sequences import Vocab
+    from videoworld.models.checkpoint import load_model
+    from videoworld.train.recipes import get_recipe, run
+    from videoworld.train.robot_tasks import plan_losses
+
+    out, *_ = pipeline
+    recipe = get_recipe("robot_transformer", "cpu-oracle", data={"loss_balance": "codes"}, steps=2, batch_size=2,
+                        ckpt_every=2, eval_every=2)
+    recipe = replace(recipe, model=replace(recipe.model, pixel_width=4))
+    summary = run("robot_transformer", recipe, str(out / "tokens"), str(tmp_path / "ctx"), progress=False)
+    assert summary["val_loss"] == pytest.approx(summary["val_plan_mse"]) and summary["val_frame_loss"] > 1
+    model, meta = load_model(tmp_path / "ctx", kind="transformer")
+    vocab, tokens = Vocab.from_dict(json.loads(meta["vocab"])), RobotTokens(out / "tokens")
+    ds = RobotSequenceDataset(tokens, "actions", vocab, 3, plan=True, pixels=int(json.loads(meta["pixels"])))
+    batch = collate_robot([ds[i] for i in (0, 5, 9)], vocab.special("<pad>"))
+    with torch.no_grad():
+        alone, logs, n = plan_losses(model, batch, "cpu", frames=False, report_frames=False)
+        both, full, _ = plan_losses(model, batch, "cpu")
+    assert n == 3 and "frame_loss" not in logs and full["frame_loss"] > 1
+    torch.testing.assert_close(alone, torch.tensor(full["plan_mse"]))
+    torch.testing.assert_close(both, torch.tensor(full["plan_mse"] + full["frame_loss"]))
+    with pytest.raises(ValueError, match="loss_balance"):
+        bad = get_recipe("robot_transformer", "cpu-oracle", data={"loss_balance": "moves"}, steps=1)
+        run("robot_transformer", bad, str(out / "tokens"), str(tmp_path / "bad"), progress=False)

@@ -25,7 +25,7 @@ from ..errors import BadValue
 from ..eval.frames import spaced_subset, usage_stats
 from ..io import write_json_atomic
 from ..models.robot_bc import random_shift
-from .tasks import Only, Task, TransformerTask, frozen_ldm, holdout, tokenizer_levels
+from .tasks import LOSS_BALANCES, Only, Task, TransformerTask, frozen_ldm, holdout, tokenizer_levels
 
 
 def _clips(task, horizon: int, labelled_only: bool = False, all_actions: bool = False):
@@ -61,22 +61,32 @@ def _batches(val, batches: int, batch_size: int):
     return DataLoader(spaced_subset(val, batches * batch_size), batch_size=batch_size)
 
 
-def plan_losses(model, batch, device, shift: int = 0) -> tuple[torch.Tensor, dict, int]:
-    """The action-oracle with a plan head (``RobotSequenceDataset(plan=True)``): the next-token loss on the frames
-    plus the mean squared error of each step's H x 7 actions, read from the state at its ``<act>`` token (with
-    ``pixel_width``, the step's camera frame added there, shifted by up to ``shift`` pixels in training).
+def plan_losses(model, batch, device, shift: int = 0, frames: bool = True,
+                report_frames: bool = True) -> tuple[torch.Tensor, dict, int]:
+    """The action-oracle with a plan head (``RobotSequenceDataset(plan=True)``): the mean squared error of each
+    step's H x 7 actions, read from the state at its ``<act>`` token (with ``pixel_width``, the step's camera frame
+    added there, shifted by up to ``shift`` pixels in training), plus, with ``frames``, the next-token loss on the
+    frames (without: the frames are context only, ``loss_balance`` ``codes``; ``report_frames`` still logs it).
     Returns (loss, logs, windows)."""
     toks, tgt, pos, plan = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "plan_pos", "plan"))
+    if not (frames or report_frames):  # tokens after the last <act> change no loss (causal): not run
+        end = int(pos.max()) + 1
+        toks, tgt = toks[:, :end], tgt[:, :end]
     pixels = None
     if "pixels" in batch:
         px = batch["pixels"].to(device, non_blocking=True)  # (B, K, 3, S, S)
         pixels = random_shift(px.flatten(0, 1), shift).view_as(px)
     h = model.hidden(toks, cond=batch["cond"].to(device, non_blocking=True), pixels=pixels)  # (B, T, dim)
-    nll = model.target_nll(h, tgt)  # (B*T,)
-    frame = nll.sum() / (tgt != -100).sum().clamp(min=1)
     pred = model.plan(h[torch.arange(len(h), device=h.device)[:, None], pos]).float()  # (B, K, 7H)
     mse = ((pred - plan.float()) ** 2).mean()
-    return frame + mse, {"frame_loss": float(frame.detach()), "plan_mse": float(mse.detach())}, len(toks)
+    logs = {"plan_mse": float(mse.detach())}
+    loss = mse
+    if frames or report_frames:
+        nll = model.target_nll(h, tgt)  # (B*T,)
+        frame = nll.sum() / (tgt != -100).sum().clamp(min=1)
+        logs["frame_loss"] = float(frame.detach())
+        loss = loss + frame if frames else loss
+    return loss, logs, len(toks)
 
 
 @dataclass
@@ -283,8 +293,16 @@ class RobotTransformerTask(TransformerTask):
     def loss(self, model, batch, device):
         if not self.dcfg.plan_head:
             return super().loss(model, batch, device)
-        loss, logs, _ = plan_losses(model, batch, device, self.dcfg.shift)
+        frames = self._plan_frames()
+        loss, logs, _ = plan_losses(model, batch, device, self.dcfg.shift, frames=frames, report_frames=frames)
         return loss, logs
+
+    def _plan_frames(self) -> bool:
+        """Whether the frame tokens' next-token loss joins the plan's (``loss_balance`` ``codes``: the plan alone,
+        the frames context only)."""
+        if self.dcfg.loss_balance not in LOSS_BALANCES:
+            raise BadValue(f"loss_balance must be one of {LOSS_BALANCES}, got {self.dcfg.loss_balance!r}")
+        return self.dcfg.loss_balance != "codes"
 
     @torch.no_grad()
     def validate(self, model, val, batches, batch_size, device):
@@ -292,7 +310,7 @@ class RobotTransformerTask(TransformerTask):
             return super().validate(model, val, batches, batch_size, device)
         tot, n, parts = 0.0, 0, {}
         for batch in DataLoader(spaced_subset(val, batches * batch_size), batch_size=batch_size, collate_fn=self.collate):
-            loss, logs, k = plan_losses(model, batch, device)
+            loss, logs, k = plan_losses(model, batch, device, frames=self._plan_frames())
             tot, n = tot + float(loss) * k, n + k
             for key, v in logs.items():
                 parts[key] = parts.get(key, 0.0) + v * k

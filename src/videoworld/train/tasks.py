@@ -46,7 +46,7 @@ class DataConfig:
     dedup: bool = False  # transformer: one window per (board, side, target move)
     context_codes: str = "play"  # transformer: play (what a player computes) | future (leaky ablation)
     loss_balance: str = "tokens"  # transformer: tokens (every loss token alike) | parts (codes and frame alike)
-    # | codes (the codes alone: the frames are context)
+    # | codes (the codes alone: the frames are context; a plan head's plan alone)
     symmetries: bool = False  # transformer, state layout: one random board symmetry per batch
     relative: bool = False  # transformer: boards as the side to move sees them (state: empty / own / other; video
     # layouts: a window drawn with its first side to move as black, from the tokens' colour-swapped twin)
