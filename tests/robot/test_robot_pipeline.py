@@ -449,3 +449,40 @@ def test_the_oracle_with_frames_as_context_is_trained_on_its_plan_alone(pipeline
     with pytest.raises(ValueError, match="loss_balance"):
         bad = get_recipe("robot_transformer", "cpu-oracle", data={"loss_balance": "moves"}, steps=1)
         run("robot_transformer", bad, str(out / "tokens"), str(tmp_path / "bad"), progress=False)
+
+
+def test_the_oracle_that_hides_its_frame_tokens_plans_from_the_pixels_alone(pipeline, tmp_path):
+    """``cpu-oracle-pixels``: every frame token is read as one id, so the plan does not depend on which frame
+    tokens a window holds, but on its camera frames; the frame tokens keep their targets."""
+    from dataclasses import replace
+
+    import torch
+
+    from videoworld.data.robot_sequences import RobotSequenceDataset
+    from videoworld.data.robot_tokens import RobotTokens
+    from videoworld.data.sequences import Vocab
+    from videoworld.models.checkpoint import load_model
+    from videoworld.models.transformer import Transformer
+    from videoworld.train.recipes import get_recipe, run
+
+    out, *_ = pipeline
+    recipe = get_recipe("robot_transformer", "cpu-oracle-pixels", steps=2, batch_size=2, ckpt_every=2, eval_every=2)
+    recipe = replace(recipe, model=replace(recipe.model, pixel_width=4))
+    summary = run("robot_transformer", recipe, str(out / "tokens"), str(tmp_path / "hid"), progress=False)
+    assert summary["val_frame_loss"] > 1
+    model, meta = load_model(tmp_path / "hid", kind="transformer")
+    vocab, tokens = Vocab.from_dict(json.loads(meta["vocab"])), RobotTokens(out / "tokens")
+    assert model.cfg.hide_frames and model.cfg.frame_ids == vocab.frame_range[1]
+    item = RobotSequenceDataset(tokens, "actions", vocab, 3, plan=True, pixels=int(json.loads(meta["pixels"])))[0]
+    toks, pos, px = item["tokens"][None], item["plan_pos"], item["pixels"][None]
+    frame = toks < vocab.frame_range[1]
+    other = torch.where(frame, (toks + 7) % vocab.frame_range[1], toks)  # every frame token another frame id
+    assert bool(frame.any()) and bool((other != toks).any())
+    with torch.no_grad():
+        plan = model.plan(model.hidden(toks, cond=item["cond"][None], pixels=px)[0, pos])
+        same = model.plan(model.hidden(other, cond=item["cond"][None], pixels=px)[0, pos])
+        moved = model.plan(model.hidden(toks, cond=item["cond"][None], pixels=px.flip(-1))[0, pos])
+    torch.testing.assert_close(plan, same)
+    assert not torch.allclose(plan, moved)
+    with pytest.raises(ValueError, match="hide_frames"):
+        Transformer(replace(model.cfg, pixel_width=0))

@@ -64,6 +64,8 @@ class TransformerConfig:
     frame_ids: int = 0  # ids [0, frame_ids) are frame tokens (set from the vocabulary; whole_frames)
     plan_dim: int = 0  # > 0: a regression head reading this many continuous values (robots: a step's H x 7 actions)
     pixel_width: int = 0  # > 0: each step's camera frame read by a ResNet-18 of this width, added at its <act> (act_id)
+    hide_frames: bool = False  # pixel_width: every frame token read as one id (the scene seen through the pixels
+    # alone; the frames keep their targets); frame_ids set from the vocabulary
     code_pointer: int = 0  # > 0: tokens per frame G: the first latent code's logits read at the frame's slots
     code_ids: tuple = ()  # code_pointer: the code token ids [lo, hi) (with the unknown code; set from the vocabulary)
     act_id: int = -1  # code_pointer: the <act> token, where the first code is written (set from the vocabulary)
@@ -266,6 +268,8 @@ class Transformer(nn.Module):
         if cfg.pixel_width and cfg.act_id < 0:
             raise ValueError("pixel_width adds each camera frame at its step's <act>: set act_id from the vocabulary")
         self.pixel_frames = PixelFrames(cfg.pixel_width, cfg.dim) if cfg.pixel_width else None
+        if cfg.hide_frames and not (cfg.pixel_width and cfg.frame_ids):
+            raise ValueError("hide_frames leaves the scene to the camera frames: it needs pixel_width and frame_ids")
         self.cell_embed = CellEmbedding(cfg) if cfg.cell_embed else None
         if cfg.cell_embed and cfg.frame_levels:
             raise ValueError("cell_embed reads state cells; it does not combine with frame_levels")
@@ -291,7 +295,9 @@ class Transformer(nn.Module):
             nn.init.normal_(m.weight, std=0.02)
 
     def embed(self, idx: torch.Tensor) -> torch.Tensor:
-        """Tokens ``(B, T)`` -> ``(B, T, dim)``."""
+        """Tokens ``(B, T)`` -> ``(B, T, dim)`` (``hide_frames``: every frame token as id 0)."""
+        if self.cfg.hide_frames:
+            idx = idx.masked_fill(idx < self.cfg.frame_ids, 0)
         if self.cell_embed is not None:
             return self.embed_tokens(idx) + self.cell_embed(idx)
         if self.frame_digits is None:

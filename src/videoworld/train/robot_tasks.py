@@ -276,7 +276,8 @@ class RobotTransformerTask(TransformerTask):
         self.model_config = replace(self.model_config, vocab_size=self.vocab.size, cond_dim=cond,
                                     block_size=self._train.max_len + (self.model_config.cond_tokens if cond else 0),
                                     plan_dim=7 * self._train.H if plan else 0,
-                                    act_id=self.vocab.special("<act>") if px else self.model_config.act_id)
+                                    act_id=self.vocab.special("<act>") if px else self.model_config.act_id,
+                                    frame_ids=self.vocab.frame_range[1] if px else self.model_config.frame_ids)
 
     @property
     def bins(self):
