@@ -25,7 +25,7 @@ from ..errors import BadValue
 from ..eval.frames import spaced_subset, usage_stats
 from ..io import write_json_atomic
 from ..models.robot_bc import random_shift
-from .tasks import LOSS_BALANCES, Only, Task, TransformerTask, frozen_ldm, holdout, tokenizer_levels
+from .tasks import Only, Task, TransformerTask, check_loss_balance, frozen_ldm, holdout, tokenizer_levels
 
 
 def _clips(task, horizon: int, labelled_only: bool = False, all_actions: bool = False):
@@ -79,13 +79,13 @@ def plan_losses(model, batch, device, shift: int = 0, frames: bool = True,
     h = model.hidden(toks, cond=batch["cond"].to(device, non_blocking=True), pixels=pixels)  # (B, T, dim)
     pred = model.plan(h[torch.arange(len(h), device=h.device)[:, None], pos]).float()  # (B, K, 7H)
     mse = ((pred - plan.float()) ** 2).mean()
-    logs = {"plan_mse": float(mse.detach())}
-    loss = mse
+    loss, logs = mse, {"plan_mse": float(mse.detach())}
     if frames or report_frames:
         nll = model.target_nll(h, tgt)  # (B*T,)
         frame = nll.sum() / (tgt != -100).sum().clamp(min=1)
         logs["frame_loss"] = float(frame.detach())
-        loss = loss + frame if frames else loss
+        if frames:
+            loss = loss + frame
     return loss, logs, len(toks)
 
 
@@ -255,6 +255,7 @@ class RobotTransformerTask(TransformerTask):
         lay = self.dcfg.layout
         if lay not in ROBOT_LAYOUTS:
             raise BadValue(f"unknown robot layout {lay!r}; choose from {ROBOT_LAYOUTS}")
+        check_loss_balance(self.dcfg.loss_balance)
         store = RobotTokens(self.data)
         if self.val_data is not None:
             val_store, train_eps, val_eps = RobotTokens(self.val_data), range(len(store)), None
@@ -294,15 +295,14 @@ class RobotTransformerTask(TransformerTask):
     def loss(self, model, batch, device):
         if not self.dcfg.plan_head:
             return super().loss(model, batch, device)
-        frames = self._plan_frames()
+        frames = self._plan_frames
         loss, logs, _ = plan_losses(model, batch, device, self.dcfg.shift, frames=frames, report_frames=frames)
         return loss, logs
 
+    @property
     def _plan_frames(self) -> bool:
         """Whether the frame tokens' next-token loss joins the plan's (``loss_balance`` ``codes``: the plan alone,
         the frames context only)."""
-        if self.dcfg.loss_balance not in LOSS_BALANCES:
-            raise BadValue(f"loss_balance must be one of {LOSS_BALANCES}, got {self.dcfg.loss_balance!r}")
         return self.dcfg.loss_balance != "codes"
 
     @torch.no_grad()
@@ -311,7 +311,7 @@ class RobotTransformerTask(TransformerTask):
             return super().validate(model, val, batches, batch_size, device)
         tot, n, parts = 0.0, 0, {}
         for batch in DataLoader(spaced_subset(val, batches * batch_size), batch_size=batch_size, collate_fn=self.collate):
-            loss, logs, k = plan_losses(model, batch, device, frames=self._plan_frames())
+            loss, logs, k = plan_losses(model, batch, device, frames=self._plan_frames)
             tot, n = tot + float(loss) * k, n + k
             for key, v in logs.items():
                 parts[key] = parts.get(key, 0.0) + v * k

@@ -193,13 +193,17 @@ class LDMTask(Task):
 LOSS_BALANCES = ("tokens", "parts", "codes")
 
 
+def check_loss_balance(balance: str) -> None:
+    if balance not in LOSS_BALANCES:
+        raise BadValue(f"loss_balance must be one of {LOSS_BALANCES}, got {balance!r}")
+
+
 def _sequence_losses(model, batch, device, balance: str = "tokens"):
     """Next-token loss over the loss positions: every token alike (``tokens``), the step's codes and its
     frame weighing the same (``parts``: the mean of each part's mean; the state layout's one move token
     would otherwise be 1 of ~84 loss tokens, 81 of them the next board), or the codes alone (``codes``: the
     decision carries the whole loss, the frames are context only)."""
-    if balance not in LOSS_BALANCES:
-        raise BadValue(f"loss_balance must be one of {LOSS_BALANCES}, got {balance!r}")
+    check_loss_balance(balance)
     toks, tgt, kind = (batch[k].to(device, non_blocking=True) for k in ("tokens", "targets", "kind"))
     if balance == "codes":
         tgt = tgt.masked_fill(kind != 1, -100)  # the head runs on the code blocks only
