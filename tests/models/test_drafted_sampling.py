@@ -75,3 +75,50 @@ def test_inverse_cdf_draws_match_the_probabilities_and_never_a_token_without_mas
     assert edges.tolist() == [1, 1, 3, 4]
     unnormalised = draw(torch.tensor([[0.0, 3.0, 1.0]]), torch.tensor([0.74]))
     assert unnormalised.tolist() == [1]
+
+
+LEVELS = (4, 3, 5)  # frame codes by digit: 60 codes, then 1 "some frame code", 12 latent codes, specials
+
+
+def _digits_model(seed: int) -> Transformer:
+    torch.manual_seed(seed)
+    cfg = TransformerConfig(vocab_size=60 + 1 + 12 + 5, block_size=64, n_layer=2, n_head=4, dim=32, hidden=64,
+                            frame_levels=LEVELS)
+    return Transformer(cfg).eval()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_greedy_drafted_frame_codes_by_digit_give_the_one_by_one_tokens(seed):
+    m = _digits_model(seed)
+    g = torch.Generator().manual_seed(seed)
+    frame = torch.randint(0, 60, (8,), generator=g).tolist()
+    prompt = torch.tensor([76] + frame + [77, 75])
+    codes, end = [Slot(lo=61, hi=73)] * 2 + [Slot(forced=74), Slot(forced=76)], [Slot(forced=77)]
+
+    def run(drafts):
+        template = codes + [Slot(lo=0, hi=60, draft=d) for d in drafts] + end
+        return generate(m, [prompt], template, pad=73, temperature=0)
+
+    plain = run([None] * 8)
+    assert torch.equal(run(frame), plain)  # the copies proposed: most rejected
+    exact = plain[0, 4:-1].tolist()
+    assert torch.equal(run(exact), plain)  # every draft kept
+    assert torch.equal(run(exact[:4] + frame[4:]), plain)  # kept, rejected, the cache rolled back, kept
+
+
+def test_a_drafted_frame_code_by_digit_is_drawn_from_the_factorised_distribution(temperature=0.7):
+    """The draft kept with the product of its digits' probabilities, else a code drawn from the rest: every code's
+    frequency is its (tempered) probability over the frame codes, as ``FrameDigits.sample`` draws it."""
+    from videoworld.models.sampling import accept_digit_drafts
+
+    m = _digits_model(3)
+    h = torch.randn(1, 32) * 3
+    want = (m.logits(h)[0, :60] / temperature).softmax(-1)
+    draft = int(want.argmax())  # the likeliest code, so both branches are taken often
+    g, counts, n = torch.Generator().manual_seed(0), torch.zeros(60), 5_000
+    for _ in range(n):
+        kept, tok = accept_digit_drafts(m.frame_digits, h, torch.tensor([draft]), temperature, g)
+        counts[draft if tok is None else tok] += 1
+    assert ((counts / n - want).abs() <= 4 * (want * (1 - want) / n).sqrt() + 2e-3).all()
+    kept, tok = accept_digit_drafts(m.frame_digits, h.expand(2, -1), torch.tensor([draft, (draft + 1) % 60]), 0.0)
+    assert (kept, tok) == (1, draft)  # greedy: the argmax kept, the next slot's other draft replaced by it

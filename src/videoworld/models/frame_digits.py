@@ -68,6 +68,39 @@ class FrameDigits(nn.Module):
             digits = draw((x / temperature).softmax(-1).reshape(b * d, w), u).view(b, d)  # every digit in one draw
         return (digits * self.basis).sum(-1)  # (B,)
 
+    def tempered_log_prob(self, h: torch.Tensor, codes: torch.Tensor, temperature: float) -> torch.Tensor:
+        """``log p_T(code | h)`` ``(m,)`` for hidden states ``(m, dim)`` and codes ``(m,)`` under the distribution
+        ``sample`` draws from at ``temperature`` (> 0): each digit's logits divided by T, then normalised."""
+        lp = torch.cat([(x / temperature).log_softmax(-1) for x in self.head(h).float().split(self.levels, -1)], -1)
+        return lp.gather(-1, self.digits(codes) + self.offsets).sum(-1)
+
+    def argmax(self, h: torch.Tensor) -> torch.Tensor:
+        """The most likely frame code per hidden state ``(m, dim)`` -> ``(m,)``: each digit's argmax."""
+        return self.sample(h, 0.0)
+
+    @torch.no_grad()
+    def sample_except(self, h: torch.Tensor, code: int, temperature: float,
+                      generator: torch.Generator | None = None) -> int:
+        """One frame code for the hidden state ``(1, dim)`` drawn from ``sample``'s distribution at ``temperature``
+        without ``code``, renormalised (a rejected draft's replacement), digit by digit and exactly: while the digits
+        drawn equal the excluded code's, digit ``i`` takes value ``a`` with mass ``p_i(a)``, times ``1 - prod_{j>i}
+        p_j(c_j)`` where ``a`` is the code's own digit ``c_i`` (the codes left with that prefix); after the first
+        digit that differs, the others are free."""
+        probs = [(x / temperature).softmax(-1) for x in self.head(h[0]).float().split(self.levels, -1)]
+        own = self.digits(torch.tensor(code, device=h.device)).tolist()  # (d,)
+        mine = torch.stack([p[c] for p, c in zip(probs, own)])  # (d,): p_i(c_i)
+        tail = mine.flip(0).cumprod(0).flip(0).tolist()[1:] + [1.0]  # tail[i]: digits past i all the code's
+        u = torch.rand(len(probs), generator=generator, device=h.device)
+        out, same = 0, True
+        for i, p in enumerate(probs):
+            if same:
+                p = p.clone()
+                p[own[i]] *= 1.0 - tail[i]
+            digit = int(draw(p[None], u[i : i + 1])[0])
+            same &= digit == own[i]
+            out += digit * int(self.basis[i])
+        return out
+
     def all_log_probs(self, h: torch.Tensor) -> torch.Tensor:
         """``log p(code | h)`` of every code ``(..., codes)``: for sampling one position at a time."""
         lp = self.digit_log_probs(h)  # (..., sum L)

@@ -111,6 +111,25 @@ def accept_drafts(logits: torch.Tensor, drafts: torch.Tensor, temperature: float
     return j, int(draw(rest[None], torch.rand(1, generator=generator, device=probs.device))[0])
 
 
+def accept_digit_drafts(digits, h: torch.Tensor, drafts: torch.Tensor, temperature: float,
+                        generator: torch.Generator | None = None) -> tuple[int, int | None]:
+    """``accept_drafts`` for frame-code slots of a model reading frames by digit (``FrameDigits``): slot ``j``'s
+    draft is kept with probability ``p_j(draft)``, the product of its digits' (tempered) probabilities, so no slot
+    needs all 64,000 codes' probabilities; only a rejected draft's replacement does (``sample_except``).
+    ``h (m, dim)``: the states predicting the slots, ``drafts (m,)``."""
+    m = len(drafts)
+    if temperature <= 0:
+        best = digits.argmax(h)  # (m,)
+        miss = (best != drafts).nonzero()
+        return (m, None) if not len(miss) else (int(miss[0]), int(best[int(miss[0])]))
+    p = digits.tempered_log_prob(h, drafts, temperature).exp()  # (m,)
+    miss = (torch.rand(m, generator=generator, device=h.device) >= p).nonzero()
+    if not len(miss):
+        return m, None
+    j = int(miss[0])
+    return j, digits.sample_except(h[j : j + 1], int(drafts[j]), temperature, generator)
+
+
 def _drafted_run(model, cache, h, pending: list, slots: list[Slot], temperature, top_k, top_p, generator):
     """Feed the pending tokens and the drafts of ``slots`` (one prompt) in one forward. Returns the run's tokens
     (the drafts kept, then the token replacing the first one not kept), the state after the last token fed
@@ -122,11 +141,15 @@ def _drafted_run(model, cache, h, pending: list, slots: list[Slot], temperature,
     start = cache.pos
     states = model.hidden(feed, cache=cache)[0]  # (n + m, dim)
     before = states[n - 1 : n - 1 + m] if n else torch.cat([h, states[: m - 1]])  # (m, dim): the state predicting slot j
-    logits = model.logits(before)  # (m, V)
-    allowed = torch.full_like(logits, float("-inf"))
-    for j, sl in enumerate(slots):
-        allowed[j, sl.lo : sl.hi] = 0
-    kept, tok = accept_drafts(logits + allowed, drafts, temperature, top_k, top_p, generator)
+    digits = getattr(model, "frame_digits", None)
+    if digits is not None and all((sl.lo, sl.hi) == (0, digits.codes) for sl in slots):  # frame codes by digit
+        kept, tok = accept_digit_drafts(digits, before, drafts, temperature, generator)
+    else:
+        logits = model.logits(before)  # (m, V)
+        allowed = torch.full_like(logits, float("-inf"))
+        for j, sl in enumerate(slots):
+            allowed[j, sl.lo : sl.hi] = 0
+        kept, tok = accept_drafts(logits + allowed, drafts, temperature, top_k, top_p, generator)
     toks = drafts[:kept].tolist()
     if tok is None:  # every draft kept: the last one's state predicts what follows
         return toks, states[-1:], []
@@ -155,9 +178,9 @@ def generate(model, prompts: list[torch.Tensor], template: list[Slot], pad: int,
     digits = getattr(model, "frame_digits", None)  # frame codes by digit: a whole-frame slot samples digits
     direct = digits is not None and top_k == 0 and top_p >= 1.0
     # drafts fed together must not see each other: not with a frame read whole (its cells attend both ways); frame
-    # codes by digit would need every code's probability per slot (measured 0.78x on videoworld:pretrained's genmove);
+    # codes by digit are checked by their digits' probabilities (accept_digit_drafts), so only without top-k / top-p;
     # the code pointer scores only the first code after <act>, never a drafted frame slot
-    drafting = (use_cache and b == 1 and not padded and digits is None
+    drafting = (use_cache and b == 1 and not padded and (digits is None or direct)
                 and (points is None or getattr(model, "code_pointer", None) is not None)
                 and not getattr(model.cfg, "whole_frames", False))
     out, pending = [], []  # tokens chosen but not yet fed: a forced token is only read when a sample follows
