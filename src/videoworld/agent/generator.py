@@ -93,7 +93,8 @@ class Generator:
                top_p: float = 1.0, generator: torch.Generator | None = None, use_cache: bool = True,
                random_codes: tuple = (), codes_only: bool = False, next_to_move=None, perspective=1,
                draft_frames: bool = True) -> dict:
-        """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video) and the raw tokens.
+        """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video), the raw tokens and ``pixels``, the
+        generated frames decoded by the tokenizer ``(B, 3, S, S)`` (None for the state layout).
 
         ``random_codes``: code indices h (0-based) replaced by a uniformly random code before the frame
         is generated (the paper's intervention, Table 4c); one draw for the batch. ``codes_only``: stop
@@ -117,7 +118,7 @@ class Generator:
         out = generate(self.model, prompts, template, self.vocab.special("<pad>"), temperature, top_k,
                        top_p, use_cache=use_cache, generator=generator).cpu().numpy()
         if codes_only:
-            return {"boards": None, "codes": self.vocab.tokens_to_codes(out), "tokens": out}
+            return {"boards": None, "codes": self.vocab.tokens_to_codes(out), "tokens": out, "pixels": None}
         g = self.frame_len(n2)
         frame_tok = out[:, -1 - g : -1]
         codes = None if self.layout == "video" else self.vocab.tokens_to_codes(out[:, : self.horizon])
@@ -129,9 +130,10 @@ class Generator:
                                    "it: pass next_to_move to read it back")
                 values = absolute_boards(values, next_to_move)
             boards = values.reshape(-1, board_size, board_size)
+            pixels = None
         else:
-            t = torch.from_numpy(values).to(self.device)
-            boards = boards_from_frames(self.tokenizer.decode(t).float().cpu(), board_size)
+            pixels = self.tokenizer.decode(torch.from_numpy(values).to(self.device)).float()  # (B, 3, S, S)
+            boards = boards_from_frames(pixels.cpu(), board_size)
             flip = np.broadcast_to(np.asarray(perspective), (len(boards),)) == 2  # per row
             boards = np.where(flip[:, None, None], swap_colours(boards), boards)
-        return {"boards": boards, "codes": codes, "tokens": out}
+        return {"boards": boards, "codes": codes, "tokens": out, "pixels": pixels}

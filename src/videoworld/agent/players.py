@@ -236,8 +236,7 @@ class NeuralPlayer(Player):
             return move_from_new_stone(board.array(), out["boards"][0], colour), scores
         size = self.gen.tokenizer.cfg.image_size
         cur = render_boards(self._drawn(board.array(), side)[None], size)[0]
-        toks = torch.from_numpy(self.gen.vocab.tokens_to_frames(out["tokens"][:, -1 - self.gen.frame_len(n2) : -1]))
-        nxt = self.gen.tokenizer.decode(toks.to(self.device)).float()  # (1, 3, S, S)
+        nxt = out["pixels"]  # (1, 3, S, S): the generated frame as the tokenizer decodes it
         if self.reader == "pixels":
             return move_from_pixels(cur, tensor_to_frames(nxt.cpu())[0], board.size), scores
         codes = torch.from_numpy(out["codes"]).to(self.device) if out["codes"] is not None and self.idm.cfg.horizon else None
