@@ -73,6 +73,23 @@ class TransformerConfig:
     slot_loss: bool = False  # each target's likelihood over the ids its slot samples from at play (``slot_starts``)
     slot_starts: tuple = ()  # slot_loss: the first id of each range a slot samples from, ascending (from the vocabulary)
 
+    def validate(self) -> None:
+        """Refuse options that do not combine (ValueError naming them)."""
+        if self.point_head and (self.frame_levels or not self.board_moves or self.cell_values != 3):
+            raise ValueError("point_head reads state cells and moves; it does not combine with frame_levels "
+                             "or latent codes (board_moves False)")
+        if (self.whole_frames or self.code_pointer) and not self.frame_ids:
+            raise ValueError("whole_frames and code_pointer need frame_ids (the count of frame token ids)")
+        if self.code_pointer and (self.point_head or len(self.code_ids) != 2 or self.act_id < 0):
+            raise ValueError("code_pointer reads latent codes (code_ids, act_id from the vocabulary); a state "
+                             "layout's move is read by point_head instead")
+        if self.pixel_width and self.act_id < 0:
+            raise ValueError("pixel_width adds each camera frame at its step's <act>: set act_id from the vocabulary")
+        if self.hide_frames and not (self.pixel_width and self.frame_ids):
+            raise ValueError("hide_frames leaves the scene to the camera frames: it needs pixel_width and frame_ids")
+        if self.cell_embed and self.frame_levels:
+            raise ValueError("cell_embed reads state cells; it does not combine with frame_levels")
+
     @property
     def kv_heads(self) -> int:
         return self.n_kv_head or self.n_head
@@ -244,6 +261,7 @@ class Block(nn.Module):
 class Transformer(nn.Module):
     def __init__(self, cfg: TransformerConfig = TransformerConfig()):
         super().__init__()
+        cfg.validate()
         self.cfg = cfg
         # with frame_levels, ids [0, F) are frame codes (FrameDigits); the table and the head cover ids >= F,
         # where id F (the frame range's "unknown", never a token then) stands for "some frame code"
@@ -254,25 +272,11 @@ class Transformer(nn.Module):
         self.norm = RMSNorm(cfg.dim, cfg.norm_eps)
         self.lm_head = nn.Linear(cfg.dim, cfg.vocab_size - self.frame_codes, bias=False)
         self.cond_proj = nn.Linear(cfg.cond_dim, cfg.cond_tokens * cfg.dim) if cfg.cond_dim else None
-        if cfg.point_head and (cfg.frame_levels or not cfg.board_moves or cfg.cell_values != 3):
-            raise ValueError("point_head reads state cells and moves; it does not combine with frame_levels "
-                             "or latent codes (board_moves False)")
-        if (cfg.whole_frames or cfg.code_pointer) and not cfg.frame_ids:
-            raise ValueError("whole_frames and code_pointer need frame_ids (the count of frame token ids)")
-        if cfg.code_pointer and (cfg.point_head or len(cfg.code_ids) != 2 or cfg.act_id < 0):
-            raise ValueError("code_pointer reads latent codes (code_ids, act_id from the vocabulary); a state "
-                             "layout's move is read by point_head instead")
         self.point_head = PointHead(cfg) if cfg.point_head else None
         self.code_pointer = CodePointer(cfg) if cfg.code_pointer else None
         self.plan_head = nn.Linear(cfg.dim, cfg.plan_dim) if cfg.plan_dim else None  # ``plan``
-        if cfg.pixel_width and cfg.act_id < 0:
-            raise ValueError("pixel_width adds each camera frame at its step's <act>: set act_id from the vocabulary")
         self.pixel_frames = PixelFrames(cfg.pixel_width, cfg.dim) if cfg.pixel_width else None
-        if cfg.hide_frames and not (cfg.pixel_width and cfg.frame_ids):
-            raise ValueError("hide_frames leaves the scene to the camera frames: it needs pixel_width and frame_ids")
         self.cell_embed = CellEmbedding(cfg) if cfg.cell_embed else None
-        if cfg.cell_embed and cfg.frame_levels:
-            raise ValueError("cell_embed reads state cells; it does not combine with frame_levels")
         if cfg.tie_embeddings:
             self.lm_head.weight = self.embed_tokens.weight
         cos, sin = rope_tables(cfg)
