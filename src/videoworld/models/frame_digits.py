@@ -47,13 +47,14 @@ class FrameDigits(nn.Module):
         """Codes ``(...)`` -> ``(..., dim)``: the sum of the digits' embeddings."""
         return self.embed(self.digits(codes) + self.offsets).sum(-2)
 
-    def digit_log_probs(self, h: torch.Tensor) -> torch.Tensor:
-        """Hidden states ``(..., dim)`` -> per-digit log-probabilities, concatenated ``(..., sum(levels))``."""
-        return torch.cat([x.log_softmax(-1) for x in self.head(h).float().split(self.levels, -1)], -1)
+    def digit_log_probs(self, h: torch.Tensor, temperature: float = 1.0) -> torch.Tensor:
+        """Hidden states ``(..., dim)`` -> per-digit log-probabilities, concatenated ``(..., sum(levels))``; at
+        ``temperature`` (> 0) each digit's logits divided by it first (what ``sample`` draws from)."""
+        return torch.cat([(x / temperature).log_softmax(-1) for x in self.head(h).float().split(self.levels, -1)], -1)
 
-    def log_prob(self, h: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
-        """``log p(code | h)`` for the given codes ``(...)`` (hidden ``(..., dim)``)."""
-        return self.digit_log_probs(h).gather(-1, self.digits(codes) + self.offsets).sum(-1)
+    def log_prob(self, h: torch.Tensor, codes: torch.Tensor, temperature: float = 1.0) -> torch.Tensor:
+        """``log p(code | h)`` for the given codes ``(...)`` (hidden ``(..., dim)``), tempered as ``digit_log_probs``."""
+        return self.digit_log_probs(h, temperature).gather(-1, self.digits(codes) + self.offsets).sum(-1)
 
     def sample(self, h: torch.Tensor, temperature: float = 1.0, generator: torch.Generator | None = None):
         """A frame code per hidden state ``(B, dim)`` -> ``(B,)``, digit by digit. Exact: given the context the
@@ -68,16 +69,6 @@ class FrameDigits(nn.Module):
             digits = draw((x / temperature).softmax(-1).reshape(b * d, w), u).view(b, d)  # every digit in one draw
         return (digits * self.basis).sum(-1)  # (B,)
 
-    def tempered_log_prob(self, h: torch.Tensor, codes: torch.Tensor, temperature: float) -> torch.Tensor:
-        """``log p_T(code | h)`` ``(m,)`` for hidden states ``(m, dim)`` and codes ``(m,)`` under the distribution
-        ``sample`` draws from at ``temperature`` (> 0): each digit's logits divided by T, then normalised."""
-        lp = torch.cat([(x / temperature).log_softmax(-1) for x in self.head(h).float().split(self.levels, -1)], -1)
-        return lp.gather(-1, self.digits(codes) + self.offsets).sum(-1)
-
-    def argmax(self, h: torch.Tensor) -> torch.Tensor:
-        """The most likely frame code per hidden state ``(m, dim)`` -> ``(m,)``: each digit's argmax."""
-        return self.sample(h, 0.0)
-
     @torch.no_grad()
     def sample_except(self, h: torch.Tensor, code: int, temperature: float,
                       generator: torch.Generator | None = None) -> int:
@@ -86,7 +77,7 @@ class FrameDigits(nn.Module):
         drawn equal the excluded code's, digit ``i`` takes value ``a`` with mass ``p_i(a)``, times ``1 - prod_{j>i}
         p_j(c_j)`` where ``a`` is the code's own digit ``c_i`` (the codes left with that prefix); after the first
         digit that differs, the others are free."""
-        probs = [(x / temperature).softmax(-1) for x in self.head(h[0]).float().split(self.levels, -1)]
+        probs = self.digit_log_probs(h[0], temperature).exp().split(self.levels)  # each digit's (L_i,)
         own = self.digits(torch.tensor(code, device=h.device)).tolist()  # (d,)
         mine = torch.stack([p[c] for p, c in zip(probs, own)])  # (d,): p_i(c_i)
         tail = mine.flip(0).cumprod(0).flip(0).tolist()[1:] + [1.0]  # tail[i]: digits past i all the code's

@@ -119,10 +119,10 @@ def accept_digit_drafts(digits, h: torch.Tensor, drafts: torch.Tensor, temperatu
     ``h (m, dim)``: the states predicting the slots, ``drafts (m,)``."""
     m = len(drafts)
     if temperature <= 0:
-        best = digits.argmax(h)  # (m,)
+        best = digits.sample(h, 0.0)  # (m,): each digit's argmax
         miss = (best != drafts).nonzero()
         return (m, None) if not len(miss) else (int(miss[0]), int(best[int(miss[0])]))
-    p = digits.tempered_log_prob(h, drafts, temperature).exp()  # (m,)
+    p = digits.log_prob(h, drafts, temperature).exp()  # (m,)
     miss = (torch.rand(m, generator=generator, device=h.device) >= p).nonzero()
     if not len(miss):
         return m, None
