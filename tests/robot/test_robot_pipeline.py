@@ -360,10 +360,12 @@ def test_the_action_oracle_plan_head_regresses_in_one_forward_what_it_trained_on
     assert pol.prompt_context()[1].shape[1:] == (7 * tokens.horizon,)  # the executed actions as context
 
 
-def test_the_pixel_oracle_reads_at_each_act_the_camera_frame_a_player_sees(pipeline, tmp_path):
+@pytest.mark.parametrize("preset", ["cpu-oracle", "cpu-oracle-camera"])
+def test_the_pixel_oracle_reads_at_each_act_the_camera_frame_a_player_sees(pipeline, tmp_path, preset):
     """``robot_transformer/cpu-oracle``: each window step's camera frame (the split's, resized as a policy resizes
     the camera's) is added at its ``<act>``; the policy, given a demonstration's frames and executed actions,
-    regresses the plan the model gives the training window of the same steps."""
+    regresses the plan the model gives the training window of the same steps. ``cpu-oracle-camera``: the same with
+    the plan read beside each step's camera feature (``plan_camera``)."""
     from dataclasses import replace
 
     import torch
@@ -377,10 +379,11 @@ def test_the_pixel_oracle_reads_at_each_act_the_camera_frame_a_player_sees(pipel
     from videoworld.train.recipes import get_recipe, run
 
     out, *_ = pipeline
-    recipe = get_recipe("robot_transformer", "cpu-oracle", steps=2, batch_size=2, ckpt_every=2, eval_every=2)
+    recipe = get_recipe("robot_transformer", preset, steps=2, batch_size=2, ckpt_every=2, eval_every=2)
     recipe = replace(recipe, model=replace(recipe.model, pixel_width=4))
     run("robot_transformer", recipe, str(out / "tokens"), str(tmp_path / "px"), progress=False)
     model, meta = load_model(tmp_path / "px", kind="transformer")
+    assert model.cfg.plan_camera == recipe.model.plan_camera
     vocab, tokens = Vocab.from_dict(json.loads(meta["vocab"])), RobotTokens(out / "tokens")
     H, size = tokens.horizon, int(json.loads(meta["pixels"]))
     ds = RobotSequenceDataset(tokens, "actions", vocab, 3, plan=True, pixels=size)
@@ -391,8 +394,9 @@ def test_the_pixel_oracle_reads_at_each_act_the_camera_frame_a_player_sees(pipel
     rgb = split.episode(k)["rgb_static"]
     np.testing.assert_allclose(item["pixels"].numpy(), preprocess(rgb[[0, H, 2 * H]], size).numpy())
     with torch.no_grad():
-        h = model.hidden(item["tokens"][None], cond=item["cond"][None], pixels=item["pixels"][None])
-        want = model.plan(h[0, item["plan_pos"][-1]]).clamp(-1, 1).view(H, 7).numpy()
+        camera = model.camera(item["pixels"][None])  # (1, K, F)
+        h = model.hidden(item["tokens"][None], cond=item["cond"][None], camera=camera)
+        want = model.plan(h[0, item["plan_pos"][-1]], camera[0, -1]).clamp(-1, 1).view(H, 7).numpy()
         with pytest.raises(ValueError, match="camera frames"):
             model.hidden(item["tokens"][None], cond=item["cond"][None])
     pol = make_policy(f"actions:{tmp_path / 'px'}", None, "tabletop")
@@ -407,8 +411,9 @@ def test_the_pixel_oracle_reads_at_each_act_the_camera_frame_a_player_sees(pipel
         one.step({"rgb_static": f}, ann["instruction"])
     late = ds[i + 2 * H]  # the window from step 2H: its first <act> sees that step alone
     with torch.no_grad():
-        h = model.hidden(late["tokens"][None], cond=late["cond"][None], pixels=late["pixels"][None])
-        first = model.plan(h[0, late["plan_pos"][0]]).clamp(-1, 1).view(H, 7).numpy()
+        camera = model.camera(late["pixels"][None])
+        h = model.hidden(late["tokens"][None], cond=late["cond"][None], camera=camera)
+        first = model.plan(h[0, late["plan_pos"][0]], camera[0, 0]).clamp(-1, 1).view(H, 7).numpy()
     assert one.prompt_steps() == [2 * H]
     np.testing.assert_allclose(np.stack(one._plan(ann["instruction"])), first, atol=1e-5)
     with pytest.raises(ValueError, match="context must be 1..3"):

@@ -34,8 +34,9 @@ import torch.nn.functional as F
 
 from .board_tokens import CellEmbedding, PointHead, local_prior, state_points
 from .code_pointer import CodePointer
-from .pixel_frames import PixelFrames
+from .pixel_frames import CameraPlan, PixelFrames
 from .frame_digits import FrameDigits, factorised_log_probs, factorised_nll
+from .kv_cache import KVCache, visible_keys
 from .slot_loss import slot_nll
 
 
@@ -64,6 +65,8 @@ class TransformerConfig:
     frame_ids: int = 0  # ids [0, frame_ids) are frame tokens (set from the vocabulary; whole_frames)
     plan_dim: int = 0  # > 0: a regression head reading this many continuous values (robots: a step's H x 7 actions)
     pixel_width: int = 0  # > 0: each step's camera frame read by a ResNet-18 of this width, added at its <act> (act_id)
+    plan_camera: int = 0  # > 0 (pixel_width, plan_dim): the plan read by an MLP of this width from the state at <act>
+    # beside that step's camera feature (``pixel_frames.CameraPlan``); 0: a linear head on the state alone
     hide_frames: bool = False  # pixel_width: every frame token read as one id (the scene seen through the pixels
     # alone; the frames keep their targets); frame_ids set from the vocabulary
     code_pointer: int = 0  # > 0: tokens per frame G: the first latent code's logits read at the frame's slots
@@ -85,6 +88,8 @@ class TransformerConfig:
                              "layout's move is read by point_head instead")
         if self.pixel_width and self.act_id < 0:
             raise ValueError("pixel_width adds each camera frame at its step's <act>: set act_id from the vocabulary")
+        if self.plan_camera and not (self.pixel_width and self.plan_dim):
+            raise ValueError("plan_camera reads the plan from the camera frame's feature: it needs pixel_width and plan_dim")
         if self.hide_frames and not (self.pixel_width and self.frame_ids):
             raise ValueError("hide_frames leaves the scene to the camera frames: it needs pixel_width and frame_ids")
         if self.cell_embed and self.frame_levels:
@@ -146,43 +151,6 @@ def apply_rope(x, cos, sin):  # x (B, h, T, hd), cos/sin (T, hd)
     x1, x2 = x.chunk(2, dim=-1)
     rotated = torch.cat([-x2, x1], dim=-1)
     return (x * cos + rotated * sin).to(x.dtype)
-
-
-class KVCache:
-    """Keys and values of every layer for a batch, preallocated to ``max_len`` positions."""
-
-    def __init__(self, cfg: TransformerConfig, batch: int, max_len: int, device, dtype):
-        hd = cfg.dim // cfg.n_head
-        shape = (batch, cfg.kv_heads, max_len, hd)
-        self.k = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
-        self.v = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
-        self.points = torch.full((batch, max_len), -1, dtype=torch.long, device=device)  # board_bias: key points
-        if cfg.point_head or cfg.whole_frames or cfg.code_pointer:  # the tokens (which frame, cell or slot a key is)
-            self.ids = torch.full((batch, max_len), -1, dtype=torch.long, device=device)
-        if cfg.point_head or cfg.code_pointer:  # the last-layer states (the pointers read earlier cells or slots)
-            self.hidden = torch.zeros((batch, max_len, cfg.dim), device=device, dtype=dtype)
-        self.pos = 0  # positions filled
-
-    def update(self, layer: int, k, v):  # k, v (B, kv_h, t, hd) at positions pos..pos+t
-        t = k.shape[2]
-        self.k[layer][:, :, self.pos : self.pos + t] = k
-        self.v[layer][:, :, self.pos : self.pos + t] = v
-        return self.k[layer][:, :, : self.pos + t], self.v[layer][:, :, : self.pos + t]
-
-
-def visible_keys(t: int, past: int, device, see: torch.Tensor | None = None,
-                 key_valid: torch.Tensor | None = None) -> torch.Tensor:
-    """Which keys ``t`` new queries see ``(T, past+T)`` or ``(B, 1, T, past+T)`` (bool): the cached positions and
-    the causal part of their own block, ``see (B, T, past+T)`` beyond them, none of the left padding's keys
-    (``key_valid (B, past+T)``; a pad query sees itself)."""
-    mask = torch.ones(t, past + t, dtype=torch.bool, device=device).tril(past)  # (T, past+T)
-    if see is not None:
-        mask = mask | see[:, None]  # (B, 1, T, past+T)
-    if key_valid is not None:
-        own = torch.zeros(t, past + t, dtype=torch.bool, device=device)
-        own[:, past:] = torch.eye(t, dtype=torch.bool, device=device)
-        mask = mask & (key_valid[:, None, None, : past + t] | own)  # (B, 1, T, past+T)
-    return mask
 
 
 class Attention(nn.Module):
@@ -274,8 +242,12 @@ class Transformer(nn.Module):
         self.cond_proj = nn.Linear(cfg.cond_dim, cfg.cond_tokens * cfg.dim) if cfg.cond_dim else None
         self.point_head = PointHead(cfg) if cfg.point_head else None
         self.code_pointer = CodePointer(cfg) if cfg.code_pointer else None
-        self.plan_head = nn.Linear(cfg.dim, cfg.plan_dim) if cfg.plan_dim else None  # ``plan``
         self.pixel_frames = PixelFrames(cfg.pixel_width, cfg.dim) if cfg.pixel_width else None
+        self.plan_head = None  # ``plan``
+        if cfg.plan_camera:
+            self.plan_head = CameraPlan(cfg.dim, self.pixel_frames.encoder.dim, cfg.plan_camera, cfg.plan_dim)
+        elif cfg.plan_dim:
+            self.plan_head = nn.Linear(cfg.dim, cfg.plan_dim)
         self.cell_embed = CellEmbedding(cfg) if cfg.cell_embed else None
         if cfg.tie_embeddings:
             self.lm_head.weight = self.embed_tokens.weight
@@ -347,11 +319,23 @@ class Transformer(nn.Module):
         """``slot_loss``: each target's NLL among its own slot's ids (``models.slot_loss``)."""
         return slot_nll(self, h, targets, points)
 
-    def plan(self, h: torch.Tensor) -> torch.Tensor:
-        """States ``(..., dim)`` -> the plan head's continuous values ``(..., plan_dim)`` (``cfg.plan_dim``)."""
+    def plan(self, h: torch.Tensor, camera: torch.Tensor | None = None) -> torch.Tensor:
+        """States ``(..., dim)`` at ``<act>`` tokens -> the plan head's continuous values ``(..., plan_dim)``
+        (``cfg.plan_dim``); with ``plan_camera``, ``camera (..., F)`` holds those steps' frame features (``camera``)."""
         if self.plan_head is None:
             raise ValueError("this transformer has no plan head (plan_dim = 0)")
-        return self.plan_head(h)
+        if not self.cfg.plan_camera:
+            return self.plan_head(h)
+        if camera is None:
+            raise ValueError("plan_camera reads each <act>'s camera feature beside its state: pass camera=...")
+        return self.plan_head(h, camera)
+
+    def camera(self, pixels: torch.Tensor) -> torch.Tensor:
+        """Camera frames ``(B, K, 3, S, S)`` (``pixel_width``) -> their ResNet features ``(B, K, F)``, read by
+        ``hidden`` at the K ``<act>`` tokens and, with ``plan_camera``, by ``plan``."""
+        if self.pixel_frames is None:
+            raise ValueError("this transformer reads no camera frames (pixel_width = 0)")
+        return self.pixel_frames.features(pixels.to(self.embed_tokens.weight.dtype))
 
     def logits(self, h: torch.Tensor, points: torch.Tensor | None = None) -> torch.Tensor:
         """Hidden states ``(..., dim)`` -> logits ``(..., vocab)`` (log-probabilities with ``frame_levels``);
@@ -396,14 +380,18 @@ class Transformer(nn.Module):
         return head(cache.hidden[:, : cache.pos], cache.ids[:, : cache.pos], cache.pos - idx.shape[1])
 
     def hidden(self, idx: torch.Tensor, cache: KVCache | None = None, key_valid: torch.Tensor | None = None,
-               cond: torch.Tensor | None = None, pixels: torch.Tensor | None = None) -> torch.Tensor:
+               cond: torch.Tensor | None = None, pixels: torch.Tensor | None = None,
+               camera: torch.Tensor | None = None) -> torch.Tensor:
         """The last layer's normalised states ``(B, T, dim)`` of the tokens (the prefix left out). ``pixels (B, K,
-        3, S, S)`` (models with ``pixel_width``): the camera frame of each of the K ``<act>`` tokens in ``idx``."""
+        3, S, S)`` (models with ``pixel_width``): the camera frame of each of the K ``<act>`` tokens in ``idx``, or
+        ``camera (B, K, F)`` their features (``camera``) when the caller reads them again."""
         x = self.embed(idx)  # (B, T, dim)
-        if (pixels is None) != (self.pixel_frames is None):
-            raise ValueError("a transformer with pixel_width reads the camera frames (pixels=...), one without does not")
         if pixels is not None:
-            x = self.pixel_frames.add_at(x, idx == self.cfg.act_id, pixels.to(x.dtype))
+            camera = self.camera(pixels)
+        if (camera is None) != (self.pixel_frames is None):
+            raise ValueError("a transformer with pixel_width reads the camera frames (pixels=...), one without does not")
+        if camera is not None:
+            x = self.pixel_frames.add_at(x, idx == self.cfg.act_id, camera)
         b, t = idx.shape
         n_cond = 0
         if cond is not None:

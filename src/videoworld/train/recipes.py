@@ -249,6 +249,9 @@ RECIPES["robot_transformer"]["cpu-oracle-tokens"] = replace(_oracle, model=trans
 # ... and ``cpu-oracle-pixels``: the scene read through the camera frames alone (every frame token read as one id;
 # the frame tokens keep their next-token loss), as the reference reads it
 RECIPES["robot_transformer"]["cpu-oracle-pixels"] = replace(_oracle, model=replace(_oracle.model, hide_frames=True))
+# ... and ``cpu-oracle-camera``: the plan read from the state at <act> beside the camera frame's ResNet feature by
+# the reference's MLP head (``plan_camera``), the frame's feature reaching the plan as it reaches the reference's
+RECIPES["robot_transformer"]["cpu-oracle-camera"] = replace(_oracle, model=replace(_oracle.model, plan_camera=256))
 # VideoWorld's IDM at the reference's recipe: the 64 px camera frame, a ResNet-18 of width 32, the two frames
 # shifted together by up to 4 pixels, 3,000 steps x 32; x_{t+H} seen at the tiny tokenizer's 32 px, as imagined
 RECIPES["robot_idm"]["cpu"] = Recipe(robot_idm.PRESETS["cpu"], RECIPES["robot_bc"]["cpu"].train,

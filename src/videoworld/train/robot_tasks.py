@@ -72,12 +72,12 @@ def plan_losses(model, batch, device, shift: int = 0, frames: bool = True,
     if not (frames or report_frames):  # tokens after the last <act> change no loss (causal): not run
         end = int(pos.max()) + 1
         toks, tgt = toks[:, :end], tgt[:, :end]
-    pixels = None
+    camera = None
     if "pixels" in batch:
         px = batch["pixels"].to(device, non_blocking=True)  # (B, K, 3, S, S)
-        pixels = random_shift(px.flatten(0, 1), shift).view_as(px)
-    h = model.hidden(toks, cond=batch["cond"].to(device, non_blocking=True), pixels=pixels)  # (B, T, dim)
-    pred = model.plan(h[torch.arange(len(h), device=h.device)[:, None], pos]).float()  # (B, K, 7H)
+        camera = model.camera(random_shift(px.flatten(0, 1), shift).view_as(px))  # (B, K, F)
+    h = model.hidden(toks, cond=batch["cond"].to(device, non_blocking=True), camera=camera)  # (B, T, dim)
+    pred = model.plan(h[torch.arange(len(h), device=h.device)[:, None], pos], camera).float()  # (B, K, 7H)
     mse = ((pred - plan.float()) ** 2).mean()
     loss, logs = mse, {"plan_mse": float(mse.detach())}
     if frames or report_frames:
