@@ -8,7 +8,8 @@
 # The behaviour-cloning reference trains by its own `cpu` recipe (64 px, 3,000 steps, frames shifted; BC_PRESET=tiny
 # for the 600-step one). ORACLE_PRESET=cpu-oracle trains the action-oracle by its own recipe (the camera frame read at
 # each <act>, the plan regressed, 2,000 steps: ~46 min of one core more; 47.6% against 17.6% without the frames in
-# RESULTS.md). IDM_PRESET=cpu trains both IDMs by their own recipe (the 64 px camera frame, the BC reference's width,
+# RESULTS.md); ORACLE_PRESET=cpu-oracle-camera reads the plan beside the camera frame's feature as well (at 6,000
+# steps 70.0% against 58.2%). IDM_PRESET=cpu trains both IDMs by their own recipe (the 64 px camera frame, the BC reference's width,
 # frames shifted, 3,000 x 32). Resumable: rerun the same command.
 set -euo pipefail
 OUT=${1:-runs/out/robot-calvin}
