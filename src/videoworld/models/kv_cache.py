@@ -9,18 +9,13 @@ forward's numbers (``tests/models``).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import torch
-
-if TYPE_CHECKING:
-    from .transformer import TransformerConfig
 
 
 class KVCache:
     """Keys and values of every layer for a batch, preallocated to ``max_len`` positions."""
 
-    def __init__(self, cfg: TransformerConfig, batch: int, max_len: int, device, dtype):
+    def __init__(self, cfg, batch: int, max_len: int, device, dtype):  # cfg: the model's TransformerConfig
         hd = cfg.dim // cfg.n_head
         shape = (batch, cfg.kv_heads, max_len, hd)
         self.k = [torch.zeros(shape, device=device, dtype=dtype) for _ in range(cfg.n_layer)]
