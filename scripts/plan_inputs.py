@@ -48,9 +48,9 @@ def plan_mse(run: str, tokens: str, batch: int) -> dict:
         if len(b["tokens"]) < 2:
             break
         for name, which in SWAPS.items():
-            camera = model.camera(b["pixels"]) if "pixels" in b else None  # (B, K, F)
-            h = model.hidden(swapped(b["tokens"], b["kind"], which), cond=b["cond"], camera=camera)
-            pred = model.plan(h[torch.arange(len(h))[:, None], b["plan_pos"]], camera).float()  # (B, K, 7H)
+            _, pred = model.plans(swapped(b["tokens"], b["kind"], which), b["plan_pos"], cond=b["cond"],
+                                  pixels=b.get("pixels"))  # (B, K, 7H)
+            pred = pred.float()
             se[name] = se[name] + ((pred - b["plan"].float()) ** 2).mean(-1).sum(0).numpy()  # (K,)
         n += len(b["tokens"])
     return {name: [round(float(x) / n, 5) for x in v] for name, v in se.items()} | {"windows": n}

@@ -330,6 +330,15 @@ class Transformer(nn.Module):
             raise ValueError("plan_camera reads each <act>'s camera feature beside its state: pass camera=...")
         return self.plan_head(h, camera)
 
+    def plans(self, idx: torch.Tensor, at: torch.Tensor, cond: torch.Tensor | None = None,
+              pixels: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The plan at each ``<act>``: tokens ``idx (B, T)``, the positions ``at (B, K)`` of its K ``<act>`` tokens in
+        order, ``pixels (B, K, 3, S, S)`` their camera frames (``pixel_width``) -> the states ``(B, T, dim)`` and
+        the plans ``(B, K, plan_dim)``; the frames pass the ResNet once for both reads."""
+        camera = None if pixels is None else self.camera(pixels)  # (B, K, F)
+        h = self.hidden(idx, cond=cond, camera=camera)  # (B, T, dim)
+        return h, self.plan(h[torch.arange(len(h), device=h.device)[:, None], at], camera)
+
     def camera(self, pixels: torch.Tensor) -> torch.Tensor:
         """Camera frames ``(B, K, 3, S, S)`` (``pixel_width``) -> their ResNet features ``(B, K, F)``, read by
         ``hidden`` at the K ``<act>`` tokens and, with ``plan_camera``, by ``plan``."""

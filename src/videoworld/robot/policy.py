@@ -192,13 +192,12 @@ class TransformerPolicy:
     def _regressed_plan(self, prompt: np.ndarray, goal: str) -> list[np.ndarray]:
         """The prompt and the step's ``<act>``, as at training (``RobotSequenceDataset(plan=True)``) -> H actions."""
         idx = torch.from_numpy(np.append(prompt, self.vocab.special("<act>")))[None].to(self.device)  # (1, L+1)
-        camera = None
+        pixels = None
         if self.pixels:  # the camera frame of each prompt step, one a <act>
             pixels = torch.stack([self.camera[s] for s in self.prompt_steps()])[None].to(self.device)  # (1, k, 3, S, S)
-            camera = self.model.camera(pixels)  # (1, k, F)
-        h = self.model.hidden(idx, cond=self._goal(goal), camera=camera)  # (1, L+1, dim)
-        now = None if camera is None else camera[0, -1]  # the current frame's feature, at the last <act>
-        acts = self.model.plan(h[0, -1], now).float().view(self.H, 7).cpu().numpy()  # (H, 7)
+        at = (idx[0] == self.vocab.special("<act>")).nonzero()[:, 0][None]  # (1, k): every step's <act>
+        _, plans = self.model.plans(idx, at, cond=self._goal(goal), pixels=pixels)  # (1, k, 7H)
+        acts = plans[0, -1].float().view(self.H, 7).cpu().numpy()  # (H, 7): the current step's
         return list(np.clip(acts, -1.0, 1.0))
 
     def _at(self, rgb: np.ndarray, size: int) -> torch.Tensor:

@@ -72,12 +72,12 @@ def plan_losses(model, batch, device, shift: int = 0, frames: bool = True,
     if not (frames or report_frames):  # tokens after the last <act> change no loss (causal): not run
         end = int(pos.max()) + 1
         toks, tgt = toks[:, :end], tgt[:, :end]
-    camera = None
+    pixels = None
     if "pixels" in batch:
         px = batch["pixels"].to(device, non_blocking=True)  # (B, K, 3, S, S)
-        camera = model.camera(random_shift(px.flatten(0, 1), shift).view_as(px))  # (B, K, F)
-    h = model.hidden(toks, cond=batch["cond"].to(device, non_blocking=True), camera=camera)  # (B, T, dim)
-    pred = model.plan(h[torch.arange(len(h), device=h.device)[:, None], pos], camera).float()  # (B, K, 7H)
+        pixels = random_shift(px.flatten(0, 1), shift).view_as(px)
+    h, pred = model.plans(toks, pos, cond=batch["cond"].to(device, non_blocking=True), pixels=pixels)  # (B, K, 7H)
+    pred = pred.float()
     mse = ((pred - plan.float()) ** 2).mean()
     loss, logs = mse, {"plan_mse": float(mse.detach())}
     if frames or report_frames:
