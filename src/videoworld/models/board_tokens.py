@@ -21,6 +21,9 @@ row for what its cell holds (one of the three cell values, or "a move") and a ro
 cell and the move at the same point share it), each learned once for the whole board, as a policy network's
 planes are read by one filter everywhere; the token's own row stays (``N^2`` separate "empty" rows
 otherwise have to learn one by one that they mean the same thing).
+
+Frames read whole (``whole_frames``, described in ``models.transformer``): ``same_frame`` marks which query and
+key belong to one frame.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import math
 
 import torch
 import torch.nn as nn
+import torch.nn.functional as F
 
 
 def local_prior(heads: int, n: int, slope: float) -> torch.Tensor:
@@ -49,6 +53,29 @@ def state_points(idx: torch.Tensor, n: int, moves: bool = True, values: int = 3)
     move = idx - state_ids(n)[0]
     named = (move >= 0) & (move < n2) if moves else torch.zeros_like(idx, dtype=torch.bool)
     return torch.where(idx < values * n2, idx // values, torch.where(named, move, -1))
+
+
+def offset_index(q: torch.Tensor, k: torch.Tensor, n: int) -> torch.Tensor:
+    """Each (query, key) pair's index into the board-offset table ``(B, T, S)`` for the points ``q (B, T)`` and
+    ``k (B, S)`` the tokens name (``state_points``, -1 for none): row-major ``(dr, dc)`` as ``local_prior``
+    lays the table out, ``(2n-1)^2`` (one past the table) where either names no point."""
+    qr, qc, kr, kc = q.clamp(min=0) // n, q.clamp(min=0) % n, k.clamp(min=0) // n, k.clamp(min=0) % n
+    index = (qr[:, :, None] - kr[:, None] + n - 1) * (2 * n - 1) + (qc[:, :, None] - kc[:, None] + n - 1)
+    named = (q >= 0)[:, :, None] & (k >= 0)[:, None]
+    return index.masked_fill(~named, (2 * n - 1) ** 2)
+
+
+def same_frame(idx: torch.Tensor, past: torch.Tensor, n_cond: int, frame_ids: int) -> torch.Tensor:
+    """Boards read whole (``whole_frames``): ``(B, T, S)``, whether query and key are tokens of the same frame
+    (ids below ``frame_ids``), for the queries ``idx (B, T)`` after the cached ids ``past (B, P)``; S = P +
+    ``n_cond`` + T counts the cached keys first, and a conditioning prefix of ``n_cond`` belongs to no frame."""
+    new = torch.cat([idx.new_full((idx.shape[0], n_cond), -1), idx], 1)  # (B, n_cond + T)
+    ids = torch.cat([past, new], 1)  # (B, S)
+    frame = (ids >= 0) & (ids < frame_ids)
+    opens = frame & ~F.pad(frame, (1, 0))[:, :-1]  # a frame's first token
+    block = torch.where(frame, opens.long().cumsum(1), -1)  # (B, S) which frame, -1 for none
+    q = block[:, past.shape[1] :]  # (B, n_cond + T)
+    return (q[:, :, None] == block[:, None]) & (q >= 0)[:, :, None]
 
 
 class CellEmbedding(nn.Module):

@@ -16,7 +16,7 @@ Frames read whole (``whole_frames``, with ``frame_ids`` the count of frame token
 the tokens of one frame attend to each other, not only to the ones before them, as an encoder reads an observed
 image; everything else stays causal. Only for models whose frames are context, never targets (the loss on the
 codes alone): a frame token would otherwise see the tokens it must predict. A frame is fed whole (the KV cache
-then gives the full forward's numbers; chunks must not cut a frame).
+then gives the full forward's numbers; chunks must not cut a frame). The mask: ``models.board_tokens.same_frame``.
 
 Robots (Sec. 5) condition on the language instruction: with ``cond_dim > 0`` a linear map turns the
 instruction's sentence embedding into ``cond_tokens`` prefix embeddings that sit before the tokens
@@ -32,7 +32,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from .board_tokens import CellEmbedding, PointHead, local_prior, state_points
+from .board_tokens import CellEmbedding, PointHead, local_prior, offset_index, same_frame, state_points
 from .code_pointer import CodePointer
 from .pixel_frames import CameraPlan, PixelFrames
 from .frame_digits import FrameDigits, factorised_log_probs, factorised_nll
@@ -416,7 +416,10 @@ class Transformer(nn.Module):
         if start + t > self.cfg.block_size:
             raise ValueError(f"sequence of {start + t} positions exceeds block_size {self.cfg.block_size}")
         cos, sin = self.rope_cos[start : start + t], self.rope_sin[start : start + t]  # (T, hd)
-        see = self.same_frame(idx, cache, n_cond) if self.cfg.whole_frames else None
+        see = None
+        if self.cfg.whole_frames:
+            past = cache.ids[:, : cache.pos] if cache is not None else idx[:, :0]
+            see = same_frame(idx, past, n_cond, self.cfg.frame_ids)
         offsets = None
         if self.cfg.board_bias:  # the mask folded into the offsets: the table's last column is -inf
             offsets = self.board_offsets(idx, cache, n_cond)
@@ -433,18 +436,6 @@ class Transformer(nn.Module):
             cache.pos += t
         return out
 
-    def same_frame(self, idx: torch.Tensor, cache: KVCache | None, n_cond: int) -> torch.Tensor:
-        """``(B, T, S)``: whether query and key are tokens of the same frame (``whole_frames``); S counts the
-        cached keys first (a conditioning prefix belongs to no frame)."""
-        new = torch.cat([idx.new_full((idx.shape[0], n_cond), -1), idx], 1)  # (B, T)
-        past = cache.ids[:, : cache.pos] if cache is not None else new[:, :0]
-        ids = torch.cat([past, new], 1)  # (B, S)
-        frame = (ids >= 0) & (ids < self.cfg.frame_ids)
-        opens = frame & ~F.pad(frame, (1, 0))[:, :-1]  # a frame's first token
-        block = torch.where(frame, opens.long().cumsum(1), -1)  # (B, S) which frame, -1 for none
-        q = block[:, past.shape[1] :]  # (B, T)
-        return (q[:, :, None] == block[:, None]) & (q >= 0)[:, :, None]
-
     def token_points(self, idx: torch.Tensor) -> torch.Tensor:
         """The board point each token names ``(B, T)`` (state vocabulary: cells and moves), -1 for the rest."""
         return state_points(idx, self.cfg.board_bias, self.cfg.board_moves, self.cfg.cell_values)
@@ -453,19 +444,13 @@ class Transformer(nn.Module):
         """For the queries ``idx`` and every key (cached ones first): each pair's index into the offset table
         ``(B, T, S)``, ``(2N-1)^2`` (one past the table) where either names no point (a conditioning prefix
         names none)."""
-        n = self.cfg.board_bias
         q = self.token_points(idx)
         if n_cond:
             q = torch.cat([q.new_full((q.shape[0], n_cond), -1), q], dim=1)
         if cache is not None:
             cache.points[:, cache.pos : cache.pos + q.shape[1]] = q
-            k = cache.points[:, : cache.pos + q.shape[1]]
-        else:
-            k = q
-        qr, qc, kr, kc = q.clamp(min=0) // n, q.clamp(min=0) % n, k.clamp(min=0) // n, k.clamp(min=0) % n
-        index = (qr[:, :, None] - kr[:, None] + n - 1) * (2 * n - 1) + (qc[:, :, None] - kc[:, None] + n - 1)
-        named = (q >= 0)[:, :, None] & (k >= 0)[:, None]
-        return index.masked_fill(~named, (2 * n - 1) ** 2)
+            return offset_index(q, cache.points[:, : cache.pos + q.shape[1]], self.cfg.board_bias)
+        return offset_index(q, q, self.cfg.board_bias)
 
     def loss(self, idx: torch.Tensor, targets: torch.Tensor, cond: torch.Tensor | None = None) -> torch.Tensor:
         """Next-token cross-entropy; ``targets (B, T)`` hold -100 where no loss is taken."""
