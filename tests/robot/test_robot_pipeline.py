@@ -125,6 +125,28 @@ def test_policy_checks_its_parts(pipeline):
         make_policy(f"actions:{out / 'transformer-actions'}@bogus=1", None, "tabletop")
 
 
+def test_codes_free_reading_of_the_videoworld_frame(pipeline):
+    """``@codes=0``: a videoworld policy's imagined frame read by the codes-free IDM, the codes still generated
+    (and re-encoded for the prompt) but never given to the IDM; refused for other layouts or a codes IDM."""
+    from videoworld.robot.evaluate import make_policy
+
+    out, *_ = pipeline
+    tr = out / "transformer-videoworld"
+    with pytest.raises(ValueError, match="with latent codes does not fit the videoworld policy with @codes=0"):
+        make_policy(f"videoworld:{tr}@idm={out / 'idm'}@codes=0", None, "tabletop")
+    with pytest.raises(ValueError, match="codes=0[|]1"):
+        make_policy(f"video:{out / 'transformer-video'}@idm={out / 'idm-video'}@codes=0", None, "tabletop")
+    pol = make_policy(f"videoworld:{tr}@idm={out / 'idm-video'}@codes=0", None, "tabletop")
+    seen = []
+    real = pol.idm
+    pol.idm = lambda x, pred, z, real=real: seen.append(z) or real(x, pred, z)
+    pol.reset()
+    obs = {"rgb_static": np.zeros((64, 64, 3), np.uint8)}
+    acts = [pol.step(obs, "press the button to turn on the light") for _ in range(11)]
+    assert seen == [None, None] and all(a.shape == (7,) for a in acts)
+    assert pol.prompt_context()[1].shape[1:] == (10,)  # the prompt still holds the executed interval's codes
+
+
 def test_policy_replans_every_h_steps(pipeline):
     from videoworld.robot.evaluate import make_policy
 

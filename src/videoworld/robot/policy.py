@@ -21,7 +21,9 @@ layout the codes of each H-step interval between them (re-encoded by the LDM fro
 observed, or the actions it executed). ``@context=K`` keeps the last K of them (at most the trained context;
 a prompt of K steps is what training gives the K-th step of every window). ``@view=tokens`` gives the IDM the current frame as the transformer
 sees it (its 16 tokens, decoded) instead of the camera's pixels (``pixels``, the default), so that all three
-policies see the scene alike. Options: ``@temperature=T`` (0: greedy, the default), ``@device=D``.
+policies see the scene alike. ``@codes=0`` (``videoworld`` only) gives the imagined frame to a codes-free IDM (preset
+``*-video``): the transformer still writes the codes before the frame, the IDM does not read them (the ablation
+of what the codes add to the reading). Options: ``@temperature=T`` (0: greedy, the default), ``@device=D``.
 The policies implement CALVIN's ``reset()`` / ``step(obs, goal)`` (``robot.evaluate``).
 """
 
@@ -47,17 +49,19 @@ VIEWS = ("pixels", "tokens")  # what the IDM reads of the current frame: the cam
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
-    """``PATH[@idm=IDM][@temperature=T][@execute=N][@context=K][@view=V][@device=D]`` -> (path, options)."""
+    """``PATH[@idm=IDM][@temperature=T][@execute=N][@context=K][@view=V][@codes=0|1][@device=D]`` -> (path,
+    options)."""
     if not arg:
         raise BadValue("a learned robot policy needs a transformer run: KIND:RUN[@idm=IDM][@temperature=T]")
-    return parse(arg, {"idm": str, "temperature": float, "execute": int, "context": int, "view": str, "device": str},
+    return parse(arg, {"idm": str, "temperature": float, "execute": int, "context": int, "view": str, "codes": int,
+                  "device": str},
                  "robot policy")
 
 
 class TransformerPolicy:
     def __init__(self, transformer: str, layout: str, idm: str | None = None, temperature: float = 0.0,
                  device: str = "cpu", seed: int = 0, execute: int | None = None, view: str = "pixels",
-                 context: int | None = None):
+                 context: int | None = None, codes: int = 1):
         self.model, meta = load_model(transformer, kind="transformer", device=device)
         got = json.loads(meta["layout"])
         if got != layout:
@@ -88,9 +92,14 @@ class TransformerPolicy:
                 raise BadValue(f"the {layout} policy turns imagined frames into actions: pass @idm=RUN (robot_idm)")
             self.idm, imeta = load_model(idm, kind="robot_idm", device=device)
             self.idm_size = int(json.loads(imeta.get("image_size", str(self.size))))  # the camera frame it reads
-            if self.idm.cfg.use_codes != (layout == "videoworld"):
+            if codes not in (0, 1) or (not codes and layout != "videoworld"):
+                raise BadValue(f"codes=0|1 says whether a videoworld policy's IDM reads its codes, got codes={codes}")
+            if self.idm.cfg.use_codes != (layout == "videoworld" and codes == 1):
                 raise BadValue(f"{idm}: an IDM {'with' if self.idm.cfg.use_codes else 'without'} latent codes "
-                                 f"does not fit the {layout} policy")
+                                 f"does not fit the {layout} policy"
+                                 + (" with @codes=0" if not codes else " (@codes=0: its frame read without codes)"
+                                    * (layout == "videoworld")))
+        self.idm_codes = self.idm is not None and self.idm.cfg.use_codes  # the IDM reads the generated codes
         self.cond = self.model.cfg.cond_dim > 0
         self.gen = torch.Generator(device=device).manual_seed(seed)
         self._goals: dict[str, torch.Tensor] = {}
@@ -180,7 +189,7 @@ class TransformerPolicy:
         pred = self._decode(self.vocab.tokens_to_frames(out[-self.G :])[None])  # (1, 3, S, S)
         self.imagined[len(self.frames) - 1 + self.H] = pred[0]
         z = None
-        if self.layout == "videoworld":
+        if self.idm_codes:
             idx = torch.from_numpy(self.vocab.tokens_to_codes(out[1 : 1 + self.H]))[None].to(self.device)  # (1, H)
             z = self.ldm.fsq.indices_to_codes(idx).float()  # (1, H, d)
         x = (self.idm_frames[-1] if self.view == "pixels" else self._decode(frames[-1:])[0])[None].to(self.device)
