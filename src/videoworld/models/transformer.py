@@ -447,10 +447,11 @@ class Transformer(nn.Module):
         q = self.token_points(idx)
         if n_cond:
             q = torch.cat([q.new_full((q.shape[0], n_cond), -1), q], dim=1)
+        k = q
         if cache is not None:
             cache.points[:, cache.pos : cache.pos + q.shape[1]] = q
-            return offset_index(q, cache.points[:, : cache.pos + q.shape[1]], self.cfg.board_bias)
-        return offset_index(q, q, self.cfg.board_bias)
+            k = cache.points[:, : cache.pos + q.shape[1]]
+        return offset_index(q, k, self.cfg.board_bias)
 
     def loss(self, idx: torch.Tensor, targets: torch.Tensor, cond: torch.Tensor | None = None) -> torch.Tensor:
         """Next-token cross-entropy; ``targets (B, T)`` hold -100 where no loss is taken."""

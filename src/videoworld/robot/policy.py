@@ -95,10 +95,11 @@ class TransformerPolicy:
             if codes not in (0, 1) or (not codes and layout != "videoworld"):
                 raise BadValue(f"codes=0|1 says whether a videoworld policy's IDM reads its codes, got codes={codes}")
             if self.idm.cfg.use_codes != (layout == "videoworld" and codes == 1):
+                how = " with @codes=0" if not codes else ""
+                if codes and layout == "videoworld":
+                    how = " (@codes=0: its frame read without codes)"
                 raise BadValue(f"{idm}: an IDM {'with' if self.idm.cfg.use_codes else 'without'} latent codes "
-                                 f"does not fit the {layout} policy"
-                                 + (" with @codes=0" if not codes else " (@codes=0: its frame read without codes)"
-                                    * (layout == "videoworld")))
+                               f"does not fit the {layout} policy{how}")
         self.idm_codes = self.idm is not None and self.idm.cfg.use_codes  # the IDM reads the generated codes
         self.cond = self.model.cfg.cond_dim > 0
         self.gen = torch.Generator(device=device).manual_seed(seed)
