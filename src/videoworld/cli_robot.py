@@ -137,6 +137,24 @@ def cmd_tokenize(args) -> int:
                                f"{meta['tokenized_now']} episodes now) into {args.out}")
 
 
+def cmd_imagine(args) -> int:
+    from .data.calvin import CalvinSplit
+    from .models.checkpoint import resolve_checkpoint
+    from .robot.imagine import imagine_split, parse_episodes
+    from .robot.policy import TransformerPolicy
+
+    pol = TransformerPolicy(args.run, None, temperature=args.temperature, device=args.device or "cpu", seed=args.seed,
+                            reader=False)
+    if pol.layout not in ("videoworld", "video"):
+        raise BadValue(f"{args.run}: a {pol.layout} transformer imagines no frame (videoworld or video)")
+    episodes = parse_episodes(args.episodes, len(CalvinSplit(args.data)))
+    bar, _ = _progress(len(episodes), "imagine", not args.no_progress)
+    with bar:
+        meta = imagine_split(pol, args.data, episodes, args.out, str(resolve_checkpoint(args.run)),
+                             batch=args.batch_size, progress=bar.update)
+    return _report(args, meta, f"imagined {meta['clips']} clips of {len(episodes)} episodes into {args.out}")
+
+
 def cmd_pipeline(args) -> int:
     from .robot.pipeline import RobotPipelineConfig, run_pipeline
 
@@ -197,6 +215,20 @@ def add_parser(sub) -> None:
     x.add_argument("--no-progress", action="store_true")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_tokenize)
+    x = rs.add_parser("imagine", help="what a video transformer imagines (frame, codes) at every step of recorded "
+                                      "episodes: the inputs an IDM reads at play (`train robot_idm --imagined`)")
+    x.add_argument("--run", required=True, help="a videoworld or video robot transformer (run or checkpoint)")
+    x.add_argument("--data", required=True, help="the CALVIN-format split the episodes are in")
+    x.add_argument("--episodes", default="val",
+                   help="A-B, A,B,... or val (the last 10%%: the transformer's held-out episodes; the default)")
+    x.add_argument("--out", required=True, help="the .npz to write")
+    x.add_argument("--temperature", type=float, default=0.0, help="as the policy samples (0: greedy, its default)")
+    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--batch-size", type=int, default=64)
+    x.add_argument("--device", default=None)
+    x.add_argument("--no-progress", action="store_true")
+    x.add_argument("--json", action="store_true")
+    x.set_defaults(fn=cmd_imagine)
     _add_learning_parsers(rs)
 
 

@@ -58,7 +58,7 @@ def cmd_train(args) -> int:
             "target": args.target, "dedup": args.dedup or None, "context_codes": args.context_codes,
             "loss_balance": args.loss_balance, "symmetries": args.symmetries or None,
             "relative": args.relative or None, "shift": args.shift,
-            "plan_head": args.plan_head or None}
+            "plan_head": args.plan_head or None, "imagined": args.imagined, "imagined_rate": args.imagined_rate}
     recipe = get_recipe(args.task, args.preset, data=data, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
                         seed=args.seed, workers=args.workers, compile=args.compile or None,
                         ckpt_every=args.ckpt_every, eval_every=args.eval_every, log_every=args.log_every,
@@ -211,6 +211,11 @@ def _add_train_parser(sub) -> None:
     x.add_argument("--shift", type=int, default=None,
                    help="robot_bc, robot_transformer with camera frames (preset cpu-oracle): each training frame "
                         "shifted by up to N pixels (edges replicated)")
+    x.add_argument("--imagined", default=None,
+                   help="robot_idm: imagined clips (`videoworld robot imagine`): train on their episodes with the "
+                        "frame and codes the transformer imagined, as a policy's IDM reads them at play")
+    x.add_argument("--imagined-rate", type=float, default=None,
+                   help="robot_idm with --imagined: the share of training items read from them (default 1)")
     x.add_argument("--out", required=True, help="run folder")
     x.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     x.add_argument("--steps", type=int)

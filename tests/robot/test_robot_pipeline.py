@@ -513,3 +513,106 @@ def test_the_oracle_that_hides_its_frame_tokens_plans_from_the_pixels_alone(pipe
     assert not torch.allclose(plan, moved)
     with pytest.raises(ValueError, match="hide_frames"):
         Transformer(replace(model.cfg, pixel_width=0))
+
+
+def _observe_episode(pol, rgb, emb):
+    """Step a policy through recorded frames (its goal the episode's embedded instruction); returns
+    ``{t: (imagined frame, codes)}`` of every step it planned at."""
+    import torch
+
+    seen = {}
+    real = pol.imagine
+    pol._goal = lambda goal: torch.from_numpy(np.asarray(emb, np.float32))[None]
+    pol.imagine = lambda prompts, cond: seen.setdefault(len(pol.frames) - 1, real(prompts, cond))
+    pol.reset()
+    for frame in rgb:
+        pol.step({"rgb_static": frame}, "the episode's instruction")
+    return {t: (f[0].numpy(), k[0]) for t, (f, k) in seen.items()}
+
+
+@pytest.mark.parametrize("layout", ["videoworld", "video"])
+def test_imagined_clips_are_what_the_policy_imagines_at_play(pipeline, tmp_path, layout):
+    """``robot imagine``: at each step of a recorded episode the transformer is prompted as a policy that has
+    observed the episode's frames up to that step, so at the steps a policy plans at it imagines the same frame
+    and codes (one prompt a batch: the policy's own computation); batched, the same shapes and rows."""
+    from videoworld.data.calvin import CalvinSplit
+    from videoworld.data.imagined_clips import load_imagined
+    from videoworld.robot.evaluate import make_policy
+    from videoworld.robot.imagine import imagine_split
+    from videoworld.robot.policy import TransformerPolicy
+
+    out, *_ = pipeline
+    tr, idm = out / f"transformer-{layout}", out / ("idm" if layout == "videoworld" else "idm-video")
+    split = CalvinSplit(out / "demos")
+    k = len(split) - 1
+    imag = TransformerPolicy(str(tr), None, reader=False)
+    assert imag.idm is None and imag.layout == layout
+    meta = imagine_split(imag, out / "demos", [k], tmp_path / "one.npz", str(tr), batch=1)
+    got, index, frames, codes = load_imagined(tmp_path / "one.npz", out / "demos", imag.H)
+    s, e = (int(x) for x in split.ep_ids[k])
+    assert meta["clips"] == e - s + 1 and sorted(index) == list(range(s, e + 1)) and got["episodes"] == [k]
+    assert frames.shape == (e - s + 1, 3, imag.size, imag.size) and codes.shape[1] == (imag.H if layout == "videoworld" else 0)
+    emb = next(a["emb"] for a in split.annotations() if a["start"] == s)
+    played = _observe_episode(make_policy(f"{layout}:{tr}@idm={idm}", None, "tabletop"), split.episode(k)["rgb_static"], emb)
+    assert sorted(played) == list(range(0, e - s + 1, imag.H))
+    for t, (f, c) in played.items():
+        np.testing.assert_allclose(frames[index[s + t]], f, atol=1e-3)  # float16 on disk
+        np.testing.assert_array_equal(codes[index[s + t]], c)
+    imagine_split(imag, out / "demos", [k], tmp_path / "batched.npz", str(tr), batch=8)
+    _, index8, frames8, codes8 = load_imagined(tmp_path / "batched.npz", out / "demos", imag.H)
+    assert index8 == index and frames8.shape == frames.shape and codes8.shape == codes.shape
+    with pytest.raises(ValueError, match="H = 10"):
+        load_imagined(tmp_path / "one.npz", out / "demos", 5)
+    with pytest.raises(ValueError, match="not on"):
+        load_imagined(tmp_path / "one.npz", tmp_path, imag.H)
+
+
+def test_an_idm_trained_on_imagined_clips_reads_what_a_policy_hands_it(pipeline, tmp_path):
+    """``train robot_idm --imagined FILE``: training items are the file's episodes with their actions; at rate 1
+    each item's x_{t+H} and codes are the imagined ones (the frame reaching the IDM as the policy's does, the
+    codes through the LDM's FSQ), at rate 0 the true clip's; the validation clips stay true; a file of another
+    layout, or a rate outside 0..1, is refused."""
+    import torch
+
+    from videoworld.data.calvin import CalvinSplit
+    from videoworld.models.robot_idm import RobotIDM
+    from videoworld.robot.imagine import imagine_split, parse_episodes
+    from videoworld.robot.policy import TransformerPolicy
+    from videoworld.train.recipes import ALL_TASKS, get_recipe
+
+    out, *_ = pipeline
+    n = len(CalvinSplit(out / "demos"))
+    assert parse_episodes("val", n) == [n - 1] and parse_episodes("0-1", n) == [0, 1]
+    with pytest.raises(ValueError, match="holds episodes"):
+        parse_episodes(f"0-{n}", n)
+    imag = TransformerPolicy(str(out / "transformer-videoworld"), None, reader=False)
+    imagine_split(imag, out / "demos", [n - 1], tmp_path / "vw.npz", "vw")
+    video = TransformerPolicy(str(out / "transformer-video"), None, reader=False)
+    imagine_split(video, out / "demos", [n - 1], tmp_path / "video.npz", "video")
+    recipe = get_recipe("robot_idm", "cpu", steps=2, batch_size=4)
+    Task = ALL_TASKS.require("robot_idm")
+
+    def task(rate, file="vw.npz", model=recipe.model):
+        data = {"imagined": str(tmp_path / file), "imagined_rate": rate}
+        return Task(model, data=str(out / "demos"), dcfg=get_recipe("robot_idm", "cpu", data=data).data,
+                    ldm=str(out / "ldm"), val_data=str(out / "demos"))
+
+    t1, t0 = task(1.0), task(0.0)
+    train, val = t1.datasets()
+    s, e = (int(x) for x in CalvinSplit(out / "demos").ep_ids[n - 1])
+    assert len(train) == e - s + 1 and all(float(train[i]["action_mask"].sum()) > 0 for i in range(3))
+    model = RobotIDM(recipe.model).eval()
+    batch = {k: torch.stack([train[i][k] for i in range(4)]) for k in ("frames", "row")}
+    _, index, frames, codes = t1._imagined
+    at = [index[int(r)] for r in batch["row"]]
+    x = batch["frames"][:, 0]
+    with torch.no_grad():
+        z = imag.ldm.fsq.indices_to_codes(torch.from_numpy(codes[at].numpy())).float()
+        torch.testing.assert_close(t1._predict(model, batch, "cpu"), model(x, frames[at], z))
+        true = t0._predict(model, batch, "cpu")
+        torch.testing.assert_close(t1._predict(model, batch, "cpu", part="val"), true)  # validation reads true clips
+        assert not torch.allclose(true, t1._predict(model, batch, "cpu"))
+    with pytest.raises(ValueError, match="video transformer, for an IDM with codes"):
+        task(1.0, "video.npz")
+    with pytest.raises(ValueError, match="0..1"):
+        task(1.5)

@@ -59,11 +59,14 @@ def parse_options(arg: str | None) -> tuple[str, dict]:
 
 
 class TransformerPolicy:
-    def __init__(self, transformer: str, layout: str, idm: str | None = None, temperature: float = 0.0,
+    def __init__(self, transformer: str, layout: str | None, idm: str | None = None, temperature: float = 0.0,
                  device: str = "cpu", seed: int = 0, execute: int | None = None, view: str = "pixels",
-                 context: int | None = None, codes: int = 1):
+                 context: int | None = None, codes: int = 1, reader: bool = True):
+        """``reader=False``: the transformer alone, to imagine (``imagine``), never to act: no IDM."""
         self.model, meta = load_model(transformer, kind="transformer", device=device)
         got = json.loads(meta["layout"])
+        if layout is None:
+            layout = got
         if got != layout:
             raise BadValue(f"{transformer}: a transformer of layout {got!r}, not {layout!r}")
         self.layout, self.device, self.temperature = layout, device, temperature
@@ -87,7 +90,7 @@ class TransformerPolicy:
         self.pixels = int(json.loads(meta.get("pixels", "0")))  # the camera frames' size at <act> (0: none)
         self.ldm = load_model(tmeta["ldm"], kind="ldm", device=device)[0] if layout == "videoworld" else None
         self.idm, self.idm_size = None, self.size
-        if layout != "actions":
+        if layout != "actions" and reader:
             if idm is None:
                 raise BadValue(f"the {layout} policy turns imagined frames into actions: pass @idm=RUN (robot_idm)")
             self.idm, imeta = load_model(idm, kind="robot_idm", device=device)
@@ -148,15 +151,17 @@ class TransformerPolicy:
                 self._codes[a] = np.zeros(0, np.int64)
         return self._codes[a]
 
-    def prompt_steps(self) -> list[int]:
-        """The control steps ``t - (k-1)H, ..., t - H, t`` of the prompt (``t`` the current one, ``k <= context``)."""
-        t = len(self.frames) - 1
+    def prompt_steps(self, t: int | None = None) -> list[int]:
+        """The control steps ``t - (k-1)H, ..., t - H, t`` of the prompt (``t`` the current one unless given,
+        ``k <= context``)."""
+        t = len(self.frames) - 1 if t is None else t
         return [s for s in range(t - (self.context - 1) * self.H, t + 1, self.H) if s >= 0]
 
-    def prompt_context(self) -> tuple[np.ndarray, np.ndarray]:
-        """The prompt's steps: frame tokens ``(k, G)`` of the ``prompt_steps`` and the codes ``(k-1, ...)`` of each
-        interval between them."""
-        steps = self.prompt_steps()
+    def prompt_context(self, t: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The prompt's steps at control step ``t`` (the current one unless given; only frames up to ``t`` are
+        read): frame tokens ``(k, G)`` of the ``prompt_steps`` and the codes ``(k-1, ...)`` of each interval
+        between them."""
+        steps = self.prompt_steps(t)
         frames = np.stack([self._frame_tokens(s) for s in steps])
         codes = [self._interval_codes(s) for s in steps[:-1]]
         return frames, (np.stack(codes) if codes and self.layout != "video" else np.zeros((0, 1)))
@@ -175,25 +180,40 @@ class TransformerPolicy:
         act = [Slot(v.special("<act>"))] + [Slot(None, c_lo, c_hi)] * n_codes + [Slot(v.special("</act>"))]
         return {"videoworld": act + frame, "video": frame, "actions": act[:-1]}[self.layout]
 
+    def prompt(self, t: int | None = None) -> np.ndarray:
+        """The transformer's prompt at control step ``t`` (the current one unless given): the training window's
+        tokens up to the step's query."""
+        frames, codes = self.prompt_context(t)
+        return encode_window(self.vocab, "video" if self.layout == "video" else "videoworld", frames, codes)[0]
+
+    @torch.no_grad()
+    def imagine(self, prompts: list[np.ndarray], cond: torch.Tensor | None) -> tuple[torch.Tensor, np.ndarray]:
+        """Prompts (one generation, batched) -> the imagined frames ``(B, 3, S, S)`` in [-1, 1] and the code
+        indices written before them ``(B, H)`` (``(B, 0)`` for the video layout); ``cond (B, D)``: instructions."""
+        out = generate(self.model, [torch.from_numpy(p) for p in prompts], self._template(),
+                       self.vocab.special("<pad>"), self.temperature, generator=self.gen, cond=cond).cpu().numpy()
+        frames = self._decode(self.vocab.tokens_to_frames(out[:, -self.G :]))  # (B, 3, S, S)
+        n = self.H if self.layout == "videoworld" else 0
+        return frames, self.vocab.tokens_to_codes(out[:, 1 : 1 + n]).reshape(len(out), n)
+
     @torch.no_grad()
     def _plan(self, goal: str) -> list[np.ndarray]:
         """The next H actions from the current frame and the context."""
-        frames, codes = self.prompt_context()
-        lay = "video" if self.layout == "video" else "videoworld"
-        prompt, _ = encode_window(self.vocab, lay, frames, codes)
+        prompt = self.prompt()
         if self.model.cfg.plan_dim:  # the action-oracle's plan head: the H actions in one forward, at <act>
             return self._regressed_plan(prompt, goal)
-        out = generate(self.model, [torch.from_numpy(prompt)], self._template(), self.vocab.special("<pad>"),
-                       self.temperature, generator=self.gen, cond=self._goal(goal))[0].cpu().numpy()
         if self.layout == "actions":
+            out = generate(self.model, [torch.from_numpy(prompt)], self._template(), self.vocab.special("<pad>"),
+                           self.temperature, generator=self.gen, cond=self._goal(goal))[0].cpu().numpy()
             return list(self.bins.decode(self.vocab.tokens_to_codes(out[1:]).reshape(self.H, 7)))
-        pred = self._decode(self.vocab.tokens_to_frames(out[-self.G :])[None])  # (1, 3, S, S)
+        pred, idx = self.imagine([prompt], self._goal(goal))  # (1, 3, S, S), (1, H)
         self.imagined[len(self.frames) - 1 + self.H] = pred[0]
         z = None
         if self.idm_codes:
-            idx = torch.from_numpy(self.vocab.tokens_to_codes(out[1 : 1 + self.H]))[None].to(self.device)  # (1, H)
-            z = self.ldm.fsq.indices_to_codes(idx).float()  # (1, H, d)
-        x = (self.idm_frames[-1] if self.view == "pixels" else self._decode(frames[-1:])[0])[None].to(self.device)
+            z = self.ldm.fsq.indices_to_codes(torch.from_numpy(idx).to(self.device)).float()  # (1, H, d)
+        now = len(self.frames) - 1
+        x = (self.idm_frames[-1] if self.view == "pixels" else self._decode(self._frame_tokens(now)[None])[0])
+        x = x[None].to(self.device)
         x = resize_to(x, self.idm_size)  # the tokens' view of the frame, at the IDM's size
         acts = self.idm(x, pred, z)[0].float().cpu().numpy()  # (H, 7); pred resized to x's size by the IDM
         return list(np.clip(acts, -1.0, 1.0))

@@ -18,6 +18,7 @@ import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
 from ..data.calvin import CalvinSplit
+from ..data.imagined_clips import load_imagined
 from ..data.robot_clips import RobotClipDataset
 from ..data.robot_sequences import ROBOT_LAYOUTS, RobotSequenceDataset, collate_robot, robot_vocab
 from ..data.robot_tokens import ActionBins, RobotTokens
@@ -25,6 +26,7 @@ from ..errors import BadValue
 from ..eval.frames import spaced_subset, usage_stats
 from ..io import write_json_atomic
 from ..models.robot_bc import random_shift
+from ..models.robot_idm import resize_to
 from .tasks import Only, Task, TransformerTask, check_loss_balance, frozen_ldm, holdout, tokenizer_levels
 
 
@@ -157,11 +159,50 @@ class RobotIDMTask(Task):
         self._ldm = frozen_ldm(self.ldm, self.model_config.horizon, self.model_config.use_codes,
                                "the robot IDM reads latent codes: pass --ldm RUN (a robot LDM), or use_codes=False")
         self._codes = {"train": {}, "val": {}}  # the frozen LDM's code indices (H,) of each clip seen, by its row
+        self._imagined = None
+        if not 0.0 <= self.dcfg.imagined_rate <= 1.0:
+            raise BadValue(f"imagined_rate is a share of the training items (0..1), got {self.dcfg.imagined_rate}")
+        if self.dcfg.imagined is not None:
+            meta, index, frames, codes = load_imagined(self.dcfg.imagined, self.data, self.model_config.horizon)
+            if (meta["layout"] == "videoworld") != self.model_config.use_codes:
+                raise BadValue(f"{self.dcfg.imagined}: imagined by a {meta['layout']} transformer, for an IDM "
+                               f"{'with' if self.model_config.use_codes else 'without'} codes")
+            self._imagined = (meta["episodes"], index, torch.from_numpy(frames), torch.from_numpy(codes))
 
     def datasets(self):
         keys = ("frames", "actions", "action_mask", "row")
-        train, val = _clips(self, self.model_config.horizon, labelled_only=True)
+        if self._imagined is None:
+            train, val = _clips(self, self.model_config.horizon, labelled_only=True)
+        else:
+            train, val = self._imagined_clips()
         return Only(train, keys), Only(val, keys)
+
+    def _imagined_clips(self):
+        """Training clips: the imagined episodes, with their actions (this IDM's labelled subset); held out: the
+        validation data, or the split's held-out episodes that were not imagined."""
+        split, kw = CalvinSplit(self.data), {"horizon": self.model_config.horizon, "size": self.dcfg.image_size}
+        episodes = self._imagined[0]
+        train = RobotClipDataset(split, episodes=episodes, all_actions=True, **kw)
+        if self.val_data is not None:
+            return train, RobotClipDataset(self.val_data, all_actions=True, **kw)
+        rest = [k for k in holdout(len(split), self.dcfg.val_fraction, split.folder, "episodes")[1] if k not in episodes]
+        if not rest:
+            raise BadValue(f"{self.dcfg.imagined}: its episodes are the split's held-out ones; pass --val-data")
+        return train, RobotClipDataset(split, episodes=rest, all_actions=True, **kw)
+
+    def imagined_inputs(self, rows: torch.Tensor, future: torch.Tensor, codes: torch.Tensor | None):
+        """A training batch's x_{t+H} ``(B, 3, s, s)`` and codes ``(B, H, d)``, each item's replaced with probability
+        ``imagined_rate`` by what the transformer imagined at its step (the frame brought to ``s`` as the policy's
+        IDM brings it, the codes through the LDM's FSQ as the policy reads them)."""
+        _, index, frames, idx = self._imagined
+        at = torch.tensor([index[int(r)] for r in rows])
+        use = (torch.rand(len(at)) < self.dcfg.imagined_rate).to(future.device)
+        imagined = resize_to(frames[at].to(future.device), future.shape[-1])
+        future = torch.where(use[:, None, None, None], imagined, future)
+        if codes is not None:
+            z = self._ldm.on(future.device).fsq.indices_to_codes(idx[at].to(future.device)).float()
+            codes = torch.where(use[:, None, None], z, codes)
+        return future, codes
 
     def clip_codes(self, clip: torch.Tensor, rows: torch.Tensor, cache: dict) -> torch.Tensor:
         """The frozen LDM's codes ``(B, H, d)`` of clips ``(B, H+1, 3, S, S)`` (read at the LDM's size, unshifted),
@@ -185,6 +226,8 @@ class RobotIDMTask(Task):
         future = clip[:, -1]
         if model.cfg.future_size:
             future = resized(future[:, None], model.cfg.future_size)[:, 0]  # (B, 3, s, s)
+        if part == "train" and self._imagined is not None:
+            future, codes = self.imagined_inputs(batch["row"], future, codes)
         return model.read(random_shift(model.stack(clip[:, 0], future), shift), codes)
 
     def loss(self, model, batch, device):

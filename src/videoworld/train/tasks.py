@@ -53,6 +53,9 @@ class DataConfig:
     all_actions: bool = False  # robot_bc: every demonstration's actions (the data's ceiling), not the labelled subset
     plan_head: bool = False  # robot_transformer, actions layout: each step's H x 7 actions regressed at its <act>
     shift: int = 0  # robot_bc: each training frame shifted by up to this many pixels (replicated edges; DrQ's augmentation)
+    imagined: str | None = None  # robot_idm: imagined clips (`robot imagine`): x_{t+H} and codes as a transformer
+    # imagines them, on the file's episodes (then the labelled subset), instead of the true clip's
+    imagined_rate: float = 1.0  # robot_idm with imagined: the share of training items read from the imagined clips
 
 
 def holdout(n: int, val_fraction: float, where, items: str = "games") -> tuple[range, range]:
