@@ -125,7 +125,7 @@ def test_codes_only_sampling_draws_the_same_move_as_the_whole_step(runs):
 def _scripted(player, readings):
     """Replace the player's reader by a script of (move, scores) readings, one per sample."""
     it = iter(readings)
-    player._read = lambda board, colour, out, n2, side=1: next(it)
+    player._read = lambda board, colour, out, n2, side=1: [next(it) for _ in out["tokens"]]
     return player
 
 
@@ -275,3 +275,74 @@ def test_a_player_draws_its_context_clips_and_imagination_as_its_ldm_does(runs, 
     im = p.imagination(b, b.to_play)
     assert np.array_equal(im["frames"][0], render_boards(swap_colours(b.array())[None], size)[0])
     assert all(set(x.ravel().tolist()) <= {0, 1, 2} for x in im["boards"])
+
+
+def test_vote_takes_the_most_read_legal_move():
+    """The vote: the most frequent reading, ties to the larger summed score then the first drawn; passes count
+    only when accepted or when every reading is one."""
+    import numpy as np
+
+    from videoworld.agent.players import vote
+
+    sc = np.zeros(82)
+    sc[31] = 0.6
+    assert vote([(30, sc), (31, sc), (30, sc)]) == 30
+    assert vote([(30, sc), (31, sc)]) == 31  # a tie: 31 scored higher
+    assert vote([(30, sc), (29, sc)]) == 30  # a tie at equal scores: the first drawn
+    assert vote([(PASS, sc), (PASS, sc), (30, sc)]) == 30
+    assert vote([(PASS, sc), (PASS, sc), (30, sc)], accept_pass=True) == PASS
+    assert vote([(PASS, sc)]) == PASS and vote([]) is None
+
+
+@pytest.mark.parametrize("layout", ["state", "videoworld"])
+def test_a_voting_player_plays_the_mode_of_its_own_batch_of_samples(runs, layout):
+    """``votes=N`` draws N samples in one batch with the player's generator and plays the legal move most of
+    them read; ``votes=1`` is the one-sample player."""
+    from videoworld.agent.players import register, to_move, vote
+    from videoworld.go.players import make_player
+
+    register()
+    b = Board(9)
+    for mv in (40, 41, 30):
+        b.play(mv)
+    colour, reader = b.to_play, "" if layout == "state" else "@reader=stone"
+    p = make_player(f"{layout}:{runs[layout]}@votes=8@retries=0@passes=accept{reader}", seed=3)
+    frames, codes = p._context(b, colour)
+    prompt = p.gen.prompt(frames, codes, to_move(b, colour))
+    out = p.gen.sample([prompt] * 8, 9, generator=torch.Generator().manual_seed(3), codes_only=layout == "state")
+    readings = p._read(b, colour, out, 81)
+    assert len(readings) == 8
+    legal = [(m, sc) for m, sc in readings if m is not None and (m == PASS or b.is_legal(m, colour))]
+    expected = vote(legal, accept_pass=True)
+    move = p.genmove(b, colour)
+    assert move == expected if expected is not None else p.last_fallback
+    one = make_player(f"{layout}:{runs[layout]}@retries=0@passes=accept{reader}", seed=3)
+    same = make_player(f"{layout}:{runs[layout]}@votes=1@retries=0@passes=accept{reader}", seed=3)
+    assert [one.genmove(b, colour) for _ in range(3)] == [same.genmove(b, colour) for _ in range(3)]
+    with pytest.raises(ValueError, match="votes must be"):
+        make_player(f"{layout}:{runs[layout]}@votes=0")
+
+
+def test_the_idm_reads_a_batch_as_it_reads_each_sample(runs, tmp_path):
+    """The IDM reader's batched reading of N samples equals reading each sample alone."""
+    import numpy as np
+
+    from videoworld.agent.players import register, to_move
+    from videoworld.go.players import make_player
+    from videoworld.models.idm import IDMConfig, InverseDynamicsModel
+
+    register()
+    torch.manual_seed(0)
+    cfg = IDMConfig(image_size=16, pool=8, horizon=3, hidden=32, layers=2)
+    save_model_file(tmp_path / "idm.safetensors", "idm", cfg, InverseDynamicsModel(cfg).state_dict())
+    p = make_player(f"videoworld:{runs['videoworld']}@reader=idm@idm={tmp_path / 'idm.safetensors'}", seed=0)
+    b = Board(9)
+    b.play(40)
+    frames, codes = p._context(b, b.to_play)
+    prompt = p.gen.prompt(frames, codes, to_move(b, b.to_play))
+    out = p.gen.sample([prompt] * 4, 9, generator=torch.Generator().manual_seed(0))
+    batch = p._read(b, b.to_play, out, 81)
+    for i, (m, sc) in enumerate(batch):
+        row = {k: (v[i : i + 1] if v is not None else None) for k, v in out.items()}
+        (m1, sc1), = p._read(b, b.to_play, row, 81)
+        assert m == m1 and np.allclose(sc, sc1, atol=1e-5)

@@ -10,7 +10,9 @@ none or several: unreadable; an unchanged board: a pass) or ``reader=idm@idm=RUN
 the generated codes). An unreadable or illegal move is resampled up to ``retries`` times (authors: 10),
 and so is a pass (``passes=resample``, the default: the player passes only when every sample reads a
 pass, as the authors' frame difference finds no move in an unchanged frame; ``passes=accept`` plays the
-first pass read). When no sample gives a legal move the player falls back to its reader's best legal
+first pass read). ``votes=N`` draws N samples at once (one batch) and plays the legal move most of them read
+(ties: the larger summed reader score), the mode of the model's move distribution rather than one draw of it;
+a batch with no legal reading is resampled like one sample. When no sample gives a legal move the player falls back to its reader's best legal
 move over the samples (the IDM's probabilities, the state layout's move distribution, the points where
 a generated board gained a stone), sets ``last_fallback`` (the GTP engine and the terminal game say so)
 and counts a failure; it passes only when no legal move exists. ``intervene=K`` (1-based) or ``intervene=all`` replaces that predicted latent code by a
@@ -94,7 +96,10 @@ def play_context(layout: str, context: int, tokenizer, ldm, states: np.ndarray, 
 class NeuralPlayer(Player):
     def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "pixels", retries: int = 10,
                  seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None,
-                 intervene: str | None = None, passes: str = "resample"):
+                 intervene: str | None = None, passes: str = "resample", votes: int = 1):
+        if votes < 1:
+            raise BadValue(f"votes must be at least 1, got {votes}")
+        self.votes = votes
         if reader not in ("board", "stone", "pixels", "idm"):
             raise BadValue(f"reader must be board, stone, pixels or idm, got {reader!r}")
         if passes not in ("resample", "accept"):
@@ -160,17 +165,18 @@ class NeuralPlayer(Player):
         best = np.zeros(n2 + 1)  # the reader's best score of each move over the samples
         read_pass = False
         for attempt in range(self.retries + 1):
-            out = self.gen.sample([prompt], board.size, temperature=self.temperature, generator=self.rng,
-                                  random_codes=self.random_codes, codes_only=self.gen.layout == "state",
-                                  perspective=side)
-            move, scores = self._read(board, colour, out, n2, side)
-            legal = move is not None and (move == PASS or board.is_legal(move, colour))
-            self.stats["first_legal"] += attempt == 0 and legal
-            best = np.maximum(best, scores)
-            if legal and (move != PASS or self.passes == "accept"):
+            out = self.gen.sample([prompt] * self.votes, board.size, temperature=self.temperature,
+                                  generator=self.rng, random_codes=self.random_codes,
+                                  codes_only=self.gen.layout == "state", perspective=side)
+            readings = self._read(board, colour, out, n2, side)
+            legal = [(m, sc) for m, sc in readings if m is not None and (m == PASS or board.is_legal(m, colour))]
+            move = vote(legal, accept_pass=self.passes == "accept")
+            self.stats["first_legal"] += attempt == 0 and move is not None
+            best = np.maximum(best, np.max([sc for _, sc in readings], axis=0))
+            if move is not None and (move != PASS or self.passes == "accept"):
                 self.stats["resamples"] += attempt
                 return move
-            read_pass |= legal
+            read_pass |= move is not None
         self.stats["resamples"] += self.retries
         if read_pass:  # every legal reading was a pass: the model's own pass
             return PASS
@@ -220,35 +226,60 @@ class NeuralPlayer(Player):
         """A board as a prompt drawn from ``perspective`` shows it (and back: the swap is its own inverse)."""
         return swap_colours(board) if perspective == 2 else board
 
-    def _read(self, board: Board, colour: int, out: dict, n2: int, side: int = 1) -> tuple[int | None, np.ndarray]:
-        """The move read off one sample (None: unreadable) and a score for every move ``(N*N+1,)``; the
+    def _read(self, board: Board, colour: int, out: dict, n2: int, side: int = 1) -> list[tuple[int | None, np.ndarray]]:
+        """The move read off each sample of ``out`` (None: unreadable) with a score for every move ``(N*N+1,)``; a
         generated frame is compared with the current one drawn the same way (``side``)."""
-        scores = np.zeros(n2 + 1)
         if self.gen.layout == "state":
-            m = int(out["codes"][0][0])
-            scores[m] = 1.0
-            return (PASS if m == n2 else m), scores
-        if self.reader != "idm":  # points where the generated board has a new stone of the mover
-            scores[:n2] = (out["boards"][0].reshape(-1) == colour) & (board.array().reshape(-1) != colour)
-        if self.reader == "board":
-            return move_from_boards(board, out["boards"][0], colour), scores
-        if self.reader == "stone":
-            return move_from_new_stone(board.array(), out["boards"][0], colour), scores
+            moves = [int(c[0]) for c in out["codes"]]
+            return [(PASS if m == n2 else m, np.eye(n2 + 1)[m]) for m in moves]
+        if self.reader == "idm":
+            return self._read_idm(board, out, n2, side)
+        now = board.array()
+        readings = []
+        for i in range(len(out["tokens"])):
+            scores = np.zeros(n2 + 1)  # points where the generated board has a new stone of the mover
+            scores[:n2] = ((out["boards"][i] == colour) & (now != colour)).reshape(-1)
+            if self.reader == "board":
+                move = move_from_boards(board, out["boards"][i], colour)
+            elif self.reader == "stone":
+                move = move_from_new_stone(now, out["boards"][i], colour)
+            else:
+                size = self.gen.tokenizer.cfg.image_size
+                cur = render_boards(self._drawn(now, side)[None], size)[0]
+                move = move_from_pixels(cur, tensor_to_frames(out["pixels"][i : i + 1].cpu())[0], board.size)
+            readings.append((move, scores))
+        return readings
+
+    @torch.no_grad()
+    def _read_idm(self, board: Board, out: dict, n2: int, side: int) -> list[tuple[int, np.ndarray]]:
+        """The IDM's move of each sample, read from the current frame, the generated one and its codes, in one batch."""
         size = self.gen.tokenizer.cfg.image_size
-        cur = render_boards(self._drawn(board.array(), side)[None], size)[0]
-        nxt = out["pixels"]  # (1, 3, S, S): the generated frame as the tokenizer decodes it
-        if self.reader == "pixels":
-            return move_from_pixels(cur, tensor_to_frames(nxt.cpu())[0], board.size), scores
+        cur = frames_to_tensor(render_boards(self._drawn(board.array(), side)[None], size)).to(self.device)
+        nxt = out["pixels"]  # (B, 3, S, S): the generated frames as the tokenizer decodes them
         codes = torch.from_numpy(out["codes"]).to(self.device) if out["codes"] is not None and self.idm.cfg.horizon else None
-        logits = self.idm(frames_to_tensor(cur)[None].to(self.device), nxt, codes)[0]  # (N*N+1,)
-        m = int(logits.argmax())
-        return (PASS if m == n2 else m), logits.float().softmax(-1).cpu().numpy()
+        probs = self.idm(cur.expand(len(nxt), -1, -1, -1), nxt, codes).float().softmax(-1).cpu().numpy()  # (B, N*N+1)
+        return [(PASS if m == n2 else m, p) for m, p in zip(probs.argmax(-1).tolist(), probs)]
+
+
+def vote(readings: list[tuple[int, np.ndarray]], accept_pass: bool = False) -> int | None:
+    """The move most samples read (``readings``: legal (move, scores) pairs); ties go to the larger summed
+    score, then to the first drawn. A pass counts only when ``accept_pass`` or when every reading is a pass
+    (the player then resamples). None: no reading."""
+    moves = [m for m, _ in readings if accept_pass or m != PASS] or [m for m, _ in readings]
+    if not moves:
+        return None
+    total = {m: 0.0 for m in moves}
+    for m, sc in readings:
+        if m in total:
+            total[m] += float(sc[m])
+    return max(dict.fromkeys(moves), key=lambda m: (moves.count(m), total[m]))
+
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
     if not arg:
         raise BadValue("a neural player needs a checkpoint: KIND:PATH[@key=value...]")
     return parse(arg, {"temperature": float, "retries": int, "reader": str, "device": str, "ldm": str, "idm": str,
-                       "intervene": str, "passes": str}, "neural player")
+                       "intervene": str, "passes": str, "votes": int}, "neural player")
 
 def _factory(kind: str):
     def make(arg, seed):
