@@ -26,6 +26,8 @@ one drawn the same way and gives the board back in the colours as played.
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import torch
 
@@ -231,10 +233,12 @@ class NeuralPlayer(Player):
         generated frame is compared with the current one drawn the same way (``side``)."""
         if self.gen.layout == "state":
             moves = [int(c[0]) for c in out["codes"]]
-            return [(PASS if m == n2 else m, np.eye(n2 + 1)[m]) for m in moves]
+            return [(PASS if m == n2 else m, one) for m, one in zip(moves, np.eye(n2 + 1)[moves])]
         if self.reader == "idm":
             return self._read_idm(board, out, n2, side)
         now = board.array()
+        if self.reader == "pixels":  # the current frame, drawn as the prompt was, once for every sample
+            cur = render_boards(self._drawn(now, side)[None], self.gen.tokenizer.cfg.image_size)[0]
         readings = []
         for i in range(len(out["tokens"])):
             scores = np.zeros(n2 + 1)  # points where the generated board has a new stone of the mover
@@ -244,8 +248,6 @@ class NeuralPlayer(Player):
             elif self.reader == "stone":
                 move = move_from_new_stone(now, out["boards"][i], colour)
             else:
-                size = self.gen.tokenizer.cfg.image_size
-                cur = render_boards(self._drawn(now, side)[None], size)[0]
                 move = move_from_pixels(cur, tensor_to_frames(out["pixels"][i : i + 1].cpu())[0], board.size)
             readings.append((move, scores))
         return readings
@@ -268,11 +270,10 @@ def vote(readings: list[tuple[int, np.ndarray]], accept_pass: bool = False) -> i
     moves = [m for m, _ in readings if accept_pass or m != PASS] or [m for m, _ in readings]
     if not moves:
         return None
-    total = {m: 0.0 for m in moves}
+    counts, total = Counter(moves), Counter()
     for m, sc in readings:
-        if m in total:
-            total[m] += float(sc[m])
-    return max(dict.fromkeys(moves), key=lambda m: (moves.count(m), total[m]))
+        total[m] += float(sc[m])
+    return max(counts, key=lambda m: (counts[m], total[m]))  # Counter keeps the first-drawn order
 
 
 def parse_options(arg: str | None) -> tuple[str, dict]:
