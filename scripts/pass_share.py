@@ -1,0 +1,79 @@
+"""How often a neural player's samples read a pass, in play and once the game is over.
+
+Replays the tournament games of PLAYER against OPPONENT (``videoworld tournament --out DIR``) and, at the player's
+turns, draws ``--samples`` steps in one batch (the player's own prompt, sampler and reader) and counts the readings
+that are a pass. Two kinds of position: *in play* (the opponent's last move was a stone; every ``--every``-th such
+turn) and *over* (the opponent has just passed: for ``random``, which passes only when nothing but its own eyes is
+left, the board is settled). A player that knows when the game is over reads more passes there than in play; the
+threshold a pass rule needs lies between the two shares (printed: the mean share, its quartiles over positions, and
+the positions where most samples pass, Wilson 95%).
+
+    python scripts/pass_share.py DIR PLAYER [--opponent random] [--samples 32] [--every 8] [--games 20]
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from videoworld.agent.players import NeuralPlayer, to_move
+from videoworld.go.board import PASS, replay
+from videoworld.go.players import make_player
+from videoworld.go.sgf import read_sgf
+from videoworld.stats import wilson
+
+
+@torch.no_grad()
+def pass_share(player: NeuralPlayer, board, colour: int, samples: int) -> tuple[int, int]:
+    """(pass readings, readings) of one batch of ``samples`` steps at ``board``."""
+    side = player.perspective(board, colour)
+    frames, codes = player._context(board, colour, side)
+    prompt = player.gen.prompt(frames, codes, to_move(board, colour))
+    out = player.gen.sample([prompt] * samples, board.size, temperature=player.temperature, generator=player.rng,
+                            codes_only=player.gen.layout == "state", perspective=side)
+    moves = [m for m, _ in player._read(board, colour, out, board.size * board.size, side)]
+    return sum(m == PASS for m in moves), len(moves)
+
+
+def games(folder: Path, name: str, opponent: str):
+    for line in (folder / "results.jsonl").read_text().splitlines():
+        r = json.loads(line)
+        if {r["black"], r["white"]} == {name, opponent}:
+            yield read_sgf((folder / r["sgf"]).read_bytes(), r["sgf"]), (1 if r["black"] == name else 2)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("folder", type=Path)
+    ap.add_argument("player", help="the player spec as the tournament named it, e.g. videoworld:pretrained")
+    ap.add_argument("--opponent", default="random")
+    ap.add_argument("--samples", type=int, default=32)
+    ap.add_argument("--every", type=int, default=8)
+    ap.add_argument("--games", type=int, default=20)
+    args = ap.parse_args()
+    player = make_player(args.player, seed=0)
+    shares = {"in play": [], "over": []}
+    for g, (rec, colour) in enumerate(games(args.folder, args.player, args.opponent)):
+        if g == args.games:
+            break
+        turn = 0
+        for (c, _), board in zip(rec.moves, replay(rec.initial_board(), rec.moves)):
+            if c != colour or not board.history:
+                continue
+            over = board.history[-1][1] == PASS
+            turn += not over
+            if over or turn % args.every == 0:
+                p, n = pass_share(player, board, colour, args.samples)
+                shares["over" if over else "in play"].append(p / n)
+    for kind, s in shares.items():
+        s = np.array(s)
+        lo, hi = wilson(int((s > 0.5).sum()), len(s)) if len(s) else (0.0, 0.0)
+        print(f"{kind:8s} {len(s):5d} positions: pass readings {100 * s.mean():5.1f}% of the samples, quartiles "
+              f"{', '.join(f'{100 * q:.0f}' for q in np.quantile(s, [0.25, 0.5, 0.75]))}%; "
+              f"positions where most samples pass {100 * (s > 0.5).mean():.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]")
+
+
+if __name__ == "__main__":
+    main()
