@@ -16,24 +16,17 @@ import json
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from videoworld.agent.players import NeuralPlayer, to_move
+from videoworld.agent.players import NeuralPlayer
 from videoworld.go.board import PASS, replay
 from videoworld.go.players import make_player
 from videoworld.go.sgf import read_sgf
 from videoworld.stats import wilson
 
 
-@torch.no_grad()
 def pass_share(player: NeuralPlayer, board, colour: int, samples: int) -> tuple[int, int]:
     """(pass readings, readings) of one batch of ``samples`` steps at ``board``."""
-    side = player.perspective(board, colour)
-    frames, codes = player._context(board, colour, side)
-    prompt = player.gen.prompt(frames, codes, to_move(board, colour))
-    out = player.gen.sample([prompt] * samples, board.size, temperature=player.temperature, generator=player.rng,
-                            codes_only=player.gen.layout == "state", perspective=side)
-    moves = [m for m, _ in player._read(board, colour, out, board.size * board.size, side)]
+    moves = player.read_samples(board, colour, samples)
     return sum(m == PASS for m in moves), len(moves)
 
 

@@ -323,6 +323,32 @@ def test_a_voting_player_plays_the_mode_of_its_own_batch_of_samples(runs, layout
         make_player(f"{layout}:{runs[layout]}@votes=0")
 
 
+@pytest.mark.parametrize("layout", ["state", "videoworld"])
+def test_read_samples_draws_what_a_voting_genmove_votes_on(runs, layout):
+    """``read_samples`` draws and reads as ``genmove`` does: a voting player with the same seed plays one of the
+    legal moves its samples read most often."""
+    from collections import Counter
+
+    from videoworld.agent.players import register
+    from videoworld.go.players import make_player
+
+    register()
+    b = Board(9)
+    for mv in (40, 41, 30, 31):
+        b.play(mv)
+    colour, reader = b.to_play, "" if layout == "state" else "@reader=stone"
+    spec = f"{layout}:{runs[layout]}@votes=6@retries=0@passes=accept{reader}"
+    moves = make_player(spec, seed=5).read_samples(b, colour, 6)
+    assert len(moves) == 6 and all(m is None or m == PASS or 0 <= m < 81 for m in moves)
+    counts = Counter(m for m in moves if m is not None and (m == PASS or b.is_legal(m, colour)))
+    voter = make_player(spec, seed=5)
+    move = voter.genmove(b, colour)
+    if counts:
+        assert counts[move] == max(counts.values())
+    else:
+        assert voter.last_fallback
+
+
 def test_the_idm_reads_a_batch_as_it_reads_each_sample(runs, tmp_path):
     """The IDM reader's batched reading of N samples equals reading each sample alone."""
     import numpy as np

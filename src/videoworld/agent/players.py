@@ -167,10 +167,7 @@ class NeuralPlayer(Player):
         best = np.zeros(n2 + 1)  # the reader's best score of each move over the samples
         read_pass = False
         for attempt in range(self.retries + 1):
-            out = self.gen.sample([prompt] * self.votes, board.size, temperature=self.temperature,
-                                  generator=self.rng, random_codes=self.random_codes,
-                                  codes_only=self.gen.layout == "state", perspective=side)
-            readings = self._read(board, colour, out, n2, side)
+            readings = self._draw(board, colour, prompt, side, self.votes)
             legal = [(m, sc) for m, sc in readings if m is not None and (m == PASS or board.is_legal(m, colour))]
             move = vote(legal, accept_pass=self.passes == "accept")
             self.stats["first_legal"] += attempt == 0 and move is not None
@@ -187,6 +184,21 @@ class NeuralPlayer(Player):
         if self.gen.layout == "state":
             best = np.maximum(best, self.gen.move_probs(prompt, n2))
         return self._fallback(board, colour, best)
+
+    def _draw(self, board: Board, colour: int, prompt, side: int, n: int) -> list[tuple[int | None, np.ndarray]]:
+        """``n`` next steps drawn in one batch with the player's generator, each read as (move or None, scores)."""
+        out = self.gen.sample([prompt] * n, board.size, temperature=self.temperature, generator=self.rng,
+                              random_codes=self.random_codes, codes_only=self.gen.layout == "state", perspective=side)
+        return self._read(board, colour, out, board.size * board.size, side)
+
+    @torch.no_grad()
+    def read_samples(self, board: Board, colour: int, n: int) -> list[int | None]:
+        """The moves read off ``n`` steps drawn at ``board`` as ``genmove`` draws them (None: unreadable; legality
+        not checked): the distribution a vote or a pass rule works on (``scripts/pass_share.py``)."""
+        side = self.perspective(board, colour)
+        frames, codes = self._context(board, colour, side)
+        prompt = self.gen.prompt(frames, codes, to_move(board, colour))
+        return [m for m, _ in self._draw(board, colour, prompt, side, n)]
 
     def _fallback(self, board: Board, colour: int, scores: np.ndarray) -> int:
         legal = board.legal_moves(colour)
