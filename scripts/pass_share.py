@@ -61,8 +61,11 @@ def main() -> None:
                 p, n = pass_share(player, board, colour, args.samples)
                 shares["over" if over else "in play"].append(p / n)
     for kind, s in shares.items():
+        if not s:
+            print(f"{kind:8s} no positions")
+            continue
         s = np.array(s)
-        lo, hi = wilson(int((s > 0.5).sum()), len(s)) if len(s) else (0.0, 0.0)
+        lo, hi = wilson(int((s > 0.5).sum()), len(s))
         print(f"{kind:8s} {len(s):5d} positions: pass readings {100 * s.mean():5.1f}% of the samples, quartiles "
               f"{', '.join(f'{100 * q:.0f}' for q in np.quantile(s, [0.25, 0.5, 0.75]))}%; "
               f"positions where most samples pass {100 * (s > 0.5).mean():.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]")

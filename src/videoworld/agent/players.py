@@ -156,12 +156,16 @@ class NeuralPlayer(Player):
                             [p for _, p in board.history], board.size * board.size, self.device, perspective,
                             to_move(board, colour))
 
+    def _prompt(self, board: Board, colour: int):
+        """The play prompt at ``board`` and the side it is drawn from (``perspective``)."""
+        side = self.perspective(board, colour)
+        frames, codes = self._context(board, colour, side)
+        return self.gen.prompt(frames, codes, to_move(board, colour)), side
+
     @torch.no_grad()
     def genmove(self, board: Board, colour: int) -> int:
         n2 = board.size * board.size
-        side = self.perspective(board, colour)
-        frames, codes = self._context(board, colour, side)
-        prompt = self.gen.prompt(frames, codes, to_move(board, colour))
+        prompt, side = self._prompt(board, colour)
         self.stats["moves"] += 1
         self.last_fallback = False
         best = np.zeros(n2 + 1)  # the reader's best score of each move over the samples
@@ -195,9 +199,7 @@ class NeuralPlayer(Player):
     def read_samples(self, board: Board, colour: int, n: int) -> list[int | None]:
         """The moves read off ``n`` steps drawn at ``board`` as ``genmove`` draws them (None: unreadable; legality
         not checked): the distribution a vote or a pass rule works on (``scripts/pass_share.py``)."""
-        side = self.perspective(board, colour)
-        frames, codes = self._context(board, colour, side)
-        prompt = self.gen.prompt(frames, codes, to_move(board, colour))
+        prompt, side = self._prompt(board, colour)
         return [m for m, _ in self._draw(board, colour, prompt, side, n)]
 
     def _fallback(self, board: Board, colour: int, scores: np.ndarray) -> int:
@@ -216,9 +218,8 @@ class NeuralPlayer(Player):
         """One sampled step: ``generated``, the board of the transformer's next frame; ``codes`` (H,) (None
         without an LDM), ``frames`` uint8 ``(H+1, S, S, 3)`` (the current frame, then the codes decoded by
         the LDM from it) and their ``boards`` ``H x (N, N)`` (without an LDM: the generated board)."""
-        side = self.perspective(board, colour)
-        frames, codes = self._context(board, colour, side)
-        out = self.gen.sample([self.gen.prompt(frames, codes, to_move(board, colour))], board.size,
+        prompt, side = self._prompt(board, colour)
+        out = self.gen.sample([prompt], board.size,
                               temperature=self.temperature, generator=self.rng, random_codes=self.random_codes,
                               next_to_move=[3 - colour], perspective=side)
         if self.ldm is None or out["codes"] is None:
