@@ -12,7 +12,6 @@ the positions where most samples pass, Wilson 95%).
 """
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +20,7 @@ from videoworld.agent.players import NeuralPlayer
 from videoworld.go.board import PASS, replay
 from videoworld.go.players import make_player
 from videoworld.go.sgf import read_sgf
+from videoworld.go.tournament import read_results
 from videoworld.stats import wilson
 
 
@@ -31,8 +31,7 @@ def pass_share(player: NeuralPlayer, board, colour: int, samples: int) -> tuple[
 
 
 def games(folder: Path, name: str, opponent: str):
-    for line in (folder / "results.jsonl").read_text().splitlines():
-        r = json.loads(line)
+    for r in read_results(folder / "results.jsonl"):
         if {r["black"], r["white"]} == {name, opponent}:
             yield read_sgf((folder / r["sgf"]).read_bytes(), r["sgf"]), (1 if r["black"] == name else 2)
 
@@ -65,10 +64,11 @@ def main() -> None:
             print(f"{kind:8s} no positions")
             continue
         s = np.array(s)
-        lo, hi = wilson(int((s > 0.5).sum()), len(s))
+        most = s > 0.5
+        lo, hi = wilson(int(most.sum()), len(s))
         print(f"{kind:8s} {len(s):5d} positions: pass readings {100 * s.mean():5.1f}% of the samples, quartiles "
               f"{', '.join(f'{100 * q:.0f}' for q in np.quantile(s, [0.25, 0.5, 0.75]))}%; "
-              f"positions where most samples pass {100 * (s > 0.5).mean():.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]")
+              f"positions where most samples pass {100 * most.mean():.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]")
 
 
 if __name__ == "__main__":
