@@ -5,7 +5,8 @@ are used, for this analysis only, to say where each move lies in the frame's slo
 changes most often when that point is played in the counting games (its own cell for a token per intersection; the
 4 x 4 grid's patch). Read on the steps of the other games, for the shares (``min_rate = 0``) and the thresholded
 table (``--min-rate``): the share of a step's row on the move's slot, how many steps' codes have a non-empty row,
-and of the rows that name one slot, how often it is the move's.
+and of the rows that name one slot, how often it is the move's; and whether a first code names a point at all
+(the share of its steps at its most frequent point) and the tokenizer shows each move (the move's slot changes).
 
     python scripts/pointer_table.py RUN TOKENS [--fit 0-599] [--read 600-799] [--min-rate 0.9]
 """
@@ -59,6 +60,24 @@ def read(table: np.ndarray, games, vocab: Vocab, slot_of: np.ndarray) -> dict:
             "one_slot_is_move": round(single_right / max(single, 1), 4)}
 
 
+def code_points(games, vocab: Vocab, slot_of: np.ndarray) -> dict:
+    """Whether a first code names a point: over the read games' steps, the share of a code's steps (codes of >= 3
+    steps) at its most frequent point, and how often the move's slot changes at all (the tokenizer shows the stone)."""
+    by_code, changed, n = {}, 0, 0
+    for g in games:
+        frames, codes, moves = np.asarray(g["frame_tokens"]), np.asarray(g["codes"]), np.asarray(g["moves"])
+        for t, (c, m) in enumerate(zip(vocab.codes_to_tokens(codes[:, 0]), moves)):
+            if not 0 <= m < len(slot_of) or slot_of[m] < 0:
+                continue
+            by_code.setdefault(int(c), []).append(int(m))
+            changed += frames[t + 1, slot_of[m]] != frames[t, slot_of[m]]
+            n += 1
+    steps = [v for v in by_code.values() if len(v) >= 3]
+    top = sum(np.bincount(v).max() for v in steps) / max(sum(len(v) for v in steps), 1)
+    return {"codes": len(steps), "steps_at_codes_top_point": round(float(top), 4),
+            "move_slot_changes": round(changed / max(n, 1), 4)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", help="a transformer run (its vocabulary and pointer size)")
@@ -76,6 +95,7 @@ def main() -> None:
     out = {"fit": args.fit, "read": args.read, "slots": slots}
     for name, rate in (("shares", 0.0), (f"min_rate={args.min_rate}", args.min_rate)):
         out[name] = read(code_slot_table(fit, vocab, slots, rate), held, vocab, slot_of)
+    out["code_points"] = code_points(held, vocab, slot_of)
     print(json.dumps(out))
 
 

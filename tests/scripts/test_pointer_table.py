@@ -45,3 +45,14 @@ def test_move_slots_and_reading():
     # thresholded: code 7 -> slot 0 alone, code 9 -> slot 3 alone; two of the three rows name the move's slot
     assert abs(sharp["mass_on_move_slot"] - 2 / 3) < 1e-4 and sharp["one_slot_rows"] == 1.0
     assert abs(sharp["one_slot_is_move"] - 2 / 3) < 1e-4
+
+
+def test_code_points():
+    pt = _script()
+    vocab = Vocab.build(16, 16, codes=np.array([5, 7, 9]))
+    slot_of = np.array([0, 1, 3, -1])
+    # code 7: points 0, 0, 1 (2 of 3 at its top point); code 9 has fewer than 3 steps; point 1's slot never changes
+    held = [_game([(0, 7, {0}), (0, 7, {0}), (1, 7, {2}), (2, 9, {3}), (4, 5, set())])]
+    out = pt.code_points(held, vocab, slot_of)
+    assert out["codes"] == 1 and abs(out["steps_at_codes_top_point"] - 2 / 3) < 1e-4
+    assert out["move_slot_changes"] == 0.75  # 3 of the 4 moves change their point's slot
