@@ -20,12 +20,21 @@ from videoworld.data.sequences import Vocab
 from videoworld.data.tokens import TokenStore
 from videoworld.models.checkpoint import load_model
 from videoworld.models.code_pointer import code_slot_table
+from videoworld.robot.imagine import parse_episodes
 
 
 def games_in(store: TokenStore, span: str) -> list:
-    """The token-store games ``A-B`` (inclusive), clipped to the store."""
-    a, b = (int(x) for x in span.split("-"))
-    return [store.game(g) for g in range(a, min(b, len(store) - 1) + 1)]
+    """The token-store games ``A-B`` (inclusive; a bad or out-of-range span is a clear error)."""
+    return [store.game(g) for g in parse_episodes(span, len(store))]
+
+
+def played_steps(games, vocab: Vocab, slot_of: np.ndarray):
+    """The steps that play a point with a slot: ``(frames, t, first code's token, move)`` (passes left out)."""
+    for g in games:
+        frames, codes, moves = np.asarray(g["frame_tokens"]), np.asarray(g["codes"]), np.asarray(g["moves"])
+        for t, (c, m) in enumerate(zip(vocab.codes_to_tokens(codes[:, 0]), moves)):
+            if 0 <= m < len(slot_of) and slot_of[m] >= 0:
+                yield frames, t, int(c), int(m)
 
 
 def move_slots(games, slots: int, points: int) -> np.ndarray:
@@ -43,17 +52,13 @@ def read(table: np.ndarray, games, vocab: Vocab, slot_of: np.ndarray) -> dict:
     """The table's rows at the read games' steps, scored against the move's slot."""
     lo = vocab.code_range[0]
     mass, nonempty, single, single_right = [], 0, 0, 0
-    for g in games:
-        codes, moves = np.asarray(g["codes"]), np.asarray(g["moves"])
-        for c, m in zip(vocab.codes_to_tokens(codes[:, 0]) - lo, moves):
-            if not 0 <= m < len(slot_of) or slot_of[m] < 0:  # a pass
-                continue
-            row = table[c]
-            mass.append(row[slot_of[m]])
-            nonempty += row.sum() > 0
-            if (row > 0).sum() == 1:
-                single += 1
-                single_right += row.argmax() == slot_of[m]
+    for _, _, c, m in played_steps(games, vocab, slot_of):
+        row = table[c - lo]
+        mass.append(row[slot_of[m]])
+        nonempty += row.sum() > 0
+        if (row > 0).sum() == 1:
+            single += 1
+            single_right += row.argmax() == slot_of[m]
     n = max(len(mass), 1)
     return {"steps": len(mass), "mass_on_move_slot": round(float(np.sum(mass)) / n, 4),
             "nonempty_rows": round(nonempty / n, 4), "one_slot_rows": round(single / n, 4),
@@ -64,14 +69,10 @@ def code_points(games, vocab: Vocab, slot_of: np.ndarray) -> dict:
     """Whether a first code names a point: over the read games' steps, the share of a code's steps (codes of >= 3
     steps) at its most frequent point, and how often the move's slot changes at all (the tokenizer shows the stone)."""
     by_code, changed, n = {}, 0, 0
-    for g in games:
-        frames, codes, moves = np.asarray(g["frame_tokens"]), np.asarray(g["codes"]), np.asarray(g["moves"])
-        for t, (c, m) in enumerate(zip(vocab.codes_to_tokens(codes[:, 0]), moves)):
-            if not 0 <= m < len(slot_of) or slot_of[m] < 0:
-                continue
-            by_code.setdefault(int(c), []).append(int(m))
-            changed += frames[t + 1, slot_of[m]] != frames[t, slot_of[m]]
-            n += 1
+    for frames, t, c, m in played_steps(games, vocab, slot_of):
+        by_code.setdefault(c, []).append(m)
+        changed += frames[t + 1, slot_of[m]] != frames[t, slot_of[m]]
+        n += 1
     steps = [v for v in by_code.values() if len(v) >= 3]
     top = sum(np.bincount(v).max() for v in steps) / max(sum(len(v) for v in steps), 1)
     return {"codes": len(steps), "steps_at_codes_top_point": round(float(top), 4),
