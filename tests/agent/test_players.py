@@ -277,6 +277,40 @@ def test_a_player_draws_its_context_clips_and_imagination_as_its_ldm_does(runs, 
     assert all(set(x.ravel().tolist()) <= {0, 1, 2} for x in im["boards"])
 
 
+def test_the_ldm_reader_plays_the_stone_its_first_code_decodes_to(runs):
+    """``reader=ldm`` samples the codes alone (the first H tokens of a full sample, the same draws) and reads each
+    sample's move as the one stone the LDM draws when it decodes code 1 from the current frame; a model without
+    latent codes is refused."""
+    import numpy as np
+
+    from videoworld.agent.players import register
+    from videoworld.data.clips import frames_to_tensor
+    from videoworld.eval.frames import boards_from_frames, new_stone
+    from videoworld.go.players import make_player
+    from videoworld.go.render import render_boards
+
+    register()
+    p = make_player(f"videoworld:{runs['videoworld']}@reader=ldm@retries=2", seed=1)
+    b = Board(9)
+    for mv in (40, 41, 30):
+        b.play(mv)
+    prompt, side = p._prompt(b, b.to_play)
+    draw = lambda codes_only: p.gen.sample([prompt] * 6, 9, generator=torch.Generator().manual_seed(3),  # noqa: E731
+                                          codes_only=codes_only, perspective=side)
+    short, full = draw(True), draw(False)
+    assert short["boards"] is None and np.array_equal(short["codes"], full["codes"])
+    cur = frames_to_tensor(render_boards(b.array()[None], p.ldm.cfg.image_size))
+    x = p.ldm.decode(cur.expand(6, -1, -1, -1), torch.from_numpy(short["codes"][:, :1]))
+    read = boards_from_frames(x.float(), 9)[:, 0]
+    want = new_stone(np.broadcast_to(b.array(), read.shape), read)
+    got = [m for m, _ in p._read_ldm(b, b.to_play, short["codes"], side)]
+    assert got == [None if w < 0 else (PASS if w == 81 else int(w)) for w in want]
+    m = p.genmove(b, b.to_play)
+    assert m == PASS or b.is_legal(m)
+    with pytest.raises(ValueError, match="reader=ldm"):
+        make_player(f"video:{runs['video']}@reader=ldm")
+
+
 def test_vote_takes_the_most_read_legal_move():
     """The vote: the most frequent reading, ties to the larger summed score then the first drawn; passes count
     only when accepted or when every reading is one."""

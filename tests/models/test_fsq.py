@@ -48,3 +48,15 @@ def test_parity_with_vector_quantize_pytorch():
     assert torch.equal(idx, ref_idx)
     assert torch.allclose(codes, ref_codes, atol=1e-6)
     assert torch.allclose(ours.indices_to_codes(idx), ref.indices_to_codes(ref_idx), atol=1e-6)
+
+
+def test_two_even_digits_give_one_code_per_index_and_round_trip():
+    """The 100-code LDM's levels (10, 10): even levels are shifted by half a step, so each digit still takes all ten
+    values and every index is one code."""
+    fsq = FSQ((10, 10))
+    assert fsq.codebook_size == 100
+    idx = torch.arange(100)
+    assert torch.equal(fsq.codes_to_indices(fsq.indices_to_codes(idx)), idx)
+    z = torch.cartesian_prod(torch.linspace(-6, 6, 61), torch.linspace(-6, 6, 61))  # (3721, 2)
+    _, got = fsq(z)
+    assert set(got.tolist()) == set(range(100))

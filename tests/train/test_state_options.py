@@ -180,3 +180,25 @@ def test_a_slot_loss_run_keeps_the_ranges_of_its_vocabulary_and_plays(points_tok
     run("transformer", _recipe(replace(TINY, slot_loss=True)), tokens, tmp_path / "state", progress=False)  # moves
     s, _ = load_model(tmp_path / "state", kind="transformer")
     assert s.cfg.slot_starts == Generator.load(tmp_path / "state").vocab.slot_starts()
+
+
+def test_a_cells_run_reading_its_frames_whole_trains_on_the_codes_and_plays_by_its_ldm(points_tokens, tmp_path):
+    """The preset ``cpu-local-frames-pointer-whole-slots`` at tiny size: cell frames read whole, the loss on the
+    codes alone (``loss_balance`` codes, set by the preset), the code pointer and ``slot_loss``; it trains, saves,
+    loads, and its player reads the move from code 1 with the LDM (``reader=ldm``)."""
+    from videoworld.agent.players import register
+    from videoworld.go.board import PASS, Board
+    from videoworld.go.players import make_player
+
+    preset = get_recipe("transformer", "cpu-local-frames-pointer-whole-slots")
+    assert preset.data.loss_balance == "codes" and preset.model.whole_frames
+    model = replace(TINY, board_bias=9, cell_embed=9, local_bias=1.0, code_pointer=81, slot_loss=True, whole_frames=True)
+    run("transformer", _recipe(model, layout="videoworld", vocab="cells", loss_balance="codes"), points_tokens,
+        tmp_path / "run", progress=False)
+    m, _ = load_model(tmp_path / "run", kind="transformer")
+    assert m.cfg.whole_frames and m.cfg.code_pointer == 81 and m.cfg.slot_loss
+    register()
+    b = Board(9)
+    b.play(40)
+    mv = make_player(f"videoworld:{tmp_path / 'run'}@reader=ldm@retries=2", seed=1).genmove(b, b.to_play)
+    assert mv == PASS or b.is_legal(mv)

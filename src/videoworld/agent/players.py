@@ -34,7 +34,7 @@ import torch
 from ..data.clips import clip_drawing, frames_to_tensor, ldm_clip_frames, swap_colours, tensor_to_frames
 from ..data.sequences import window_perspective
 from ..errors import BadValue
-from ..eval.frames import boards_from_frames
+from ..eval.frames import boards_from_frames, new_stone
 from ..go.board import PASS, Board, replay
 from ..go.players import Player, register_player
 from ..go.reader import move_from_boards, move_from_new_stone, move_from_pixels
@@ -95,6 +95,12 @@ def play_context(layout: str, context: int, tokenizer, ldm, states: np.ndarray, 
     return frames, ldm.encode(fr[steps]).cpu().numpy()
 
 
+# how a video model's step becomes a move: the generated board's change (board), its mover's one new stone (stone),
+# the generated frame's pixels (pixels), an inverse dynamics model (idm), or the first latent code decoded by the LDM
+# from the current frame (ldm: the codes alone are sampled)
+READERS = ("board", "stone", "pixels", "idm", "ldm")
+
+
 class NeuralPlayer(Player):
     def __init__(self, checkpoint: str, temperature: float = 1.0, reader: str = "pixels", retries: int = 10,
                  seed: int | None = None, device: str = "cpu", ldm: str | None = None, idm: str | None = None,
@@ -102,8 +108,8 @@ class NeuralPlayer(Player):
         if votes < 1:
             raise BadValue(f"votes must be at least 1, got {votes}")
         self.votes = votes
-        if reader not in ("board", "stone", "pixels", "idm"):
-            raise BadValue(f"reader must be board, stone, pixels or idm, got {reader!r}")
+        if reader not in READERS:
+            raise BadValue(f"reader must be one of {', '.join(READERS)}, got {reader!r}")
         if passes not in ("resample", "accept"):
             raise BadValue(f"passes must be resample or accept, got {passes!r}")
         self.passes = passes
@@ -116,6 +122,8 @@ class NeuralPlayer(Player):
         self.seed = seed
         self.set_intervention(intervene)
         self.ldm = None
+        if reader == "ldm" and self.gen.layout not in ("videoworld", "codes-only"):
+            raise BadValue(f"reader=ldm decodes the model's first latent code; {self.name} has none")
         if self.gen.layout in ("videoworld", "codes-only"):
             path = ldm or self.gen.tokens_meta.get("ldm")
             if path is None:
@@ -192,7 +200,8 @@ class NeuralPlayer(Player):
     def _draw(self, board: Board, colour: int, prompt, side: int, n: int) -> list[tuple[int | None, np.ndarray]]:
         """``n`` next steps drawn in one batch with the player's generator, each read as (move or None, scores)."""
         out = self.gen.sample([prompt] * n, board.size, temperature=self.temperature, generator=self.rng,
-                              random_codes=self.random_codes, codes_only=self.gen.layout == "state", perspective=side)
+                              random_codes=self.random_codes, codes_only=self.gen.layout == "state" or self.reader == "ldm",
+                              perspective=side)
         return self._read(board, colour, out, board.size * board.size, side)
 
     @torch.no_grad()
@@ -226,8 +235,7 @@ class NeuralPlayer(Player):
             size = self.gen.tokenizer.cfg.image_size if self.gen.tokenizer else 64
             return {"codes": None, "boards": [out["boards"][0]], "generated": out["boards"][0],
                     "frames": render_boards(np.stack([board.array(), out["boards"][0]]), size)}
-        if self.ldm.cfg.perspective != "played":  # the LDM draws the clip from the mover's side
-            side = 2 if clip_drawing(colour, self.ldm.cfg.perspective) else 1
+        side = self._ldm_side(colour, side)
         s, seen = self.ldm.cfg.image_size, self._drawn(board.array(), side)
         cur = frames_to_tensor(render_boards(seen[None], s)).to(self.device)  # (1, 3, S, S)
         codes = np.asarray(out["codes"], np.int64)  # (1, H)
@@ -235,6 +243,13 @@ class NeuralPlayer(Player):
         boards = [self._drawn(b, side) for b in boards_from_frames(x, board.size)]  # back to black / white
         return {"codes": codes[0], "boards": boards, "generated": out["boards"][0],
                 "frames": np.concatenate([render_boards(seen[None], s), tensor_to_frames(x)])}
+
+    def _ldm_side(self, colour: int, side: int) -> int:
+        """The side drawn black in the current frame the LDM decodes from: the prompt's ``side``, or for an LDM
+        that draws its clips from the mover's side, that drawing."""
+        if self.ldm.cfg.perspective == "played":
+            return side
+        return 2 if clip_drawing(colour, self.ldm.cfg.perspective) else 1
 
     @staticmethod
     def _drawn(board: np.ndarray, perspective: int) -> np.ndarray:
@@ -249,6 +264,8 @@ class NeuralPlayer(Player):
             return [(PASS if m == n2 else m, one) for m, one in zip(moves, np.eye(n2 + 1)[moves])]
         if self.reader == "idm":
             return self._read_idm(board, out, n2, side)
+        if self.reader == "ldm":
+            return self._read_ldm(board, colour, out["codes"], side)
         now = board.array()
         if self.reader == "pixels":  # the current frame, drawn as the prompt was, once for every sample
             cur = render_boards(self._drawn(now, side)[None], self.gen.tokenizer.cfg.image_size)[0]
@@ -264,6 +281,22 @@ class NeuralPlayer(Player):
                 move = move_from_pixels(cur, tensor_to_frames(out["pixels"][i : i + 1].cpu())[0], board.size)
             readings.append((move, scores))
         return readings
+
+    @torch.no_grad()
+    def _read_ldm(self, board: Board, colour: int, codes: np.ndarray, side: int) -> list[tuple[int | None, np.ndarray]]:
+        """Each sample's first latent code ``codes (B, H)`` decoded by the LDM from the current frame, drawn as the
+        LDM draws its clips (``imagination``'s frame), and read as the one stone it adds (a pass where it adds none,
+        None where it adds several): the move the code names, no frame generated."""
+        n2 = board.size * board.size
+        side = self._ldm_side(colour, side)
+        seen = self._drawn(board.array(), side)
+        cur = frames_to_tensor(render_boards(seen[None], self.ldm.cfg.image_size)).to(self.device)  # (1, 3, S, S)
+        first = torch.from_numpy(np.asarray(codes, np.int64)[:, :1]).to(self.device)  # (B, 1)
+        x = self.ldm.decode(cur.expand(len(first), -1, -1, -1), first).float().cpu()  # (B, 1, 3, S, S)
+        read = boards_from_frames(x, board.size)[:, 0]  # (B, N, N)
+        moves = new_stone(np.broadcast_to(seen, read.shape), read)  # (B,): n2 no new stone, -1 several
+        return [(None, np.zeros(n2 + 1)) if m < 0 else (PASS if m == n2 else int(m), np.eye(n2 + 1)[m])
+                for m in moves.tolist()]
 
     @torch.no_grad()
     def _read_idm(self, board: Board, out: dict, n2: int, side: int) -> list[tuple[int, np.ndarray]]:

@@ -177,6 +177,10 @@ RECIPES["ldm"]["cpu-points-move-clip"] = replace(
 # white stone, the colour the LDMs above learn (90% of white's moves, 0% of black's)
 for name, base in (("cpu-points-mover", "cpu-points-pos"), ("cpu-points-move-pool-mover", "cpu-points-move-pool")):
     RECIPES["ldm"][name] = replace(RECIPES["ldm"][base], model=replace(RECIPES["ldm"][base].model, perspective="mover"))
+# ... with FSQ levels (10, 10): 100 codes, as few as the moves (81 points and the pass) leave room for, so a code can
+# say where the stone went and little else (the 64,000 codes above give a first move ~3,700 codes in use)
+RECIPES["ldm"]["cpu-points-mover-100"] = replace(
+    RECIPES["ldm"]["cpu-points-mover"], model=replace(RECIPES["ldm"]["cpu-points-mover"].model, levels=(10, 10)))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
                                        TrainConfig(steps=3000, batch_size=32, lr=1e-3, warmup=100, betas=(0.9, 0.98),
                                                    ckpt_every=750, eval_every=750, keep_checkpoints=8),
@@ -219,6 +223,12 @@ for _name in ("cpu", "cpu-pointer", "cpu-local-frames", "cpu-local-frames-pointe
               "cpu-local-frames-pointer-sharp"):
     _r = RECIPES["transformer"][_name]
     RECIPES["transformer"][f"{_name}-slots"] = replace(_r, model=replace(_r.model, slot_loss=True))
+# ... the cell frames read whole and the loss on the codes alone, as the `state` layout's decision left its plateau:
+# the frames are context, the move is what code 1 decodes to (players with reader=ldm, which sample the codes alone)
+RECIPES["transformer"]["cpu-local-frames-pointer-whole-slots"] = replace(
+    RECIPES["transformer"]["cpu-local-frames-pointer-slots"],
+    model=replace(RECIPES["transformer"]["cpu-local-frames-pointer-slots"].model, whole_frames=True),
+    data=replace(RECIPES["transformer"]["cpu-local-frames-pointer-slots"].data, loss_balance="codes"))
 RECIPES["policy"]["cpu-linear"] = replace(RECIPES["policy"]["cpu"], model=policy.PRESETS["cpu-linear"])
 RECIPES["idm"]["cpu"] = replace(RECIPES["idm"]["tiny"], train=replace(RECIPES["idm"]["tiny"].train, steps=1000),
                                 data=replace(RECIPES["idm"]["tiny"].data, labelled=400))
