@@ -177,8 +177,9 @@ RECIPES["ldm"]["cpu-points-move-clip"] = replace(
 # white stone, the colour the LDMs above learn (90% of white's moves, 0% of black's)
 for name, base in (("cpu-points-mover", "cpu-points-pos"), ("cpu-points-move-pool-mover", "cpu-points-move-pool")):
     RECIPES["ldm"][name] = replace(RECIPES["ldm"][base], model=replace(RECIPES["ldm"][base].model, perspective="mover"))
-# ... with FSQ levels (10, 10): 100 codes, as few as the moves (81 points and the pass) leave room for, so a code can
-# say where the stone went and little else (the 64,000 codes above give a first move ~3,700 codes in use)
+# ... with FSQ levels (10, 10): 100 codes, as few as the moves (81 points and the pass) leave room for, the lead that a
+# code would then say where the stone went and little else; measured, it does not: code 1 alone names 22% of the
+# moves against 54-70% with 64,000 codes, a code reused across points that the frame tells apart (RESULTS.md)
 RECIPES["ldm"]["cpu-points-mover-100"] = replace(
     RECIPES["ldm"]["cpu-points-mover"], model=replace(RECIPES["ldm"]["cpu-points-mover"].model, levels=(10, 10)))
 RECIPES["transformer"]["cpu"] = Recipe(transformer.PRESETS["tiny"],
