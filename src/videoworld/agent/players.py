@@ -235,21 +235,23 @@ class NeuralPlayer(Player):
             size = self.gen.tokenizer.cfg.image_size if self.gen.tokenizer else 64
             return {"codes": None, "boards": [out["boards"][0]], "generated": out["boards"][0],
                     "frames": render_boards(np.stack([board.array(), out["boards"][0]]), size)}
-        side = self._ldm_side(colour, side)
-        s, seen = self.ldm.cfg.image_size, self._drawn(board.array(), side)
-        cur = frames_to_tensor(render_boards(seen[None], s)).to(self.device)  # (1, 3, S, S)
         codes = np.asarray(out["codes"], np.int64)  # (1, H)
-        x = self.ldm.decode(cur, torch.from_numpy(codes).to(self.device))[0].float().cpu()  # (H, 3, S, S)
+        side, seen, x = self._decode_codes(board, colour, codes, side)
+        x = x[0]  # (H, 3, S, S)
         boards = [self._drawn(b, side) for b in boards_from_frames(x, board.size)]  # back to black / white
         return {"codes": codes[0], "boards": boards, "generated": out["boards"][0],
-                "frames": np.concatenate([render_boards(seen[None], s), tensor_to_frames(x)])}
+                "frames": np.concatenate([render_boards(seen[None], self.ldm.cfg.image_size), tensor_to_frames(x)])}
 
-    def _ldm_side(self, colour: int, side: int) -> int:
-        """The side drawn black in the current frame the LDM decodes from: the prompt's ``side``, or for an LDM
-        that draws its clips from the mover's side, that drawing."""
-        if self.ldm.cfg.perspective == "played":
-            return side
-        return 2 if clip_drawing(colour, self.ldm.cfg.perspective) else 1
+    def _decode_codes(self, board: Board, colour: int, codes: np.ndarray, side: int):
+        """Latent codes ``(B, h)`` decoded by the LDM from the current frame, drawn as the LDM draws its clips (the
+        prompt's ``side``, or for an LDM of the mover's perspective that drawing) -> (the side drawn black, the
+        board so drawn ``(N, N)``, the decoded frames ``(B, h, 3, S, S)`` float on the CPU)."""
+        if self.ldm.cfg.perspective != "played":
+            side = 2 if clip_drawing(colour, self.ldm.cfg.perspective) else 1
+        seen = self._drawn(board.array(), side)
+        cur = frames_to_tensor(render_boards(seen[None], self.ldm.cfg.image_size)).to(self.device)  # (1, 3, S, S)
+        c = torch.from_numpy(np.asarray(codes, np.int64)).to(self.device)  # (B, h)
+        return side, seen, self.ldm.decode(cur.expand(len(c), -1, -1, -1), c).float().cpu()
 
     @staticmethod
     def _drawn(board: np.ndarray, perspective: int) -> np.ndarray:
@@ -285,14 +287,10 @@ class NeuralPlayer(Player):
     @torch.no_grad()
     def _read_ldm(self, board: Board, colour: int, codes: np.ndarray, side: int) -> list[tuple[int | None, np.ndarray]]:
         """Each sample's first latent code ``codes (B, H)`` decoded by the LDM from the current frame, drawn as the
-        LDM draws its clips (``imagination``'s frame), and read as the one stone it adds (a pass where it adds none,
+        LDM draws its clips (``_decode_codes``), and read as the one stone it adds (a pass where it adds none,
         None where it adds several): the move the code names, no frame generated."""
         n2 = board.size * board.size
-        side = self._ldm_side(colour, side)
-        seen = self._drawn(board.array(), side)
-        cur = frames_to_tensor(render_boards(seen[None], self.ldm.cfg.image_size)).to(self.device)  # (1, 3, S, S)
-        first = torch.from_numpy(np.asarray(codes, np.int64)[:, :1]).to(self.device)  # (B, 1)
-        x = self.ldm.decode(cur.expand(len(first), -1, -1, -1), first).float().cpu()  # (B, 1, 3, S, S)
+        _, seen, x = self._decode_codes(board, colour, np.asarray(codes)[:, :1], side)  # x (B, 1, 3, S, S)
         read = boards_from_frames(x, board.size)[:, 0]  # (B, N, N)
         moves = new_stone(np.broadcast_to(seen, read.shape), read)  # (B,): n2 no new stone, -1 several
         return [(None, np.zeros(n2 + 1)) if m < 0 else (PASS if m == n2 else int(m), np.eye(n2 + 1)[m])
