@@ -47,7 +47,7 @@ def _stem_run(arg: str) -> tuple[str, str]:
 
 
 def cmd_pretrained(args) -> int:
-    from .agent.pretrained import BUNDLE, add_agent, export_bundle, manifest
+    from .agent.pretrained import BUNDLE, add_agent, export_bundle, manifest, store_int8
 
     if args.add:
         kind, sep, src = args.add.partition("=")
@@ -70,6 +70,8 @@ def cmd_pretrained(args) -> int:
         m = export_bundle(models, agents, args.out or BUNDLE)
     else:
         m = manifest(args.out or BUNDLE)
+    if args.int8:  # after --add or --export: the named files re-stored
+        m = store_int8([s for s in args.int8.split(",") if s], args.out or BUNDLE)
     if args.json:
         _print_json(m)
     else:
@@ -268,6 +270,8 @@ def _add_play_parsers(sub) -> None:
                         "written as STEM.safetensors")
     x.add_argument("--options", metavar="@KEY=VALUE...", default=None,
                    help="with --add: the agent's options, replacing those kept (e.g. @reader=board@retries=3)")
+    x.add_argument("--int8", metavar="STEM,...", help="store these bundle files' large weights as int8 rows with a scale "
+                        "each (about half the bytes of float16; after --add, e.g. --int8 videoworld,video,idm)")
     x.add_argument("--json", action="store_true")
     x.set_defaults(fn=cmd_pretrained)
 

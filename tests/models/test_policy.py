@@ -170,3 +170,30 @@ def test_pretrained_add_with_new_options_and_a_malformed_with(tmp_path):
     assert json.loads((bundle / "bundle.json").read_text())["agents"]["policy"]["options"] == {"retries": 5,
                                                                                               "temperature": 0.5}
     assert main(["pretrained", "--out", str(bundle), "--add", f"policy={model}", "--with", "tokenizer"]) == 2
+
+
+def test_a_bundle_file_stored_as_int8_rows_is_half_the_bytes_and_plays_the_same_net(tmp_path):
+    """``videoworld pretrained --int8 STEM``: the file rewritten in place, the manifest's sizes with it."""
+    import json
+
+    from tests_support import empty_bundle
+
+    from videoworld.cli import main
+    from videoworld.go.players import make_player
+    from videoworld.models.checkpoint import save_model_file
+
+    torch.manual_seed(0)
+    net = PolicyNet(PRESETS["cpu"])  # 64-channel convolutions: large enough to be stored as int8
+    save_model_file(tmp_path / "p.safetensors", "policy", net.cfg, net.state_dict())
+    bundle = empty_bundle(tmp_path / "bundle")
+    assert main(["pretrained", "--out", str(bundle), "--add", f"policy={tmp_path / 'p.safetensors'}"]) == 0
+    half = (bundle / "policy.safetensors").stat().st_size
+    before = make_player(f"policy:{bundle / 'policy.safetensors'}").probabilities([Board(9)], [BLACK])
+    assert main(["pretrained", "--out", str(bundle), "--int8", "policy", "--json"]) == 0
+    m = json.loads((bundle / "bundle.json").read_text())
+    assert m["files"]["policy.safetensors"] == (bundle / "policy.safetensors").stat().st_size == m["bytes"] < 0.55 * half
+    after = make_player(f"policy:{bundle / 'policy.safetensors'}").probabilities([Board(9)], [BLACK])
+    torch.testing.assert_close(torch.from_numpy(after), torch.from_numpy(before), rtol=0.05, atol=0.002)
+    assert main(["pretrained", "--out", str(bundle), "--int8", "policy"]) == 0  # again: the same bytes
+    assert (bundle / "policy.safetensors").stat().st_size == m["bytes"]
+    assert main(["pretrained", "--out", str(bundle), "--int8", "video"]) == 2  # not in the bundle: a clear error

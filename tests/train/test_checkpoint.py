@@ -78,3 +78,47 @@ def test_config_from_dict_rejects_unknown_fields():
         config_from_dict(TokenizerConfig, {"width": "32"})
     with pytest.raises(CheckpointError, match="grid should be int, got True"):
         config_from_dict(TokenizerConfig, {"grid": True})
+
+
+def test_int8_rows_round_trip_within_half_a_step_of_each_row():
+    from videoworld.models.checkpoint import from_int8_rows, int8_rows
+
+    torch.manual_seed(0)
+    w = torch.randn(300, 64) * torch.logspace(-3, 1, 300)[:, None]  # rows of very different sizes
+    w[7] = 0  # a row of zeros stays zero
+    conv = torch.randn(32, 16, 3, 3)
+    state = {"w": w, "conv": conv, "bias": torch.randn(300), "small": torch.randn(8, 8), "ids": torch.arange(5)}
+    stored, names = int8_rows(state, min_numel=1000)
+    assert sorted(names) == ["conv", "w"] and stored["w"].dtype == torch.int8 and stored["w#scale"].shape == (300,)
+    assert torch.equal(stored["small"], state["small"]) and torch.equal(stored["ids"], state["ids"])
+    back = from_int8_rows(stored, names)
+    assert set(back) == set(state)
+    for k in ("w", "conv"):
+        step = back[k].reshape(len(back[k]), -1).abs().amax(1).clamp(min=1e-30) / 127
+        err = (back[k] - state[k]).reshape(len(back[k]), -1).abs().amax(1)
+        assert torch.all(err <= step * 0.51 + 1e-3 * step), k  # the float16 scale rounds by < 0.1%
+    assert torch.equal(back["w"][7], torch.zeros(64))
+
+
+def test_a_model_file_of_int8_rows_loads_and_one_without_its_scales_is_a_clear_error(tmp_path):
+    import json
+
+    from safetensors.torch import load_file, save_file
+
+    from videoworld.models.checkpoint import int8_rows, read_metadata
+
+    torch.manual_seed(0)
+    cfg = LDMConfig(image_size=16, horizon=3, width=8, channel_mult=(1, 2), dim=32, heads=2, depth=1)
+    m = LatentDynamicsModel(cfg)
+    save_model_file(tmp_path / "m.safetensors", "ldm", cfg, m.state_dict())
+    meta = dict(read_metadata(tmp_path / "m.safetensors"))
+    state, names = int8_rows(load_file(str(tmp_path / "m.safetensors")), min_numel=512)
+    assert names
+    save_file(state, str(tmp_path / "q.safetensors"), metadata={**meta, "int8": json.dumps(names)})
+    q, _ = load_model(tmp_path / "q.safetensors")
+    for k, v in m.state_dict().items():
+        torch.testing.assert_close(q.state_dict()[k], v, atol=v.abs().max().item() / 127, rtol=0)
+    del state[f"{names[0]}#scale"]
+    save_file(state, str(tmp_path / "bad.safetensors"), metadata={**meta, "int8": json.dumps(names)})
+    with pytest.raises(CheckpointError, match="without their scale"):
+        load_model(tmp_path / "bad.safetensors")

@@ -17,7 +17,8 @@ from safetensors.torch import load_file, save_file
 from ..data.sequences import Vocab
 from ..errors import BadValue
 from ..io import atomic_path, write_json_atomic
-from ..models.checkpoint import dependency, read_metadata, resolve_checkpoint, with_dependencies
+from ..models.checkpoint import (dependency, from_int8_rows, int8_rows, read_metadata, resolve_checkpoint,
+                                with_dependencies)
 
 BUNDLE = Path(__file__).resolve().parent.parent / "pretrained"
 PATH_OPTIONS = ("idm", "ldm")  # player options that name a file of the bundle
@@ -52,10 +53,11 @@ def named_player(kind: str, path: str, options: dict, make):
     return player
 
 
-def export_model(src: str | Path, dst: str | Path, names: dict, dtype=torch.float16) -> int:
-    """Write the model of checkpoint ``src`` to the file ``dst``: floating weights as ``dtype`` and the
-    tokenizer / LDM its tokens name replaced by their file names in the bundle (``names``: resolved
-    path -> file name). Returns the file's size in bytes."""
+def export_model(src: str | Path, dst: str | Path, names: dict, dtype=torch.float16, int8: bool = False) -> int:
+    """Write the model of checkpoint ``src`` to the file ``dst``: floating weights as ``dtype`` (``int8``: its
+    large weights as int8 rows with a scale each, ``models.checkpoint.int8_rows``) and the tokenizer / LDM its
+    tokens name replaced by their file names in the bundle (``names``: resolved path -> file name). ``src`` may
+    be a bundle file itself (int8 or not). Returns the file's size in bytes."""
     file = resolve_checkpoint(src)
     meta = dict(read_metadata(file))
     def bundled(recorded: str) -> str:
@@ -68,7 +70,11 @@ def export_model(src: str | Path, dst: str | Path, names: dict, dtype=torch.floa
         meta["tokens"] = json.dumps(with_dependencies(json.loads(meta["tokens"]), bundled))
     if "vocab" in meta:  # written as this version writes it (the compact tables as steps)
         meta["vocab"] = json.dumps(Vocab.from_dict(json.loads(meta["vocab"])).to_dict(), separators=(",", ":"))
-    state = {k: v.to(dtype) if v.is_floating_point() else v for k, v in load_file(str(file)).items()}
+    state = from_int8_rows(load_file(str(file)), json.loads(meta.pop("int8", "[]")))
+    state = {k: v.to(dtype) if v.is_floating_point() else v for k, v in state.items()}
+    if int8:
+        state, stored = int8_rows(state)
+        meta["int8"] = json.dumps(stored)
     with atomic_path(dst) as tmp:
         save_file(state, str(tmp), metadata=meta)
     return Path(dst).stat().st_size
@@ -114,3 +120,19 @@ def add_agent(kind: str, src: str | Path, options: dict | None = None, folder: s
     write_json_atomic(folder / "bundle.json", m)
     return m
 
+
+
+def store_int8(stems, folder: str | Path = BUNDLE) -> dict:
+    """Rewrite the bundle files ``STEM.safetensors`` with their large weights as int8 rows (a scale per row; about
+    half the bytes of float16, ``models.checkpoint.int8_rows``); returns the manifest with the new sizes."""
+    folder = Path(folder)
+    m = manifest(folder)
+    own = {str((folder / f).resolve()): f for f in m["files"]}
+    for stem in stems:
+        name = f"{stem}.safetensors"
+        if name not in m["files"]:
+            raise BadValue(f"{folder}: no {name} in the bundle (it has {', '.join(sorted(m['files']))})")
+        m["files"][name] = export_model(folder / name, folder / name, own, int8=True)
+    m["bytes"] = sum(m["files"].values())
+    write_json_atomic(folder / "bundle.json", m)
+    return m

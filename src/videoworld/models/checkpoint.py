@@ -84,6 +84,37 @@ def _dedupe(state: dict) -> tuple[dict, dict]:
     return out, aliases
 
 
+INT8_MIN = 16384  # the smallest tensor ``int8_rows`` stores as int8 (biases, norms and small tables stay float)
+
+
+def int8_rows(state: dict, min_numel: int = INT8_MIN) -> tuple[dict, list]:
+    """Weight-only int8 storage: each floating tensor of >= 2 dims and >= ``min_numel`` entries as int8 rows (along
+    its first dim: a linear layer's outputs, a convolution's filters, an embedding's tokens) times a float16 scale
+    per row (``max |w| / 127``, symmetric, so a zero stays zero); returns the state (the scale of ``name`` as
+    ``name#scale``) and the names stored so. ``from_int8_rows`` inverts it to within half a step of each row."""
+    out, names = {}, []
+    for k, v in state.items():
+        if not (v.is_floating_point() and v.ndim >= 2 and v.numel() >= min_numel):
+            out[k] = v
+            continue
+        w = v.detach().float().reshape(len(v), -1)
+        scale = (w.abs().amax(1) / 127).to(torch.float16).float()  # the stored scale, so rows round with it
+        scale = torch.where(scale > 0, scale, torch.ones_like(scale))
+        out[k] = (w / scale[:, None]).round().clamp(-127, 127).to(torch.int8).reshape(v.shape)
+        out[f"{k}#scale"] = scale.to(torch.float16)
+        names.append(k)
+    return out, names
+
+
+def from_int8_rows(state: dict, names: list) -> dict:
+    """``int8_rows``' state and names -> float32 tensors in place of the int8 rows (the scales dropped)."""
+    out = dict(state)
+    for k in names:
+        q, scale = out.pop(k), out.pop(f"{k}#scale")
+        out[k] = (q.float().reshape(len(q), -1) * scale.float()[:, None]).reshape(q.shape)
+    return out
+
+
 def save_model_file(path: str | Path, kind: str, cfg, state: dict, extra: dict | None = None) -> None:
     tensors, aliases = _dedupe(state)
     meta = {"kind": kind, "config": json.dumps(config_to_dict(cfg)), "aliases": json.dumps(aliases)}
@@ -171,7 +202,10 @@ def load_model(path: str | Path, kind: str | None = None, device: str | torch.de
     cfg_cls, model_cls = kinds[meta["kind"]]
     cfg = config_from_dict(cfg_cls, json.loads(meta["config"]), where=str(file))
     model = model_cls(cfg)
-    state = load_file(str(file))
+    try:
+        state = from_int8_rows(load_file(str(file)), json.loads(meta.get("int8", "[]")))
+    except KeyError as e:  # an int8 tensor named without its scale
+        raise CheckpointError(f"{file}: int8 weights without their scale ({e})") from e
     for alias, name in json.loads(meta.get("aliases", "{}")).items():
         state[alias] = state[name]
     try:
