@@ -295,10 +295,11 @@ def test_the_ldm_reader_plays_the_stone_its_first_code_decodes_to(runs):
     for mv in (40, 41, 30):
         b.play(mv)
     prompt, side = p._prompt(b, b.to_play)
-    draw = lambda codes_only: p.gen.sample([prompt] * 6, 9, generator=torch.Generator().manual_seed(3),  # noqa: E731
-                                          codes_only=codes_only, perspective=side)
-    short, full = draw(True), draw(False)
+    draw = lambda codes_only, k=0: p.gen.sample([prompt] * 6, 9, generator=torch.Generator().manual_seed(3),  # noqa: E731
+                                               codes_only=codes_only, perspective=side, first_codes=k)
+    short, full, first = draw(True), draw(False), draw(True, 1)
     assert short["boards"] is None and np.array_equal(short["codes"], full["codes"])
+    assert first["codes"].shape == (6, 1) and np.array_equal(first["codes"], full["codes"][:, :1])  # what it reads
     cur = frames_to_tensor(render_boards(b.array()[None], p.ldm.cfg.image_size))
     x = p.ldm.decode(cur.expand(6, -1, -1, -1), torch.from_numpy(short["codes"][:, :1]))
     read = boards_from_frames(x.float(), 9)[:, 0]

@@ -92,14 +92,15 @@ class Generator:
     def sample(self, prompts: list[torch.Tensor], board_size: int = 9, temperature: float = 1.0, top_k: int = 0,
                top_p: float = 1.0, generator: torch.Generator | None = None, use_cache: bool = True,
                random_codes: tuple = (), codes_only: bool = False, next_to_move=None, perspective=1,
-               draft_frames: bool = True) -> dict:
+               draft_frames: bool = True, first_codes: int = 0) -> dict:
         """Returns ``boards (B, N, N)``, ``codes (B, H)`` (values; None for video), the raw tokens and ``pixels``, the
         generated frames decoded by the tokenizer ``(B, 3, S, S)`` (None for the state layout).
 
         ``random_codes``: code indices h (0-based) replaced by a uniformly random code before the frame
         is generated (the paper's intervention, Table 4c); one draw for the batch. ``codes_only``: stop
         after the codes (the state layout's move token): what comes later cannot change them, so a
-        player that reads only the codes skips the frame (``boards`` None). ``next_to_move`` ``(B,)``: the side
+        player that reads only the codes skips the frame (``boards`` None); ``first_codes = k > 0`` with it: stop
+        after the first k codes (a reader of code 1 alone; the same k codes as a longer draw). ``next_to_move`` ``(B,)``: the side
         to move at the generated board, which a relative state vocabulary writes as that side sees it;
         ``perspective`` 2 (one for the batch or one per row): the prompt was drawn with the colours exchanged (a relative video model), so is the
         generated frame, and its board comes back exchanged again (black / white as played). ``draft_frames``: one
@@ -114,7 +115,7 @@ class Generator:
         if codes_only:
             if self.layout == "video":
                 raise BadValue("the video layout has no codes to stop after")
-            template = template[: self.horizon]
+            template = template[: first_codes or self.horizon]
         out = generate(self.model, prompts, template, self.vocab.special("<pad>"), temperature, top_k,
                        top_p, use_cache=use_cache, generator=generator).cpu().numpy()
         if codes_only:

@@ -201,7 +201,7 @@ class NeuralPlayer(Player):
         """``n`` next steps drawn in one batch with the player's generator, each read as (move or None, scores)."""
         out = self.gen.sample([prompt] * n, board.size, temperature=self.temperature, generator=self.rng,
                               random_codes=self.random_codes, codes_only=self.gen.layout == "state" or self.reader == "ldm",
-                              perspective=side)
+                              first_codes=int(self.reader == "ldm"), perspective=side)  # ldm: code 1 is all it reads
         return self._read(board, colour, out, board.size * board.size, side)
 
     @torch.no_grad()
