@@ -1,6 +1,7 @@
 """The trained agents shipped with the package: ``videoworld:pretrained``, ``video:pretrained``, ``state:pretrained``.
 
-The bundle is one folder of half-precision safetensors files (``videoworld/pretrained/``): the transformers,
+The bundle is one folder of half-precision safetensors files (``videoworld/pretrained/``; the largest may hold
+int8 rows, ``store_int8``): the transformers,
 the frame tokenizer, the LDM and the IDM they read moves with, every dependency recorded by a file name
 relative to the folder, and ``bundle.json`` naming each agent's model and default options (options given
 after ``@`` override them). ``export_bundle`` writes such a folder from trained run folders.
@@ -119,7 +120,6 @@ def add_agent(kind: str, src: str | Path, options: dict | None = None, folder: s
     m["bytes"] = sum(m["files"].values())
     write_json_atomic(folder / "bundle.json", m)
     return m
-
 
 
 def store_int8(stems, folder: str | Path = BUNDLE) -> dict:
