@@ -54,6 +54,18 @@ def named_player(kind: str, path: str, options: dict, make):
     return player
 
 
+def _own_names(folder: Path, files) -> dict:
+    """Resolved path -> file name for the bundle files ``files`` of ``folder`` (what a model may name as a dependency)."""
+    return {str((folder / f).resolve()): f for f in files}
+
+
+def _save_manifest(folder: Path, m: dict) -> dict:
+    """``m`` with its total ``bytes`` recounted from its ``files``, written as ``folder/bundle.json``; returns it."""
+    m["bytes"] = sum(m["files"].values())
+    write_json_atomic(folder / "bundle.json", m)
+    return m
+
+
 def export_model(src: str | Path, dst: str | Path, names: dict, dtype=torch.float16, int8: bool = False) -> int:
     """Write the model of checkpoint ``src`` to the file ``dst``: floating weights as ``dtype`` (``int8``: its
     large weights as int8 rows with a scale each, ``models.checkpoint.int8_rows``) and the tokenizer / LDM its
@@ -94,10 +106,7 @@ def export_bundle(models: dict, agents: dict, out: str | Path, cards: dict | Non
     for kind, a in agents.items():
         opts = {k: f"{v}.safetensors" if k in PATH_OPTIONS else v for k, v in a.get("options", {}).items()}
         entries[kind] = {"model": f"{a['model']}.safetensors", "options": opts, **(cards or {}).get(kind, {})}
-    m = {"format": "videoworld-pretrained", "version": 1, "agents": entries, "files": sizes,
-         "bytes": sum(sizes.values())}
-    write_json_atomic(out / "bundle.json", m)
-    return m
+    return _save_manifest(out, {"format": "videoworld-pretrained", "version": 1, "agents": entries, "files": sizes})
 
 
 def add_agent(kind: str, src: str | Path, options: dict | None = None, folder: str | Path = BUNDLE,
@@ -112,14 +121,12 @@ def add_agent(kind: str, src: str | Path, options: dict | None = None, folder: s
     sizes = {f"{stem}.safetensors": export_model(path, folder / f"{stem}.safetensors", {})
              for stem, path in (files or {}).items()}  # the models it depends on (themselves depending on none)
     named = {**m["files"], **sizes}
-    own = {str((folder / f).resolve()): f for f in named if f != name}  # it may name the bundle's own files
+    own = _own_names(folder, [f for f in named if f != name])  # it may name the bundle's own files
     own.update({str(resolve_checkpoint(path).resolve()): f"{stem}.safetensors" for stem, path in (files or {}).items()})
     size = export_model(src, folder / name, own)
     m["agents"] = {**m["agents"], kind: {"model": name, "options": dict(options or {}), **(card or {})}}
     m["files"] = {**named, name: size}
-    m["bytes"] = sum(m["files"].values())
-    write_json_atomic(folder / "bundle.json", m)
-    return m
+    return _save_manifest(folder, m)
 
 
 def store_int8(stems, folder: str | Path = BUNDLE) -> dict:
@@ -127,12 +134,10 @@ def store_int8(stems, folder: str | Path = BUNDLE) -> dict:
     half the bytes of float16, ``models.checkpoint.int8_rows``); returns the manifest with the new sizes."""
     folder = Path(folder)
     m = manifest(folder)
-    own = {str((folder / f).resolve()): f for f in m["files"]}
+    own = _own_names(folder, m["files"])
     for stem in stems:
         name = f"{stem}.safetensors"
         if name not in m["files"]:
             raise BadValue(f"{folder}: no {name} in the bundle (it has {', '.join(sorted(m['files']))})")
         m["files"][name] = export_model(folder / name, folder / name, own, int8=True)
-    m["bytes"] = sum(m["files"].values())
-    write_json_atomic(folder / "bundle.json", m)
-    return m
+    return _save_manifest(folder, m)
