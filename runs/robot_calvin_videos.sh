@@ -2,7 +2,7 @@
 # VideoWorld and video-only on 439 videos of CALVIN's simulator (40 demonstrations per task, scene D, TinyRenderer
 # at 64 px; the tiny tokenizer and LDM trained on the 110 of 10 per task), the transformers at 3,000 steps, their
 # IDMs trained on what the transformers imagine at play (`robot imagine`, `train robot_idm --imagined`, episodes
-# 395-427: 3 per task the transformers held out) beside an IDM trained on the same episodes' true clips, then
+# 395-427: 3 per task the transformers held out) beside IDMs trained on the same episodes' true clips, then
 # CALVIN's protocol on each (30 held-out seeds per task, 120 steps an episode). RESULTS.md: "The IDM trained on
 # what it reads at play". Needs `make calvin CALVIN=...`.
 #
@@ -75,15 +75,19 @@ stage() {
                 --imagined "$OUT/imagined-videoworld.npz" --imagined-rate 0 --val-data "$OUT/demos110" ;;
     idm-video-imagined) train idm-video-imagined robot_idm --preset cpu-video --data "$OUT/demos439" \
                           --imagined "$OUT/imagined-video.npz" --imagined-rate 1 --val-data "$OUT/demos110" ;;
+    idm-video-true) train idm-video-true robot_idm --preset cpu-video --data "$OUT/demos439" \
+                      --imagined "$OUT/imagined-video.npz" --imagined-rate 0 --val-data "$OUT/demos110" ;;
     eval-videoworld-imagined) evaluate videoworld-imagined "videoworld:$OUT/transformer-videoworld@idm=$OUT/idm-imagined" ;;
     eval-videoworld-true) evaluate videoworld-true "videoworld:$OUT/transformer-videoworld@idm=$OUT/idm-true" ;;
     eval-video-imagined) evaluate video-imagined "video:$OUT/transformer-video@idm=$OUT/idm-video-imagined" ;;
+    eval-video-true) evaluate video-true "video:$OUT/transformer-video@idm=$OUT/idm-video-true" ;;
     *) echo "unknown stage: $1" >&2; exit 2 ;;
   esac
 }
 
 ALL=(demos tokenizer ldm tokens transformer-videoworld transformer-video imagine-videoworld imagine-video idm-imagined
-     idm-true idm-video-imagined eval-videoworld-imagined eval-videoworld-true eval-video-imagined)
+     idm-true idm-video-imagined idm-video-true eval-videoworld-imagined eval-videoworld-true eval-video-imagined
+     eval-video-true)
 for s in "${@:-${ALL[@]}}"; do
   echo "[robot_calvin_videos] $s ($(date +%H:%M:%S))"
   stage "$s"
