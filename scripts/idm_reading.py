@@ -3,7 +3,10 @@
 On the episodes of an imagined-clips file (``videoworld robot imagine``; episodes the transformer and the IDMs
 did not train on), each IDM reads every step twice: with the frame 10 steps later and the codes the transformer
 imagined (what it reads at play), and with the true ones (what the usual IDM trains on). Printed per IDM: the
-action MSE and the share of moving (step, axis) pairs whose predicted direction is right, both ways.
+action MSE, the share of moving (step, axis) pairs whose predicted direction is right, and the amplitude on them
+(the predicted displacement's size over the demonstration's: below 1, an IDM that hedges), both ways; and a third
+way, "still": the true clip with its last frame replaced by its first (the future shows nothing happen), which says
+how much of an IDM's reading comes from the future frame and codes rather than from the current frame.
 
     python scripts/idm_reading.py IMAGINED.npz DEMOS IDM [IDM ...] [--ldm LDM]
 """
@@ -21,22 +24,26 @@ def reading(idm: str, imagined: str, demos: str, ldm: str | None) -> dict:
     model, _ = load_model(idm, kind="robot_idm")
     model.eval()
     out = {}
-    for name, rate in (("imagined", 1.0), ("true", 0.0)):
+    for name, rate in (("imagined", 1.0), ("true", 0.0), ("still", 0.0)):
         recipe = get_recipe("robot_idm", "cpu", data={"imagined": imagined, "imagined_rate": rate})
         task = ALL_TASKS.require("robot_idm")(model.cfg, data=demos, dcfg=recipe.data,
                                               ldm=ldm if model.cfg.use_codes else None, val_data=demos)
         clips = task.datasets()[0]  # the imagined episodes, every action known
         loader = torch.utils.data.DataLoader(clips, batch_size=64)
-        err = sign = n = moving = 0.0
+        err = sign = n = moving = size = true_size = 0.0
         with torch.no_grad():
             for batch in loader:
+                if name == "still":
+                    batch["frames"][:, -1] = batch["frames"][:, 0]
                 pred = task._predict(model, batch, "cpu").float()  # part "train": imagined at rate 1
                 target, mask = batch["actions"], batch["action_mask"]
                 err += float((((pred - target) ** 2).mean(-1) * mask).sum())
                 m = (target[..., :3].abs() > 0.1).float() * mask[..., None]
                 sign += float(((pred[..., :3].sign() == target[..., :3].sign()).float() * m).sum())
+                size += float((pred[..., :3].abs() * m).sum())
+                true_size += float((target[..., :3].abs() * m).sum())
                 n, moving = n + float(mask.sum()), moving + float(m.sum())
-        out[name] = {"mse": err / n, "direction": sign / moving, "steps": int(n)}
+        out[name] = {"mse": err / n, "direction": sign / moving, "amplitude": size / true_size, "steps": int(n)}
     return out
 
 
