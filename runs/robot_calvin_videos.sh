@@ -9,8 +9,9 @@
 #   bash runs/robot_calvin_videos.sh OUT [STAGE ...]     (default: every stage, in order)
 #
 # Resumable: a finished stage is skipped (every output is written under a temporary name and renamed), a killed
-# training resumes from its last checkpoint. Stages can run in two shells at once once their inputs exist
-# (e.g. `transformer-video idm-true ...` beside `transformer-videoworld ...`; OMP_NUM_THREADS=1 in each).
+# training resumes from its last checkpoint. Stages can run in two shells at once once their inputs exist (e.g.
+# `transformer-video imagine-video idm-video-imagined idm-video-true` beside `transformer-videoworld
+# imagine-videoworld idm-imagined`, OMP_NUM_THREADS=1 in each; `idm-true` needs `imagine-videoworld`'s file).
 set -euo pipefail
 OUT=${1:-runs/out/robot-calvin-videos}
 shift || true
