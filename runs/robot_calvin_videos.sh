@@ -53,6 +53,14 @@ imagine() {  # LAYOUT EPISODES FILE
   once "$OUT/$3" videoworld robot imagine --run "$OUT/transformer-$1" --data "$OUT/demos439" --episodes "$2" \
     --no-progress --out "$OUT/$3"
 }
+# an IDM: the 64 px recipe (`robot_idm/cpu`, `cpu-video` without codes), validation on the 110's held-out true
+# clips; `--imagined-rate 0` reads only the file's episodes (their true clips), the row without the change
+idm() {  # RUN LAYOUT RATE
+  local codes=(--preset cpu --ldm "$OUT/ldm")
+  [ "$2" = video ] && codes=(--preset cpu-video)
+  train "$1" robot_idm "${codes[@]}" --data "$OUT/demos439" --imagined "$OUT/imagined-$2.npz" --imagined-rate "$3" \
+    --val-data "$OUT/demos110"
+}
 
 stage() {
   case $1 in
@@ -68,16 +76,10 @@ stage() {
     imagine-videoworld) imagine videoworld $IMAGINED imagined-videoworld.npz \
                           && imagine videoworld $READ imagined-videoworld-read.npz ;;
     imagine-video) imagine video $IMAGINED imagined-video.npz ;;
-    # the IDMs: the 64 px recipe (`robot_idm/cpu`), validation on the 110's held-out true clips; `--imagined-rate 0`
-    # reads only the file's episodes (their true clips), the row without the change
-    idm-imagined) train idm-imagined robot_idm --preset cpu --data "$OUT/demos439" --ldm "$OUT/ldm" \
-                    --imagined "$OUT/imagined-videoworld.npz" --imagined-rate 1 --val-data "$OUT/demos110" ;;
-    idm-true) train idm-true robot_idm --preset cpu --data "$OUT/demos439" --ldm "$OUT/ldm" \
-                --imagined "$OUT/imagined-videoworld.npz" --imagined-rate 0 --val-data "$OUT/demos110" ;;
-    idm-video-imagined) train idm-video-imagined robot_idm --preset cpu-video --data "$OUT/demos439" \
-                          --imagined "$OUT/imagined-video.npz" --imagined-rate 1 --val-data "$OUT/demos110" ;;
-    idm-video-true) train idm-video-true robot_idm --preset cpu-video --data "$OUT/demos439" \
-                      --imagined "$OUT/imagined-video.npz" --imagined-rate 0 --val-data "$OUT/demos110" ;;
+    idm-imagined) idm idm-imagined videoworld 1 ;;
+    idm-true) idm idm-true videoworld 0 ;;
+    idm-video-imagined) idm idm-video-imagined video 1 ;;
+    idm-video-true) idm idm-video-true video 0 ;;
     eval-videoworld-imagined) evaluate videoworld-imagined "videoworld:$OUT/transformer-videoworld@idm=$OUT/idm-imagined" ;;
     eval-videoworld-true) evaluate videoworld-true "videoworld:$OUT/transformer-videoworld@idm=$OUT/idm-true" ;;
     eval-video-imagined) evaluate video-imagined "video:$OUT/transformer-video@idm=$OUT/idm-video-imagined" ;;

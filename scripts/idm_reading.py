@@ -24,7 +24,8 @@ def reading(idm: str, imagined: str, demos: str, ldm: str | None) -> dict:
     model, _ = load_model(idm, kind="robot_idm")
     model.eval()
     out = {}
-    for name, rate in (("imagined", 1.0), ("true", 0.0), ("still", 0.0)):
+    for name, rate in (("imagined", 1.0), ("true", 0.0), ("still", 0.0)):  # "still" a task of its own: the LDM's
+        # codes are kept by clip row, and a still clip's codes are not the true clip's
         recipe = get_recipe("robot_idm", "cpu", data={"imagined": imagined, "imagined_rate": rate})
         task = ALL_TASKS.require("robot_idm")(model.cfg, data=demos, dcfg=recipe.data,
                                               ldm=ldm if model.cfg.use_codes else None, val_data=demos)
